@@ -1,0 +1,78 @@
+"""Map of spin level x switching interval -> held / lost, for a parameter preset.
+
+Each case starts at rest in the row-1 detent, runs the switching controller alone with the
+preset's start-up ramp, and is "held" when, over the last second, its mean spin rate is
+within 1 % of n psi_min/dt_s and its tilt stays below 0.5 deg (swm_gym.spin).
+
+    python scripts/spin_map.py --out docs/spin_map.json [--preset default] [--duration 2.5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import swm_gym.params as P
+from swm_gym.spin import run_open_loop_spin
+from swm_gym.switching import symmetry
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", type=Path, default=Path("docs/spin_map.json"))
+    ap.add_argument("--preset", choices=["default", "paper"], default="default")
+    ap.add_argument("--duration", type=float, default=2.5)
+    ap.add_argument("--intervals-ms", type=str, default="1,2,4,8,16")
+    ap.add_argument("--no-fine-start", action="store_true")
+    args = ap.parse_args()
+    params = getattr(P, args.preset)()
+    sym = symmetry(params.geometry)
+    levels = np.arange(1, sym.n_max + 1)
+    rows = []
+    t0 = time.time()
+    for ms in [float(x) for x in args.intervals_ms.split(",")]:
+        run = run_open_loop_spin(
+            params,
+            levels,
+            np.full(len(levels), ms * 1e-3),
+            args.duration,
+            fine_start=not args.no_fine_start,
+        )
+        for i, n in enumerate(levels):
+            rows.append(
+                {
+                    "level": int(n),
+                    "switch_interval_ms": ms,
+                    "target_rpm": float(run.target_rate[i] * 60 / (2 * math.pi)),
+                    "mean_rpm": float(run.mean_rate[i] * 60 / (2 * math.pi)),
+                    "max_tilt_deg": float(run.max_tilt_deg[i]),
+                    "held": bool(run.held[i]),
+                    "n_sub": run.n_sub,
+                }
+            )
+        print(f"dt_s = {ms} ms done ({time.time() - t0:.0f} s)", flush=True)
+    out = {
+        "preset": args.preset,
+        "friction": params.rotor.friction,
+        "ramp_time_s": params.timing.ramp_time,
+        "duration_s": args.duration,
+        "fine_start": not args.no_fine_start,
+        "cases": rows,
+    }
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=1))
+    print(f"{'n':>2} {'dt_s ms':>7} {'target rpm':>10} {'mean rpm':>10} {'tilt deg':>9} held")
+    for r in rows:
+        print(
+            f"{r['level']:>2} {r['switch_interval_ms']:>7} {r['target_rpm']:>10.1f} "
+            f"{r['mean_rpm']:>10.1f} {r['max_tilt_deg']:>9.3f} {r['held']}"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,169 @@
+"""Rotor dynamics (eq. 8 in singularity-free form): quaternion + body angular velocity.
+
+    q_dot = 1/2 q * [0, omega_body]
+    I omega_dot + omega x I omega = tau_body - c omega,   tau_body = R^T (K(R) u + T_ext)
+
+with I = diag(I_t, I_t, I_a) and viscous friction c (docs/model.md, "Rotor dynamics").
+Currents u are held constant over a control period (zero-order hold) and the period is
+integrated with fixed-step RK4 in ``n_sub`` substeps; the quaternion is renormalized after
+each substep. Everything is a pure function of (state, input, params), batch-first.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from swm_gym.geometry import quat_multiply, quat_to_euler_xyz, quat_to_matrix
+from swm_gym.params import SWMParams
+from swm_gym.torque import forward_torque, torque_matrix
+
+__all__ = [
+    "RotorState",
+    "angular_momentum_stator",
+    "derivatives",
+    "euler_rates",
+    "kinetic_energy",
+    "magnetic_torque",
+    "make_state",
+    "rk4_step",
+    "simulate",
+]
+
+
+class RotorState(NamedTuple):
+    """Rotor state, batch-first.
+
+    Attributes:
+        quat: rotor-to-stator unit quaternions [w, x, y, z], (B, 4).
+        omega_body: angular velocity in the rotor frame [rad/s], (B, 3).
+    """
+
+    quat: np.ndarray
+    omega_body: np.ndarray
+
+
+def make_state(euler_xyz: np.ndarray, euler_rates_xyz: np.ndarray) -> RotorState:
+    """State from XYZ Euler angles (B, 3) [rad] and their rates (B, 3) [rad/s]."""
+    from swm_gym.geometry import quat_from_euler_xyz
+    from swm_gym.lagrangian import body_rate_jacobian
+
+    q1 = np.atleast_2d(np.asarray(euler_xyz, dtype=float))
+    q2 = np.atleast_2d(np.asarray(euler_rates_xyz, dtype=float))
+    w = np.einsum("bij,bj->bi", body_rate_jacobian(q1), q2)
+    return RotorState(quat_from_euler_xyz(q1), w)
+
+
+def euler_rates(state: RotorState) -> tuple[np.ndarray, np.ndarray]:
+    """XYZ Euler angles (B, 3) and their rates (B, 3) of a state (rates: J(q)^-1 omega)."""
+    from swm_gym.lagrangian import body_rate_jacobian
+
+    q1 = quat_to_euler_xyz(state.quat)
+    q2 = np.linalg.solve(body_rate_jacobian(q1), state.omega_body[..., None])[..., 0]
+    return q1, q2
+
+
+def magnetic_torque(quat: np.ndarray, u: np.ndarray, params: SWMParams) -> np.ndarray:
+    """Magnetic torque on the rotor, stator frame, (B, 3) [N m]."""
+    g = params.geometry
+    K = torque_matrix(quat_to_matrix(quat), g.stator_axes, g.rotor_axes, params.curve)
+    return forward_torque(K, u)
+
+
+def derivatives(
+    quat: np.ndarray,
+    omega: np.ndarray,
+    u: np.ndarray,
+    T_ext: np.ndarray,
+    params: SWMParams,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(q_dot, omega_dot) for quaternions (B, 4), body rates (B, 3), currents (B, m_s) and
+    external torque (B, 3) in the stator frame."""
+    g = params.geometry
+    R = quat_to_matrix(quat)
+    K = torque_matrix(R, g.stator_axes, g.rotor_axes, params.curve)
+    T_stator = forward_torque(K, u) + T_ext
+    tau = np.einsum("bji,bj->bi", R, T_stator)  # R^T T
+    I = params.rotor.inertia
+    Iw = I * omega
+    w_dot = (tau - np.cross(omega, Iw) - params.rotor.friction * omega) / I
+    zeros = np.zeros((*omega.shape[:-1], 1))
+    q_dot = 0.5 * quat_multiply(quat, np.concatenate([zeros, omega], axis=-1))
+    return q_dot, w_dot
+
+
+def rk4_step(
+    state: RotorState,
+    u: np.ndarray,
+    T_ext: np.ndarray,
+    params: SWMParams,
+    n_sub: int,
+    dt: float | None = None,
+) -> RotorState:
+    """Advance one control period ``dt`` (default ``params.timing.control_period``) with
+    ``n_sub`` RK4 substeps, currents u (B, m_s) and T_ext (B, 3) held constant."""
+    dt = params.timing.control_period if dt is None else dt
+    h = dt / n_sub
+    q, w = state.quat, state.omega_body
+    for _ in range(n_sub):
+        k1q, k1w = derivatives(q, w, u, T_ext, params)
+        k2q, k2w = derivatives(q + 0.5 * h * k1q, w + 0.5 * h * k1w, u, T_ext, params)
+        k3q, k3w = derivatives(q + 0.5 * h * k2q, w + 0.5 * h * k2w, u, T_ext, params)
+        k4q, k4w = derivatives(q + h * k3q, w + h * k3w, u, T_ext, params)
+        q = q + (h / 6) * (k1q + 2 * k2q + 2 * k3q + k4q)
+        w = w + (h / 6) * (k1w + 2 * k2w + 2 * k3w + k4w)
+        q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    return RotorState(q, w)
+
+
+def kinetic_energy(state: RotorState, params: SWMParams) -> np.ndarray:
+    """1/2 omega^T I omega, (B,) [J]."""
+    return 0.5 * np.sum(params.rotor.inertia * state.omega_body**2, axis=-1)
+
+
+def angular_momentum_stator(state: RotorState, params: SWMParams) -> np.ndarray:
+    """L = R I omega in the stator frame, (B, 3) [N m s]."""
+    return np.einsum(
+        "bij,bj->bi", quat_to_matrix(state.quat), params.rotor.inertia * state.omega_body
+    )
+
+
+def simulate(
+    state: RotorState,
+    params: SWMParams,
+    steps: int,
+    currents_fn,
+    T_ext: np.ndarray | None = None,
+    n_sub: int | None = None,
+    spin_rate: float = 0.0,
+    record_every: int = 1,
+):
+    """Run ``steps`` control periods with currents ``currents_fn(k, t, state) -> (B, m_s)``.
+
+    Args:
+        state: initial state (B rotors).
+        params: parameters.
+        steps: number of control periods.
+        currents_fn: current law evaluated at the start of each period (ZOH).
+        T_ext: external torque, stator frame, (B, 3) or (3,), constant.
+        n_sub: RK4 substeps per period; default ``params.timing.substeps(spin_rate)``.
+        spin_rate: spin rate used by the substep rule when n_sub is None [rad/s].
+        record_every: keep every this-many states.
+
+    Returns:
+        (t (N,), quat (N, B, 4), omega_body (N, B, 3)) including the initial state.
+    """
+    B = state.quat.shape[0]
+    dt = params.timing.control_period
+    n_sub = params.timing.substeps(spin_rate) if n_sub is None else n_sub
+    T = np.zeros((B, 3)) if T_ext is None else np.broadcast_to(T_ext, (B, 3)).astype(float)
+    ts, qs, ws = [0.0], [state.quat], [state.omega_body]
+    for k in range(steps):
+        u = currents_fn(k, k * dt, state)
+        state = rk4_step(state, u, T, params, n_sub)
+        if (k + 1) % record_every == 0:
+            ts.append((k + 1) * dt)
+            qs.append(state.quat)
+            ws.append(state.omega_body)
+    return np.array(ts), np.stack(qs), np.stack(ws)

@@ -1,0 +1,312 @@
+"""Parameters of the spherical wheel motor, as frozen dataclasses (SI units).
+
+Sources are the paper (Son & Lee, IMECE2007-42347, Tables 2-3) and ``docs/parameters.md``,
+which records every departure from the paper and its reason. Derived quantities are
+properties, never stored fields. Presets are functions: :func:`paper` and :func:`default`;
+variations use :func:`dataclasses.replace`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swm_gym.torque_curve import TorqueCurve, calibrated_curve
+
+__all__ = [
+    "CoilParams",
+    "Geometry",
+    "RotorParams",
+    "SWMParams",
+    "Timing",
+    "default",
+    "from_dict",
+    "paper",
+]
+
+
+def _require(cond: bool, name: str, msg: str) -> None:
+    if not cond:
+        raise ValueError(f"{name}: {msg}")
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Pole-pair layout (eqs. 1-2, Table 3).
+
+    Attributes:
+        m_r: number of rotor PM pole pairs (even; 8 in the paper).
+        m_s: number of stator EM pole pairs (10 in the paper).
+        phi_r: latitude of the PM magnetization axes above the XY plane [rad] (20 deg).
+        phi_s: latitude of the EM axes [rad] (26 deg).
+    """
+
+    m_r: int = 8
+    m_s: int = 10
+    phi_r: float = math.radians(20.0)
+    phi_s: float = math.radians(26.0)
+
+    def __post_init__(self) -> None:
+        _require(isinstance(self.m_r, int) and self.m_r >= 2, "m_r", "must be an int >= 2")
+        _require(self.m_r % 2 == 0, "m_r", f"must be even (eq. 1), got {self.m_r}")
+        _require(isinstance(self.m_s, int) and self.m_s >= 2, "m_s", "must be an int >= 2")
+        for name in ("phi_r", "phi_s"):
+            v = getattr(self, name)
+            _require(
+                math.isfinite(v) and 0.0 <= v < math.pi / 2, name, f"must be in [0, pi/2), got {v}"
+            )
+
+    @property
+    def delta_r(self) -> float:
+        """Azimuth spacing of PM pole pairs, 2*pi/m_r [rad] (eq. 1)."""
+        return 2.0 * math.pi / self.m_r
+
+    @property
+    def delta_s(self) -> float:
+        """Azimuth spacing of EM pole pairs, 2*pi/m_s [rad] (eq. 2)."""
+        return 2.0 * math.pi / self.m_s
+
+    @property
+    def rotor_axes(self) -> np.ndarray:
+        """PM pole-pair axes x_i in the rotor frame, shape (m_r, 3), with polarity (eq. 1)."""
+        i = np.arange(self.m_r)
+        d = i * self.delta_r
+        sign = (-1.0) ** i
+        c = math.cos(self.phi_r)
+        return sign[:, None] * np.stack(
+            [c * np.cos(d), c * np.sin(d), np.full(self.m_r, math.sin(self.phi_r))], axis=1
+        )
+
+    @property
+    def stator_axes(self) -> np.ndarray:
+        """EM pole-pair axes s_j in the stator frame, shape (m_s, 3) (eq. 2)."""
+        d = np.arange(self.m_s) * self.delta_s
+        c = math.cos(self.phi_s)
+        return np.stack(
+            [c * np.cos(d), c * np.sin(d), np.full(self.m_s, math.sin(self.phi_s))], axis=1
+        )
+
+
+@dataclass(frozen=True)
+class RotorParams:
+    """Rigid rotor (Table 3).
+
+    Attributes:
+        I_a: moment of inertia about the shaft (rotor z) [kg m^2].
+        I_t: transverse moment of inertia (rotor x, y) [kg m^2].
+        friction: viscous coefficient c of the bearing, tau = -c * omega_body [N m s/rad].
+            See docs/parameters.md for why the paper's "0.3 N m s" cannot be used in SI.
+        radius: rotor radius [m] (76.2 mm), used by the torque-curve job and rendering.
+    """
+
+    I_a: float = 6.0576e-5
+    I_t: float = 3.8628e-5
+    friction: float = 2.0e-2
+    radius: float = 0.0762
+
+    def __post_init__(self) -> None:
+        for name in ("I_a", "I_t", "radius"):
+            v = getattr(self, name)
+            _require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
+        _require(
+            math.isfinite(self.friction) and self.friction >= 0,
+            "friction",
+            f"must be finite and >= 0, got {self.friction}",
+        )
+        # A rigid body needs I_a <= 2 I_t (triangle inequality of principal moments).
+        _require(
+            self.I_a <= 2.0 * self.I_t,
+            "I_a",
+            f"violates the triangle inequality I_a <= 2 I_t ({self.I_a} > {2 * self.I_t})",
+        )
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Principal inertia diag(I_t, I_t, I_a) as a (3,) array [kg m^2]."""
+        return np.array([self.I_t, self.I_t, self.I_a])
+
+
+@dataclass(frozen=True)
+class CoilParams:
+    """Stator EM pole pairs (Table 2-3).
+
+    Attributes:
+        u_sat: current limit |u_j| <= u_sat of each EM pair (two EMs in series) [A].
+        u_spin: magnitude |u_m| of the switching (spin) current, eq. 11 [A].
+    """
+
+    u_sat: float = 1.0
+    u_spin: float = 1.0
+
+    def __post_init__(self) -> None:
+        _require(
+            math.isfinite(self.u_sat) and self.u_sat > 0, "u_sat", f"must be > 0, got {self.u_sat}"
+        )
+        _require(
+            math.isfinite(self.u_spin) and 0 < self.u_spin <= self.u_sat,
+            "u_spin",
+            f"must be in (0, u_sat={self.u_sat}], got {self.u_spin}",
+        )
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Control and integration timing.
+
+    Attributes:
+        control_period: zero-order-hold period of the currents [s] (1 ms).
+        substep: largest RK4 substep at rest [s]; must divide ``control_period``.
+        max_spin_angle_per_substep: the substep rule also keeps the spin angle travelled in
+            one substep below this [rad], so that the pole passing is resolved at high spin
+            (docs/model.md, "Integration").
+        switch_interval: switching interval Delta t_s of eq. 11 [s]; a multiple of
+            ``control_period``.
+        ramp_time: duration of the start-up ramp of the step rate [s] (0 disables it).
+    """
+
+    control_period: float = 1.0e-3
+    substep: float = 1.0e-4
+    max_spin_angle_per_substep: float = math.radians(0.25)
+    switch_interval: float = 8.0e-3
+    ramp_time: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("control_period", "substep", "max_spin_angle_per_substep", "switch_interval"):
+            v = getattr(self, name)
+            _require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
+        _require(
+            math.isfinite(self.ramp_time) and self.ramp_time >= 0,
+            "ramp_time",
+            f"must be finite and >= 0, got {self.ramp_time}",
+        )
+        _require(
+            self.substep <= self.control_period,
+            "substep",
+            f"{self.substep} exceeds control_period {self.control_period}",
+        )
+        _require(
+            _is_multiple(self.control_period, self.substep),
+            "substep",
+            f"{self.substep} does not divide control_period {self.control_period}",
+        )
+        _require(
+            _is_multiple(self.switch_interval, self.control_period),
+            "switch_interval",
+            f"{self.switch_interval} is not a multiple of control_period {self.control_period}",
+        )
+        _require(
+            _is_multiple(self.ramp_time / 2, self.control_period),
+            "ramp_time",
+            f"half of it ({self.ramp_time / 2}) must be a multiple of control_period "
+            f"{self.control_period}, so that steady steps fall on control ticks",
+        )
+
+    @property
+    def steps_per_switch(self) -> int:
+        """Control periods per switching interval."""
+        return round(self.switch_interval / self.control_period)
+
+    def substeps(self, spin_rate: float) -> int:
+        """Number of RK4 substeps per control period for a spin rate [rad/s].
+
+        The substep is the largest divisor of ``control_period`` that is at most
+        ``substep`` and at most ``max_spin_angle_per_substep / |spin_rate|``.
+        """
+        base = round(self.control_period / self.substep)
+        w = abs(float(spin_rate))
+        if w == 0.0:
+            return base
+        need = math.ceil(self.control_period * w / self.max_spin_angle_per_substep)
+        return max(base, base * math.ceil(need / base))
+
+
+def _is_multiple(a: float, b: float) -> bool:
+    k = a / b
+    return abs(k - round(k)) < 1e-9 * max(1.0, k)
+
+
+@dataclass(frozen=True)
+class SWMParams:
+    """Everything the physics core needs. Build with :func:`default` or :func:`paper`."""
+
+    geometry: Geometry = field(default_factory=Geometry)
+    rotor: RotorParams = field(default_factory=RotorParams)
+    coils: CoilParams = field(default_factory=CoilParams)
+    curve: TorqueCurve = field(default_factory=calibrated_curve)
+    timing: Timing = field(default_factory=Timing)
+    name: str = "custom"
+
+
+def default() -> SWMParams:
+    """The default preset: the paper's geometry, inertia and limits; a torque curve calibrated
+    to the paper's open-loop results; a viscous friction with which the switching controller
+    holds the paper's operating point. Departures from Table 3 are listed in
+    docs/parameters.md."""
+    return SWMParams(rotor=RotorParams(friction=2.0e-2), name="default")
+
+
+def paper() -> SWMParams:
+    """Table 2-3 values as printed, with the friction read as 0.3 N mm s/rad.
+
+    The paper's "0.3 N m s" read in SI would be a spin time constant I_a/c = 0.2 ms and a
+    drag of 5.9 N m at 187.5 rpm, far beyond what the coils can deliver, so it cannot be
+    meant in SI; read in N mm s it is 3e-4 N m s/rad (docs/parameters.md). The paper does
+    not publish f(phi), so this preset uses the calibrated curve too.
+    """
+    return SWMParams(rotor=RotorParams(friction=3.0e-4), name="paper")
+
+
+_SECTIONS: dict[str, type] = {
+    "geometry": Geometry,
+    "rotor": RotorParams,
+    "coils": CoilParams,
+    "timing": Timing,
+}
+
+
+def from_dict(data: dict[str, Any], base: SWMParams | None = None) -> SWMParams:
+    """Build parameters from a nested dict (e.g. YAML), rejecting unknown keys.
+
+    Angles under ``geometry`` may be given in degrees as ``phi_r_deg`` / ``phi_s_deg``.
+    ``curve`` takes the keys of :func:`swm_gym.torque_curve.curve_from_dict`.
+
+    Raises:
+        ValueError: on an unknown section or key, or an impossible value.
+    """
+    from swm_gym.torque_curve import curve_from_dict
+
+    base = base or default()
+    if not isinstance(data, dict):
+        raise ValueError(f"parameters must be a mapping, got {type(data).__name__}")
+    changes: dict[str, Any] = {}
+    for key, value in data.items():
+        if key == "name":
+            changes["name"] = str(value)
+        elif key == "preset":
+            continue
+        elif key == "curve":
+            changes["curve"] = curve_from_dict(value)
+        elif key in _SECTIONS:
+            if not isinstance(value, dict):
+                raise ValueError(f"{key}: must be a mapping")
+            cls = _SECTIONS[key]
+            names = {f.name for f in dataclasses.fields(cls)}
+            kw: dict[str, Any] = {}
+            for k, v in value.items():
+                if key == "geometry" and k.endswith("_deg") and k[:-4] in names:
+                    kw[k[:-4]] = math.radians(float(v))
+                elif k in names:
+                    kw[k] = v
+                else:
+                    raise ValueError(f"unknown key {key}.{k}; allowed: {sorted(names)}")
+            changes[key] = dataclasses.replace(getattr(base, key), **kw)
+        else:
+            raise ValueError(
+                f"unknown parameter section {key!r}; allowed: "
+                f"{sorted([*_SECTIONS, 'curve', 'name', 'preset'])}"
+            )
+    return dataclasses.replace(base, **changes)

@@ -1,0 +1,111 @@
+"""Open-loop spin runs: the switching controller alone, from rest at the row-1 detent.
+
+Used by the spin-map script (scripts/spin_map.py), the demo and the tests, so that all of
+them measure "held / lost" the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from swm_gym.dynamics import make_state, rk4_step
+from swm_gym.geometry import quat_to_euler_xyz
+from swm_gym.params import SWMParams
+from swm_gym.switching import row_detent_angles, spin_currents, symmetry
+
+__all__ = ["SpinRun", "run_open_loop_spin"]
+
+
+@dataclass(frozen=True)
+class SpinRun:
+    """Outcome of :func:`run_open_loop_spin` for B rotors.
+
+    Attributes:
+        t: sample times (N,) [s].
+        tilt_deg: shaft tilt from Z, (N, B) [deg].
+        gamma: unwrapped spin angle, (N, B) [rad].
+        target_rate: commanded steady spin, (B,) [rad/s].
+        mean_rate: least-squares spin rate over the evaluation window, (B,) [rad/s].
+        max_tilt_deg: largest tilt in the window, (B,) [deg].
+        held: in step (mean rate within 1 %) and tilt below 0.5 deg in the window, (B,).
+        n_sub: RK4 substeps per control period used.
+    """
+
+    t: np.ndarray
+    tilt_deg: np.ndarray
+    gamma: np.ndarray
+    target_rate: np.ndarray
+    mean_rate: np.ndarray
+    max_tilt_deg: np.ndarray
+    held: np.ndarray
+    n_sub: int
+
+
+def run_open_loop_spin(
+    params: SWMParams,
+    levels: np.ndarray,
+    switch_intervals: np.ndarray,
+    duration: float,
+    window: float = 1.0,
+    fine_start: bool = True,
+    n_sub: int | None = None,
+) -> SpinRun:
+    """Spin B rotors from rest with the switching controller alone (no inclination current,
+    no external torque) and measure whether each level is held.
+
+    Args:
+        params: parameters (``timing.ramp_time`` is the start-up ramp).
+        levels: spin levels n, (B,).
+        switch_intervals: switching intervals dt_s, (B,) [s], multiples of the control period.
+        duration: simulated time [s]; the evaluation window is its last ``window`` seconds.
+        window: length of the evaluation window [s].
+        fine_start: step the ramp one row at a time (see switching.spin_currents).
+        n_sub: RK4 substeps per period (default: the substep rule at the fastest target).
+    """
+    g = params.geometry
+    sym = symmetry(g)
+    levels = np.asarray(levels)
+    dts = np.asarray(switch_intervals, dtype=float)
+    B = len(levels)
+    target = levels * sym.psi_min / dts
+    dt = params.timing.control_period
+    n_sub = params.timing.substeps(float(np.max(target))) if n_sub is None else n_sub
+    gam0 = row_detent_angles(g)[0]
+    state = make_state(np.tile([0.0, 0.0, gam0], (B, 1)), np.zeros((B, 3)))
+    N = round(duration / dt)
+    tilt = np.empty((N + 1, B))
+    gam = np.empty((N + 1, B))
+    zeros = np.zeros((B, 3))
+    for k in range(N + 1):
+        R_shaft = quat_to_euler_xyz(state.quat)
+        gam[k] = R_shaft[:, 2]
+        tilt[k] = _tilt_deg(state.quat)
+        if k == N:
+            break
+        u, _ = spin_currents(
+            np.full(B, k * dt),
+            levels,
+            dts,
+            params.timing.ramp_time,
+            g,
+            params.coils.u_spin,
+            fine_start,
+        )
+        state = rk4_step(state, u, zeros, params, n_sub)
+    t = np.arange(N + 1) * dt
+    gam = np.unwrap(gam, axis=0)
+    win = t >= duration - window
+    tw = t[win] - t[win].mean()
+    mean_rate = (tw @ (gam[win] - gam[win].mean(0))) / (tw @ tw)
+    max_tilt = tilt[win].max(axis=0)
+    ok_rate = np.abs(mean_rate - target) <= 0.01 * np.abs(target)
+    held = ok_rate & (max_tilt < 0.5) & np.all(np.isfinite(gam), axis=0)
+    return SpinRun(t, tilt, gam, target, mean_rate, max_tilt, held, n_sub)
+
+
+def _tilt_deg(quat: np.ndarray) -> np.ndarray:
+    # angle between the shaft R e_z and Z: cos = R22 = 1 - 2 (x^2 + y^2)
+    c = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)
+    return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
