@@ -27,7 +27,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("docs/spin_map.json"))
     ap.add_argument("--preset", choices=["default", "paper"], default="default")
     ap.add_argument("--duration", type=float, default=2.5)
-    ap.add_argument("--intervals-ms", type=str, default="1,2,4,8,16")
+    ap.add_argument("--intervals-ms", type=str, default="16,8,4,2,1")
     ap.add_argument("--no-fine-start", action="store_true")
     args = ap.parse_args()
     params = getattr(P, args.preset)()
@@ -62,6 +62,7 @@ def main() -> None:
         "ramp_time_s": params.timing.ramp_time,
         "duration_s": args.duration,
         "fine_start": not args.no_fine_start,
+        "max_spin_torque_nm": t_max,
         "cases": rows,
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -25,6 +25,7 @@ __all__ = [
     "Timing",
     "default",
     "from_dict",
+    "load_yaml",
     "paper",
 ]
 
@@ -310,3 +311,19 @@ def from_dict(data: dict[str, Any], base: SWMParams | None = None) -> SWMParams:
                 f"{sorted([*_SECTIONS, 'curve', 'name', 'preset'])}"
             )
     return dataclasses.replace(base, **changes)
+
+
+def load_yaml(path: str) -> SWMParams:
+    """Parameters from a YAML file: an optional ``preset: default|paper`` plus overrides in the
+    sections of :func:`from_dict`. Unknown keys raise ValueError."""
+    import yaml
+
+    with open(path) as fh:
+        data = yaml.safe_load(fh) or {}
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: must be a mapping")
+    presets = {"default": default, "paper": paper}
+    name = data.get("preset", "default")
+    if name not in presets:
+        raise ValueError(f"preset: unknown {name!r}; allowed: {sorted(presets)}")
+    return from_dict(data, base=presets[name]())

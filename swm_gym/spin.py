@@ -6,6 +6,7 @@ them measure "held / lost" the same way.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,12 +16,15 @@ from swm_gym.geometry import quat_to_euler_xyz
 from swm_gym.params import SWMParams
 from swm_gym.switching import row_detent_angles, spin_currents, symmetry
 
-__all__ = ["SpinRun", "run_open_loop_spin"]
+__all__ = ["SpinRun", "max_spin_torque", "run_open_loop_spin"]
 
 
 @dataclass(frozen=True)
 class SpinRun:
     """Outcome of :func:`run_open_loop_spin` for B rotors.
+
+    The evaluation window is the last ``window`` seconds; ``held`` means in step (mean
+    rate within 1 %) with the tilt below 0.5 deg throughout the window.
 
     Attributes:
         t: sample times (N,) [s].
@@ -29,7 +33,7 @@ class SpinRun:
         target_rate: commanded steady spin, (B,) [rad/s].
         mean_rate: least-squares spin rate over the evaluation window, (B,) [rad/s].
         max_tilt_deg: largest tilt in the window, (B,) [deg].
-        held: in step (mean rate within 1 %) and tilt below 0.5 deg in the window, (B,).
+        held: (B,) bool, see above.
         n_sub: RK4 substeps per control period used.
     """
 
@@ -51,6 +55,7 @@ def run_open_loop_spin(
     window: float = 1.0,
     fine_start: bool = True,
     n_sub: int | None = None,
+    initial_tilt: float = math.radians(0.2),
 ) -> SpinRun:
     """Spin B rotors from rest with the switching controller alone (no inclination current,
     no external torque) and measure whether each level is held.
@@ -63,6 +68,8 @@ def run_open_loop_spin(
         window: length of the evaluation window [s].
         fine_start: step the ramp one row at a time (see switching.spin_currents).
         n_sub: RK4 substeps per period (default: the substep rule at the fastest target).
+        initial_tilt: initial alpha [rad], a perturbation that reveals a tilt-unstable spin
+            (at exactly zero tilt the symmetric layout exerts no tilt torque at all).
     """
     g = params.geometry
     sym = symmetry(g)
@@ -73,14 +80,13 @@ def run_open_loop_spin(
     dt = params.timing.control_period
     n_sub = params.timing.substeps(float(np.max(target))) if n_sub is None else n_sub
     gam0 = row_detent_angles(g)[0]
-    state = make_state(np.tile([0.0, 0.0, gam0], (B, 1)), np.zeros((B, 3)))
+    state = make_state(np.tile([initial_tilt, 0.0, gam0], (B, 1)), np.zeros((B, 3)))
     N = round(duration / dt)
     tilt = np.empty((N + 1, B))
     gam = np.empty((N + 1, B))
     zeros = np.zeros((B, 3))
     for k in range(N + 1):
-        R_shaft = quat_to_euler_xyz(state.quat)
-        gam[k] = R_shaft[:, 2]
+        gam[k] = quat_to_euler_xyz(state.quat)[:, 2]
         tilt[k] = _tilt_deg(state.quat)
         if k == N:
             break
@@ -109,3 +115,16 @@ def _tilt_deg(quat: np.ndarray) -> np.ndarray:
     # angle between the shaft R e_z and Z: cos = R22 = 1 - 2 (x^2 + y^2)
     c = 1.0 - 2.0 * (quat[:, 1] ** 2 + quat[:, 2] ** 2)
     return np.degrees(np.arccos(np.clip(c, -1.0, 1.0)))
+
+
+def max_spin_torque(params: SWMParams, samples: int = 721) -> float:
+    """Largest spin torque |T_Z| [N m] any currents within +-u_sat can produce at zero tilt,
+    maximized over the spin angle: max_gamma sum_j |K_Zj(Rz(gamma))| u_sat. A steady spin
+    whose viscous drag c |omega| exceeds it cannot be held by any current law."""
+    from swm_gym.geometry import rot_z
+    from swm_gym.torque import torque_matrix
+
+    g = params.geometry
+    gam = np.linspace(0.0, g.delta_r * 2, samples)
+    K = torque_matrix(rot_z(gam), g.stator_axes, g.rotor_axes, params.curve)
+    return float(np.max(np.sum(np.abs(K[:, 2, :]), axis=1)) * params.coils.u_sat)

@@ -80,3 +80,18 @@ def test_substep_rule_divides_control_period_and_scales_with_spin():
         assert h <= t.substep + 1e-15
         assert h * w <= t.max_spin_angle_per_substep + 1e-12
     assert t.substeps(157.08) > t.substeps(19.635)
+
+
+def test_yaml_presets_load(tmp_path):
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "configs" / "presets"
+    d = P.load_yaml(str(root / "default.yaml"))
+    assert d.rotor == P.default().rotor and d.geometry == P.default().geometry
+    assert d.timing == P.default().timing and d.curve == P.default().curve
+    iron = P.load_yaml(str(root / "iron_core.yaml"))
+    assert iron.curve.source == "magpylib:iron_core"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("preset: default\ntiming: {control_periood: 1.0e-3}\n")
+    with pytest.raises(ValueError, match="control_periood"):
+        P.load_yaml(str(bad))

@@ -1,0 +1,35 @@
+# Mirrors CI. Each target sets up its own virtual environment in .venv on first use.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+
+.PHONY: demo test test-fast lint bench spin-map torque-curve clean
+
+$(VENV)/.dev: pyproject.toml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[dev]"
+	touch $@
+
+demo: $(VENV)/.dev            ## the main job (for now: the open-loop spin demo)
+	$(VENV)/bin/swm-gym demo --out out/demo
+
+test: $(VENV)/.dev            ## the whole test suite (what CI runs)
+	$(PY) -m pytest -q
+
+test-fast: $(VENV)/.dev       ## everything but the slow physics runs
+	$(PY) -m pytest -q -m "not slow"
+
+lint: $(VENV)/.dev
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+
+bench: $(VENV)/.dev
+	$(PY) scripts/bench_physics.py --out docs/bench_physics.json
+
+spin-map: $(VENV)/.dev
+	$(PY) scripts/spin_map.py --out docs/spin_map.json
+
+torque-curve: $(VENV)/.dev
+	$(PY) scripts/compute_torque_curve.py
+
+clean:
+	rm -rf $(VENV) out .pytest_cache .ruff_cache

@@ -1,0 +1,130 @@
+"""Command-line interface: ``swm-gym demo`` and ``swm-gym paper-numbers``.
+
+swm-gym demo [--level 1] [--switch-interval-ms 8] [--duration 2.5] [--out out/demo]
+swm-gym paper-numbers
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _demo(args: argparse.Namespace) -> int:
+    import swm_gym.params as P
+    from swm_gym.spin import run_open_loop_spin
+    from swm_gym.switching import symmetry
+
+    params = getattr(P, args.preset)()
+    sym = symmetry(params.geometry)
+    if not 1 <= args.level <= sym.n_max:
+        print(f"error: --level must be in 1..{sym.n_max}, got {args.level}", file=sys.stderr)
+        return 2
+    dts = args.switch_interval_ms * 1e-3
+    try:
+        P.Timing(switch_interval=dts)
+    except ValueError as e:
+        print(f"error: --switch-interval-ms: {e}", file=sys.stderr)
+        return 2
+    if args.duration <= params.timing.ramp_time + 0.5:
+        print(
+            f"error: --duration must exceed the {params.timing.ramp_time} s ramp by > 0.5 s",
+            file=sys.stderr,
+        )
+        return 2
+    target_rpm = args.level * math.degrees(sym.psi_min) / dts / 6
+    print(
+        f"SWM open-loop spin demo: preset {params.name!r}, level n = {args.level}, "
+        f"dt_s = {args.switch_interval_ms} ms -> {target_rpm:.1f} rpm after a "
+        f"{params.timing.ramp_time} s start-up ramp, no inclination current"
+    )
+    t0 = time.time()
+    run = run_open_loop_spin(
+        params,
+        np.array([args.level]),
+        np.array([dts]),
+        args.duration,
+        window=min(1.0, args.duration - params.timing.ramp_time - 0.25),
+    )
+    wall = time.time() - t0
+    rpm = np.gradient(run.gamma[:, 0], run.t) * 30 / math.pi
+    print(f"{'t [s]':>6} {'spin [rpm]':>11} {'tilt [deg]':>11}")
+    for tt in np.arange(0.0, args.duration + 1e-9, args.duration / 10):
+        i = int(round(tt / (run.t[1] - run.t[0])))
+        lo, hi = max(0, i - 10), min(len(rpm), i + 10)  # 20 ms average
+        print(f"{run.t[i]:>6.2f} {rpm[lo:hi].mean():>11.1f} {run.tilt_deg[i, 0]:>11.4f}")
+    status = "HELD" if run.held[0] else "LOST"
+    print(
+        f"mean spin over the last window: {run.mean_rate[0] * 30 / math.pi:.2f} rpm "
+        f"(target {target_rpm:.2f}), max tilt {run.max_tilt_deg[0]:.4f} deg -> {status}"
+    )
+    print(f"simulated {args.duration} s in {wall:.1f} s wall ({run.n_sub} RK4 substeps/ms)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "demo.json").write_text(
+        json.dumps(
+            {
+                "level": args.level,
+                "switch_interval_ms": args.switch_interval_ms,
+                "target_rpm": target_rpm,
+                "mean_rpm": float(run.mean_rate[0] * 30 / math.pi),
+                "max_tilt_deg": float(run.max_tilt_deg[0]),
+                "held": bool(run.held[0]),
+            },
+            indent=1,
+        )
+    )
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print(f"wrote {out / 'demo.json'} (install matplotlib for the plot)")
+        return 0
+    fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    ax[0].plot(run.t, rpm, lw=0.8)
+    ax[0].axhline(target_rpm, color="k", ls="--", lw=0.8, label="target")
+    ax[0].set_ylabel("spin rate [rpm]")
+    ax[0].legend()
+    ax[1].plot(run.t, run.tilt_deg[:, 0], lw=0.8)
+    ax[1].set_ylabel("shaft tilt [deg]")
+    ax[1].set_xlabel("time [s]")
+    fig.suptitle(f"Open-loop switching spin, n = {args.level}, dt_s = {args.switch_interval_ms} ms")
+    fig.tight_layout()
+    fig.savefig(out / "demo.png", dpi=110)
+    print(f"wrote {out / 'demo.json'} and {out / 'demo.png'}")
+    return 0
+
+
+def _paper_numbers(_args: argparse.Namespace) -> int:
+    from swm_gym.paper_numbers import paper_numbers
+
+    print(json.dumps(paper_numbers(), indent=1))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="swm-gym", description="Spherical wheel motor gym")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    d = sub.add_parser("demo", help="spin the rotor with the switching controller")
+    d.add_argument("--preset", choices=["default", "paper"], default="default")
+    d.add_argument("--level", type=int, default=1)
+    d.add_argument("--switch-interval-ms", type=float, default=8.0)
+    d.add_argument("--duration", type=float, default=2.5)
+    d.add_argument("--out", default="out/demo")
+    d.set_defaults(func=_demo)
+    n = sub.add_parser("paper-numbers", help="print Tables 1, 4, 5 and the eigenvalues (JSON)")
+    n.set_defaults(func=_paper_numbers)
+    args = ap.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
