@@ -62,7 +62,7 @@ def main() -> None:
         st0 = make_state(np.array([[0.0, 0.0, row_detent_angles(g)[0]]]), np.array([[0, 0, w]]))
         steps = 200
 
-        def sim(st0=st0, level=level, dts=dts, n_sub=n_sub):
+        def sim(st0=st0, level=level, dts=dts, n_sub=n_sub, steps=steps):
             st = st0
             for k in range(steps):
                 u, _ = spin_currents(

@@ -35,24 +35,38 @@ def main() -> None:
     levels = np.arange(1, sym.n_max + 1)
     rows = []
     t0 = time.time()
+    t_max = max_spin_torque(params)
     for ms in [float(x) for x in args.intervals_ms.split(",")]:
-        run = run_open_loop_spin(
-            params,
-            levels,
-            np.full(len(levels), ms * 1e-3),
-            args.duration,
-            fine_start=not args.no_fine_start,
-        )
-        for i, n in enumerate(levels):
+        dts = ms * 1e-3
+        drag = params.rotor.friction * levels * sym.psi_min / dts
+        for n in levels[drag > t_max]:
             rows.append(
                 {
                     "level": int(n),
                     "switch_interval_ms": ms,
-                    "target_rpm": float(run.target_rate[i] * 60 / (2 * math.pi)),
-                    "mean_rpm": float(run.mean_rate[i] * 60 / (2 * math.pi)),
+                    "target_rpm": float(n * sym.psi_min / dts * 30 / math.pi),
+                    "held": False,
+                    "reason": f"viscous drag {params.rotor.friction * n * sym.psi_min / dts:.2f}"
+                    f" N m exceeds the largest spin torque {t_max:.2f} N m",
+                }
+            )
+        sim = levels[drag <= t_max]
+        if len(sim) == 0:
+            continue
+        run = run_open_loop_spin(
+            params, sim, np.full(len(sim), dts), args.duration, fine_start=not args.no_fine_start
+        )
+        for i, n in enumerate(sim):
+            rows.append(
+                {
+                    "level": int(n),
+                    "switch_interval_ms": ms,
+                    "target_rpm": float(run.target_rate[i] * 30 / math.pi),
+                    "mean_rpm": float(run.mean_rate[i] * 30 / math.pi),
                     "max_tilt_deg": float(run.max_tilt_deg[i]),
                     "held": bool(run.held[i]),
                     "n_sub": run.n_sub,
+                    "reason": "simulated",
                 }
             )
         print(f"dt_s = {ms} ms done ({time.time() - t0:.0f} s)", flush=True)
