@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import swm_gym.params as P
-from swm_gym.spin import run_open_loop_spin
+from swm_gym.spin import max_spin_torque, run_open_loop_spin
 from swm_gym.switching import symmetry
 
 
