@@ -54,10 +54,11 @@ def _demo(args: argparse.Namespace) -> int:
     )
     wall = time.time() - t0
     rpm = np.gradient(run.gamma[:, 0], run.t) * 30 / math.pi
-    print(f"{'t [s]':>6} {'spin [rpm]':>11} {'tilt [deg]':>11}")
+    half = max(10, round(2.5 * dts / params.timing.control_period))  # average over 5 steps
+    print(f"{'t [s]':>6} {'spin [rpm]':>11} {'tilt [deg]':>11}   (spin averaged over 5 steps)")
     for tt in np.arange(0.0, args.duration + 1e-9, args.duration / 10):
         i = round(tt / (run.t[1] - run.t[0]))
-        lo, hi = max(0, i - 10), min(len(rpm), i + 10)  # 20 ms average
+        lo, hi = max(0, i - half), min(len(rpm), i + half)
         print(f"{run.t[i]:>6.2f} {rpm[lo:hi].mean():>11.1f} {run.tilt_deg[i, 0]:>11.4f}")
     status = "HELD" if run.held[0] else "LOST"
     print(

@@ -28,7 +28,6 @@ __all__ = [
     "magnetic_torque",
     "make_state",
     "rk4_step",
-    "simulate",
 ]
 
 
@@ -127,43 +126,3 @@ def angular_momentum_stator(state: RotorState, params: SWMParams) -> np.ndarray:
     return np.einsum(
         "bij,bj->bi", quat_to_matrix(state.quat), params.rotor.inertia * state.omega_body
     )
-
-
-def simulate(
-    state: RotorState,
-    params: SWMParams,
-    steps: int,
-    currents_fn,
-    T_ext: np.ndarray | None = None,
-    n_sub: int | None = None,
-    spin_rate: float = 0.0,
-    record_every: int = 1,
-):
-    """Run ``steps`` control periods with currents ``currents_fn(k, t, state) -> (B, m_s)``.
-
-    Args:
-        state: initial state (B rotors).
-        params: parameters.
-        steps: number of control periods.
-        currents_fn: current law evaluated at the start of each period (ZOH).
-        T_ext: external torque, stator frame, (B, 3) or (3,), constant.
-        n_sub: RK4 substeps per period; default ``params.timing.substeps(spin_rate)``.
-        spin_rate: spin rate used by the substep rule when n_sub is None [rad/s].
-        record_every: keep every this-many states.
-
-    Returns:
-        (t (N,), quat (N, B, 4), omega_body (N, B, 3)) including the initial state.
-    """
-    B = state.quat.shape[0]
-    dt = params.timing.control_period
-    n_sub = params.timing.substeps(spin_rate) if n_sub is None else n_sub
-    T = np.zeros((B, 3)) if T_ext is None else np.broadcast_to(T_ext, (B, 3)).astype(float)
-    ts, qs, ws = [0.0], [state.quat], [state.omega_body]
-    for k in range(steps):
-        u = currents_fn(k, k * dt, state)
-        state = rk4_step(state, u, T, params, n_sub)
-        if (k + 1) % record_every == 0:
-            ts.append((k + 1) * dt)
-            qs.append(state.quat)
-            ws.append(state.omega_body)
-    return np.array(ts), np.stack(qs), np.stack(ws)

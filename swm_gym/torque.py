@@ -210,7 +210,7 @@ def find_equilibrium(
     Returns:
         (R, S): equilibrium rotations (B, 3, 3) and their stiffness (B, 3, 3).
     """
-    from swm_gym.geometry import matrix_to_quat, quat_to_matrix
+    from swm_gym.geometry import matrix_to_quat, quat_multiply, quat_to_matrix
 
     R = np.array(R0, dtype=float)
     T_ext = np.zeros((R.shape[0], 3)) if T_ext is None else np.asarray(T_ext, dtype=float)
@@ -222,8 +222,6 @@ def find_equilibrium(
         axis = np.where(ang > 0, dth / np.maximum(ang, 1e-300), 0.0)
         half = 0.5 * ang
         dq = np.concatenate([np.cos(half), np.sin(half) * axis], axis=1)
-        from swm_gym.geometry import quat_multiply
-
         R = quat_to_matrix(quat_multiply(dq, matrix_to_quat(R)))
         if np.max(np.abs(T)) < tol:
             break
