@@ -81,12 +81,19 @@ def main() -> None:
     }
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=1))
+    rows.sort(key=lambda r: (-r["switch_interval_ms"], r["level"]))
     print(f"{'n':>2} {'dt_s ms':>7} {'target rpm':>10} {'mean rpm':>10} {'tilt deg':>9} held")
     for r in rows:
-        print(
-            f"{r['level']:>2} {r['switch_interval_ms']:>7} {r['target_rpm']:>10.1f} "
-            f"{r['mean_rpm']:>10.1f} {r['max_tilt_deg']:>9.3f} {r['held']}"
-        )
+        if r["reason"] == "simulated":
+            print(
+                f"{r['level']:>2} {r['switch_interval_ms']:>7} {r['target_rpm']:>10.1f} "
+                f"{r['mean_rpm']:>10.1f} {r['max_tilt_deg']:>9.3f} {r['held']}"
+            )
+        else:
+            print(
+                f"{r['level']:>2} {r['switch_interval_ms']:>7} {r['target_rpm']:>10.1f} "
+                f"{'-':>10} {'-':>9} {r['held']} ({r['reason']})"
+            )
 
 
 if __name__ == "__main__":

@@ -34,12 +34,24 @@ def test_levels_2_and_3_held(run_8ms):
 
 @pytest.mark.slow
 def test_levels_4_and_5_are_lost_as_measured(run_8ms):
-    """Measured (docs/spin_map.md): at dt_s = 8 ms, n = 4 (a 144 deg electrical step) loses
-    step after the level shift and the rotor tumbles out of the workspace; n = 5 (rows 1 and
-    6 alternate, a 180 deg step) defines no direction of rotation and never spins up."""
+    """Measured (docs/spin_map.md): at dt_s = 8 ms the fine-stepped ramp brings both up to
+    speed, but after the shift to the coarse level n = 4 (144 deg electrical per step) the
+    tilt is excited and the rotor tumbles out of the workspace while still spinning, and
+    n = 5 (rows 1 and 6 alternate: a 180 deg step, no direction of rotation) falls out of
+    step and tumbles. The same levels are held at dt_s = 4 ms (test below)."""
     assert not run_8ms.held[3] and not run_8ms.held[4]
     assert np.max(run_8ms.tilt_deg[:, 3]) > 20.0
+    assert np.max(run_8ms.tilt_deg[:, 4]) > 20.0
     assert abs(run_8ms.mean_rate[4]) < 0.5 * run_8ms.target_rate[4]
+
+
+@pytest.mark.slow
+def test_levels_4_and_5_are_held_at_4ms(params):
+    """Measured: at dt_s = 4 ms (250 Hz stepping, above all three natural frequencies) n = 4
+    (1500 rpm) and n = 5 (1875 rpm, a single-phase synchronous drive once at speed) hold."""
+    run = run_open_loop_spin(params, np.array([4, 5]), np.full(2, 4e-3), duration=2.5)
+    assert np.all(run.held)
+    assert np.allclose(run.mean_rate / run.target_rate, 1.0, atol=0.01)
 
 
 def test_drag_limit_is_below_coil_capability_at_paper_speed(params):
