@@ -74,7 +74,7 @@ def main() -> None:
         res[f"sim_seconds_per_wall_second_{name}"] = steps * 1e-3 / t
         res[f"substeps_{name}"] = n_sub
     for k, v in res.items():
-        print(f"{k:>45}: {v:,.1f}" if isinstance(v, float) else f"{k:>45}: {v}")
+        print(f"{k:>45}: {v:,.4g}" if isinstance(v, float) else f"{k:>45}: {v}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(res, indent=1))
 
