@@ -90,7 +90,9 @@ def _demo(args: argparse.Namespace) -> int:
         print(f"wrote {out / 'demo.json'} (install matplotlib for the plot)")
         return 0
     fig, ax = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    ax[0].plot(run.t, rpm, lw=0.8)
+    kernel = np.ones(2 * half) / (2 * half)
+    ax[0].plot(run.t, rpm, lw=0.4, color="0.75", label="instantaneous")
+    ax[0].plot(run.t, np.convolve(rpm, kernel, mode="same"), lw=1.2, label="mean over 5 steps")
     ax[0].axhline(target_rpm, color="k", ls="--", lw=0.8, label="target")
     ax[0].set_ylabel("spin rate [rpm]")
     ax[0].legend()
