@@ -7,7 +7,8 @@ PY := $(VENV)/bin/python
 $(VENV)/.dev: pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[dev]"
+	$(PY) -m pip install -q torch==2.13.0  # the CPU build on disk; meets the train extra's range
+	$(PY) -m pip install -q -e ".[dev,train]"
 	touch $@
 
 demo: $(VENV)/.dev            ## the main job (for now: the open-loop spin demo)
@@ -23,7 +24,8 @@ lint: $(VENV)/.dev
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
 
 bench: $(VENV)/.dev
-	$(PY) scripts/bench_physics.py --out docs/bench_physics.json
+	$(VENV)/bin/swm-gym bench --out out/bench
+	$(PY) scripts/bench_physics.py --out out/bench/bench_physics.json
 
 spin-map: $(VENV)/.dev
 	$(PY) scripts/spin_map.py --out docs/spin_map.json

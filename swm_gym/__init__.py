@@ -14,3 +14,19 @@ The physics core is pure, batch-first numpy:
 """
 
 __version__ = "0.1.0"
+
+from gymnasium.envs.registration import register as _register
+
+_register(
+    id="SWM-v0",
+    entry_point="swm_gym.envs:SWMEnv",
+    vector_entry_point="swm_gym.envs:SWMVectorEnv",
+    max_episode_steps=2000,
+)
+_register(
+    id="SWMTrack-v0",
+    entry_point="swm_gym.envs:SWMEnv",
+    vector_entry_point="swm_gym.envs:SWMVectorEnv",
+    max_episode_steps=2000,
+    kwargs={"target_mode": "moving"},
+)

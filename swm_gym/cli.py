@@ -113,6 +113,27 @@ def _paper_numbers(_args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench(args: argparse.Namespace) -> int:
+    from swm_gym.bench import run_bench
+
+    res = run_bench(Path(args.out), steps=args.steps, repeat=args.repeat)
+    print(f"SWM-v0 single env   : {res['swm_single_steps_per_s']:>12,.0f} steps/s")
+    print(
+        f"Pendulum-v1 (same run): {res['pendulum_single_steps_per_s']:>10,.0f} steps/s "
+        f"-> ratio {res['single_ratio_to_pendulum']:.2f} (target >= 0.5)"
+    )
+    for n, v in res["vector_steps_per_s"].items():
+        print(f"SWM-v0 vector N={n:<5}: {v:>12,.0f} env-steps/s")
+    b = res["breakdown"]
+    print(
+        f"single step {b['single_step_us']:.1f} us = compiled task kernel "
+        f"{b['task_kernel_us']:.1f} us ({b['substeps_per_period']} RK4 substeps) + Python and "
+        f"wrappers {b['python_and_wrappers_us']:.1f} us"
+    )
+    print(f"wrote {Path(args.out) / 'bench.json'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swm-gym", description="Spherical wheel motor gym")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -123,6 +144,11 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--duration", type=float, default=2.5)
     d.add_argument("--out", default="out/demo")
     d.set_defaults(func=_demo)
+    b = sub.add_parser("bench", help="env throughput vs Pendulum-v1 (writes DIR/bench.json)")
+    b.add_argument("--out", required=True)
+    b.add_argument("--steps", type=int, default=5000)
+    b.add_argument("--repeat", type=int, default=3)
+    b.set_defaults(func=_bench)
     n = sub.add_parser("paper-numbers", help="print Tables 1, 4, 5 and the eigenvalues (JSON)")
     n.set_defaults(func=_paper_numbers)
     args = ap.parse_args(argv)

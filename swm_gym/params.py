@@ -170,8 +170,8 @@ class Timing:
     """
 
     control_period: float = 1.0e-3
-    substep: float = 1.0e-4
-    max_spin_angle_per_substep: float = math.radians(0.25)
+    substep: float = 2.5e-4
+    max_spin_angle_per_substep: float = math.radians(2.5)
     switch_interval: float = 8.0e-3
     ramp_time: float = 1.0
 

@@ -1,7 +1,8 @@
 """Open-loop spin runs: the switching controller alone, from rest at the row-1 detent.
 
 Used by the spin-map script (scripts/spin_map.py), the demo and the tests, so that all of
-them measure "held / lost" the same way.
+them measure "held / lost" the same way. Integrates with the compiled kernel (swm_gym.kernel,
+checked against the numpy reference in tests/test_kernel.py).
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swm_gym.dynamics import make_state, rk4_step
+from swm_gym.dynamics import make_state
 from swm_gym.geometry import quat_to_euler_xyz
+from swm_gym.kernel import kernel_params, rk4_period
 from swm_gym.params import SWMParams
 from swm_gym.switching import row_detent_angles, spin_currents, symmetry
 
@@ -85,9 +87,14 @@ def run_open_loop_spin(
     tilt = np.empty((N + 1, B))
     gam = np.empty((N + 1, B))
     zeros = np.zeros((B, 3))
+    kp = kernel_params(params)
+    q, om = state.quat.copy(), state.omega_body.copy()
+    inertia = np.tile(params.rotor.inertia, (B, 1))
+    fr = np.full(B, params.rotor.friction)
+    scale = np.ones(B)
     for k in range(N + 1):
-        gam[k] = quat_to_euler_xyz(state.quat)[:, 2]
-        tilt[k] = _tilt_deg(state.quat)
+        gam[k] = quat_to_euler_xyz(q)[:, 2]
+        tilt[k] = _tilt_deg(q)
         if k == N:
             break
         u, _ = spin_currents(
@@ -99,7 +106,7 @@ def run_open_loop_spin(
             params.coils.u_spin,
             fine_start,
         )
-        state = rk4_step(state, u, zeros, params, n_sub)
+        rk4_period(q, om, u, zeros, inertia, fr, scale, kp, n_sub, dt)
     t = np.arange(N + 1) * dt
     gam = np.unwrap(gam, axis=0)
     win = t >= duration - window

@@ -79,7 +79,7 @@ def test_substep_rule_divides_control_period_and_scales_with_spin():
         h = t.control_period / n
         assert h <= t.substep + 1e-15
         assert h * w <= t.max_spin_angle_per_substep + 1e-12
-    assert t.substeps(157.08) > t.substeps(19.635)
+    assert t.substeps(785.4) > t.substeps(157.08) == t.substeps(19.635) == 4
 
 
 def test_yaml_presets_load(tmp_path):

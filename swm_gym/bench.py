@@ -1,0 +1,144 @@
+"""``swm-gym bench``: environment throughput, measured against Pendulum-v1 in the same run.
+
+Writes ``DIR/bench.json``: swm_single_steps_per_s, pendulum_single_steps_per_s (both through
+``gymnasium.make`` with its default wrappers), vector_steps_per_s for N = 1, 64, 1024
+(env-steps per second of the native vector env), the ratio to the targets and a breakdown
+of where a single-env step spends its time. Best of ``repeat`` timed runs each.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import swm_gym  # noqa: F401  (registers the ids)
+
+
+def _best(fn, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def _single_rate(env_id: str, steps: int, repeat: int, **kw) -> float:
+    env = gym.make(env_id, **kw)
+    env.reset(seed=0)
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
+    acts = acts.astype(env.action_space.dtype)
+
+    def run():
+        for a in acts:
+            _, _, te, tr, _ = env.step(a)
+            if te or tr:
+                env.reset()
+
+    run()  # warm-up (numba compilation, caches)
+    return steps / _best(run, repeat)
+
+
+def _vector_rate(num_envs: int, steps: int, repeat: int) -> float:
+    venv = gym.make_vec("SWM-v0", num_envs=num_envs)
+    venv.reset(seed=0)
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, num_envs, 2))
+
+    def run():
+        for a in acts:
+            venv.step(a)
+
+    run()
+    return num_envs * steps / _best(run, repeat)
+
+
+def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
+    """Microseconds per single-env step: whole step vs the compiled task kernel alone."""
+    from swm_gym.task_kernel import task_step
+
+    env = gym.make("SWM-v0")
+    env.reset(seed=0)
+    t = env.unwrapped._task
+    a = np.zeros((1, 2))
+    args = (
+        a,
+        t._all,
+        t.icfg,
+        t.fcfg,
+        t.expand,
+        t.rows,
+        t.kp.stator_axes,
+        t.kp.rotor_axes,
+        t.kp.table,
+        t.istate,
+        t.quat,
+        t.omega,
+        t.gstate,
+        t.plant,
+        t.targ,
+        t.dist_block,
+        t._no_external,
+        t.noise_block,
+        t.high,
+        t.es,
+        t.fout,
+        t.iout,
+    )
+
+    def kernel_only():
+        for _ in range(steps):
+            t.istate[0, 0] = 0
+            task_step(*args)
+
+    zero = np.zeros(2, dtype=np.float32)
+
+    def whole():
+        for _ in range(steps):
+            env.step(zero)
+            if env.unwrapped._task.k[0] >= 1990:
+                env.reset()
+
+    kernel_only()
+    whole()
+    k_us = _best(kernel_only, repeat) / steps * 1e6
+    w_us = _best(whole, repeat) / steps * 1e6
+    return {
+        "single_step_us": w_us,
+        "task_kernel_us": k_us,
+        "python_and_wrappers_us": w_us - k_us,
+        "substeps_per_period": int(t.n_sub),
+    }
+
+
+def run_bench(out: Path, steps: int = 5000, repeat: int = 3) -> dict:
+    res: dict = {
+        "machine": platform.machine(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "command": f"swm-gym bench --out {out}",
+    }
+    res["swm_single_steps_per_s"] = _single_rate("SWM-v0", steps, repeat)
+    res["pendulum_single_steps_per_s"] = _single_rate("Pendulum-v1", steps, repeat)
+    res["single_ratio_to_pendulum"] = (
+        res["swm_single_steps_per_s"] / res["pendulum_single_steps_per_s"]
+    )
+    res["vector_steps_per_s"] = {
+        str(n): _vector_rate(n, max(20, steps // n), repeat) for n in (1, 64, 1024)
+    }
+    res["targets"] = {
+        "single_ratio_to_pendulum": 0.5,
+        "vector_steps_per_s_1024": 1_000_000,
+        "single_met": res["single_ratio_to_pendulum"] >= 0.5,
+        "vector_met": res["vector_steps_per_s"]["1024"] >= 1_000_000,
+    }
+    res["breakdown"] = _kernel_share(steps, repeat)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench.json").write_text(json.dumps(res, indent=1))
+    return res

@@ -1,0 +1,328 @@
+"""Gymnasium environments of the spherical wheel motor: ``SWM-v0``, ``SWMTrack-v0``.
+
+The single env (:class:`SWMEnv`) and the native vector env (:class:`SWMVectorEnv`) are thin
+shells over one batched task (:class:`swm_gym.task.SWMBatch`), which calls the compiled
+physics kernel; neither holds a copy of the dynamics. Index tables: docs/envs.md.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from swm_gym.params import SWMParams
+from swm_gym.task import OBS_HIGH, TERMINATION_CODES, SWMBatch, TaskConfig
+
+__all__ = ["SWMEnv", "SWMVectorEnv", "nominal_params"]
+
+_TASK_KEYS = {f for f in TaskConfig.__dataclass_fields__}
+
+
+def _config(kwargs: dict[str, Any]) -> TaskConfig:
+    unknown = set(kwargs) - _TASK_KEYS
+    if unknown:
+        raise TypeError(
+            f"SWM env: unknown keyword argument(s) {sorted(unknown)}; allowed: "
+            f"{sorted(_TASK_KEYS | {'render_mode'})}"
+        )
+    return TaskConfig(**kwargs)
+
+
+def _spaces(cfg: TaskConfig) -> tuple[spaces.Box, spaces.Box]:
+    act = spaces.Box(-1.0, 1.0, shape=(cfg.action_dim,), dtype=np.float32)
+    h = OBS_HIGH[cfg.observation_mode].astype(np.float32)
+    obs = spaces.Box(-h, h, dtype=np.float32)
+    return obs, act
+
+
+def _check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
+    a = np.asarray(actions, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"action has shape {a.shape}, expected {shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action contains non-finite values: {a.tolist()}")
+    return a
+
+
+class SWMEnv(gym.Env):
+    """Hold the spinning shaft of the spherical wheel motor at a target inclination.
+
+    ## Description
+    The SWM of Son & Lee (IMECE2007-42347): a ball rotor with 8 PM pole pairs spinning inside
+    10 EM pole pairs. The env runs the paper's switching spin law itself (level ``spin_level``
+    at ``switch_interval``; 187.5 rpm by default) and the agent controls the inclination
+    (XYZ Euler angles alpha, beta of the rotor) against unknown external torques. Physics:
+    quaternion rigid body, torque model K(R) u, RK4 substeps per 1 ms control period
+    (docs/model.md). ``SWMTrack-v0`` is the same motor with a moving (sinusoidal) target.
+
+    ## Action Space
+    ``action_mode="torque"`` (default): Box(-1, 1, (2,)): desired inclination torque about
+    stator X and Y, T_d = torque_scale * [a0, a1, 0] N m (torque_scale = 2 N m); mapped to
+    currents by the minimum-norm inverse torque model (eq. 12b, damped) at the rotor's
+    orientation, added to the switching currents and clipped to +-u_sat (eq. 10).
+    ``action_mode="current"``: Box(-1, 1, (5,)): the inclination terms u_ab,j = 2 a_j of eq. 10
+    for the independent EM pairs 1-5; pairs 6-10 get the push-pull opposite; currents
+    u_j = clip(u_gamma_j (1 + u_ab,j), +-u_sat). Zero action = pure spin currents in both modes.
+    Out-of-range actions are clipped (count in ``info["action_clipped"]``); a non-finite action
+    or one of the wrong shape raises ValueError.
+
+    ## Observation Space
+    ``observation_mode="full"`` (default), Box float32 (11,):
+
+    | i | name | unit | bound |
+    |---|---|---|---|
+    | 0, 1 | alpha, beta | rad | +-pi, +-pi/2 |
+    | 2, 3 | alpha_dot, beta_dot | rad/s | +-100 (clipped) |
+    | 4 | spin rate gamma_dot | rad/s | +-1000 |
+    | 5, 6 | sin gamma, cos gamma | - | +-1 |
+    | 7, 8 | target alpha_d, beta_d | rad | +-pi/2 |
+    | 9, 10 | alpha - alpha_d, beta - beta_d | rad | +-2 pi |
+
+    ``observation_mode="orientation"``, Box float32 (8,): measured angles only (the paper's
+    Hall-sensor assembly), each with Gaussian noise of ``sensor_noise_deg`` (0.01 deg):
+    alpha_m, beta_m, sin gamma_m, cos gamma_m, alpha_d, beta_d, alpha_m - alpha_d,
+    beta_m - beta_d. The current driver of the torque mode uses the rotor's orientation.
+
+    ## Rewards
+    r = 1/(1 + (e/0.5 deg)^2) - 0.05 mean(a^2), e the inclination error (norm of the alpha, beta
+    errors); in [-0.05, 1]. A terminating step gives -1. Terms: ``info["reward_tracking"]``,
+    ``info["reward_effort"]``.
+
+    ## Starting State
+    Spinning at the commanded rate at zero tilt (a cached spun-up state of the switching
+    controller, docs/envs.md), tilted by a uniform random +-``init_tilt_deg`` (0.2 deg) about X
+    and Y. Target alpha_d, beta_d uniform in +-``target_max_deg`` (5 deg).
+
+    ## Episode End
+    Terminated when |alpha| or |beta| exceeds ``workspace_deg`` (20 deg, the paper's workspace),
+    when the rotor loses synchronism (|spin angle - commanded angle| > pi/p = 45 deg, half an
+    electrical period), or when the state is not finite (``info["termination"]``: 0 none,
+    1 left_workspace, 2 lost_sync, 3 non_finite). Truncated after 2000 steps (2 s) by the
+    registration's ``max_episode_steps``.
+
+    ## Disturbances
+    ``disturbance`` in step (the paper's case), multistep, sinusoid, ou, impulse, mixed
+    (default) or None; bound ``disturbance_max`` = 0.05 N m, axis in the XY plane
+    (``disturbance_axes="xyz"`` for any). :meth:`set_external_torque` overrides it from outside.
+    The torque applied is ``info["privileged_external_torque"]``: privileged, for analysis only;
+    policies must not read it.
+
+    ## Arguments
+    params (SWMParams, nominal = true plant unless ``randomize``), action_mode,
+    observation_mode, spin_level (1), switch_interval (8e-3 s), horizon_steps (2000, the time
+    base of the disturbances), target_max_deg (5), target_mode ("fixed"/"moving"),
+    disturbance, disturbance_max, disturbance_axes, randomize (None; True or a dict of relative
+    ranges with keys inertia, friction, curve_scale, sensor_noise overriding the defaults
+    0.1, 0.3, 0.1, 0.5; each factor is uniform in 1 +- range per episode),
+    sensor_noise_deg, torque_scale, error_scale_deg, effort_weight, init_tilt_deg,
+    workspace_deg, control_period (None: params.timing.control_period = 1 ms; must be a multiple
+    of the 0.25 ms substep and divide switch_interval), render_mode ("rgb_array", "human" or
+    None). Episode length: ``gym.make(..., max_episode_steps=N)`` (2000); set ``horizon_steps``
+    to N too, so that the disturbances span the episode (the vector env does this itself).
+    Unknown keywords raise TypeError.
+
+    ## Version History
+    - v0: initial release.
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: must be one of {self.metadata['render_modes']}")
+        self.cfg = _config(kwargs)
+        self.render_mode = render_mode
+        self._task = SWMBatch(self.cfg, 1)
+        self.observation_space, self.action_space = _spaces(self.cfg)
+        self._trace: list[np.ndarray] = []
+        self._fig = None
+
+    @property
+    def nominal_params(self) -> SWMParams:
+        """The nominal parameters (what controllers may use; not the randomized plant)."""
+        return self.cfg.params
+
+    def set_external_torque(self, torque: np.ndarray | None) -> None:
+        """Override the disturbance with a constant stator-frame torque (3,) [N m]; None
+        restores the drawn disturbance."""
+        if torque is None:
+            self._task.external = None
+            return
+        t = np.asarray(torque, dtype=float)
+        if t.shape != (3,) or not np.all(np.isfinite(t)):
+            raise ValueError(f"external torque must be a finite (3,) array, got {t!r}")
+        self._task.external = t[None].copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is None and not hasattr(self, "_seeded"):
+            seed = int(self.np_random.integers(2**63 - 1))
+        self._seeded = True
+        self._task.reset(np.array([0]), [seed])
+        self._trace = [self._task.es[0, :2].copy()]
+        obs = self._task.observe()[0]
+        return obs, {"disturbance_kind": self._task.dist_kind[0]}
+
+    def step(self, action):
+        a = _check_actions(action, self.action_space.shape)
+        t = self._task
+        t.step(a[None])
+        n = self.cfg.obs_dim
+        f = t.fout[0]
+        v = f[n : n + 9].tolist()
+        code = int(t.iout[0, 0])
+        info = {
+            "tilt_error_deg": v[1],
+            "spin_rate": float(t.es[0, 5]),
+            "sync_lag": v[2],
+            "reward_tracking": v[3],
+            "reward_effort": v[4],
+            "action_clipped": int(t.iout[0, 1]),
+            "currents": f[n + 9 :].copy(),
+            "saturated_fraction": v[5],
+            "privileged_external_torque": f[n + 6 : n + 9].copy(),
+            "termination": TERMINATION_CODES[code],
+        }
+        if self.render_mode is not None:
+            self._trace.append(t.es[0, :2].copy())
+            self._trace = self._trace[-1000:]
+        if self.render_mode == "human":
+            self.render()
+        return f[:n].astype(np.float32), v[0], code > 0, False, info
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from swm_gym.geometry import quat_to_matrix
+        from swm_gym.render import render_frame
+
+        g = self.cfg.params.geometry
+        t = self._task
+        frame = render_frame(
+            quat_to_matrix(t.quat[0]),
+            g.stator_axes,
+            g.rotor_axes,
+            t.last_currents[0],
+            np.array(self._trace),
+            t.targets(t.k * t.dt)[0],
+        )
+        if self.render_mode == "rgb_array":
+            return frame
+        try:
+            import matplotlib.pyplot as plt
+        except ImportError:  # no display library: keep running headless
+            return None
+        if self._fig is None:
+            self._fig = plt.figure("SWM")
+            self._im = self._fig.add_subplot(111).imshow(frame)
+            self._fig.axes[0].axis("off")
+        else:
+            self._im.set_data(frame)
+        plt.pause(0.001)
+        return None
+
+    def close(self):
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None
+
+
+class SWMVectorEnv(VectorEnv):
+    """Native batched SWM-v0: N motors in one kernel call (same task as :class:`SWMEnv`).
+
+    Autoreset mode NEXT_STEP: the step after an episode ends resets that env and returns its
+    first observation with reward 0. Sub-env i reset with ``seed=s`` equals
+    ``SWMEnv.reset(seed=s + i)``. With SB3, wrap it with an adapter that exposes SB3's
+    VecEnv API (docs/envs.md) or use ``make_vec_env(lambda: gym.make("SWM-v0"), n_envs)``.
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        max_episode_steps: int = 2000,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ):
+        if render_mode is not None:
+            raise ValueError("render_mode: the vector env does not render; use SWMEnv")
+        if not (isinstance(num_envs, int) and num_envs >= 1):
+            raise ValueError(f"num_envs: must be a positive int, got {num_envs!r}")
+        kwargs.setdefault("horizon_steps", int(max_episode_steps))
+        self.cfg = _config(kwargs)
+        self.num_envs = num_envs
+        self.max_episode_steps = int(max_episode_steps)
+        self.render_mode = None
+        self._task = SWMBatch(self.cfg, num_envs)
+        self.single_observation_space, self.single_action_space = _spaces(self.cfg)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)
+
+    @property
+    def nominal_params(self) -> SWMParams:
+        return self.cfg.params
+
+    def set_external_torque(self, torque: np.ndarray | None) -> None:
+        """Override the disturbances with torques (N, 3) [N m]; None restores them."""
+        if torque is None:
+            self._task.external = None
+            return
+        t = np.asarray(torque, dtype=float)
+        if t.shape != (self.num_envs, 3) or not np.all(np.isfinite(t)):
+            raise ValueError(f"external torque must be a finite ({self.num_envs}, 3) array")
+        self._task.external = t.copy()
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        if seed is None:
+            seeds: list[int | None] = [None] * self.num_envs
+            if not hasattr(self, "_seeded"):
+                base = np.random.SeedSequence().entropy % (2**62)
+                seeds = [int(base) + i for i in range(self.num_envs)]
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            if len(seed) != self.num_envs:
+                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
+            seeds = list(seed)
+        self._seeded = True
+        self._task.reset(np.arange(self.num_envs), seeds)
+        self._autoreset[:] = False
+        self._elapsed[:] = 0
+        return self._task.observe(), {}
+
+    def step(self, actions):
+        a = _check_actions(actions, (self.num_envs, self.single_action_space.shape[0]))
+        done_idx = np.flatnonzero(self._autoreset)
+        if len(done_idx):
+            self._task.reset(done_idx, [None] * len(done_idx))
+            self._elapsed[done_idx] = 0
+        active = ~self._autoreset
+        t = self._task
+        t.step(a, active=active)
+        n = self.cfg.obs_dim
+        obs = t.fout[:, :n].astype(np.float32)
+        reward = t.fout[:, n].copy()
+        terminated = t.iout[:, 0] > 0
+        info = t.info()
+        self._elapsed[active] += 1
+        truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
+        reward = np.where(active, reward, 0.0)
+        terminated = terminated & active
+        truncated = truncated & active
+        self._autoreset = terminated | truncated
+        return obs, reward, terminated, truncated, info
+
+
+def nominal_params(env: gym.Env | VectorEnv) -> SWMParams:
+    """Nominal parameters of an SWM env (wrappers allowed): the model controllers may use."""
+    return env.unwrapped.nominal_params if hasattr(env, "unwrapped") else env.nominal_params

@@ -1,0 +1,371 @@
+"""Compiled (numba) hot path: the same physics as swm_gym.torque / swm_gym.dynamics, fused.
+
+``rk4_period`` advances B rotors over one control period (RK4 substeps, ZOH currents), and
+``inclination_currents`` is the batched minimum-norm inverse torque model with clipping
+(torque.inverse_torque(method="clip")). The numpy functions stay the reference: every formula
+here is a transcription of theirs, except that g(c) is read from a cubic-spline table in
+s = sqrt(1 - |c|) (2048 cells; g is smooth and even in s, so the table is accurate to ~1e-9
+of the peak and costs a few ns instead of an arccos and one exp per curve term).
+tests/test_kernel.py checks the kernels against the numpy reference. Per-rotor parameters
+(inertia, friction, curve scale) are arrays, so a vector env with domain randomization runs
+in one call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+__all__ = [
+    "KernelParams",
+    "euler_state",
+    "g_table",
+    "inclination_currents",
+    "kernel_params",
+    "rk4_period",
+]
+
+
+TABLE_CELLS = 2048
+
+
+class KernelParams:
+    """Arrays the kernels need, built once from SWMParams (see :func:`kernel_params`).
+
+    ``table`` (TABLE_CELLS, 4) holds the cubic coefficients of g on cells of s = sqrt(1 - |c|).
+    """
+
+    __slots__ = ("rotor_axes", "stator_axes", "table")
+
+    def __init__(self, stator_axes, rotor_axes, table):
+        self.stator_axes = stator_axes
+        self.rotor_axes = rotor_axes
+        self.table = table
+
+
+def g_table(curve, cells: int = TABLE_CELLS) -> np.ndarray:
+    """Cubic-spline coefficients (cells, 4) of g(c) in s = sqrt(1 - |c|) on [0, 1]: on cell i,
+    g = t0 + t1 x + t2 x^2 + t3 x^3 with x = s*cells - i. Clamped slope 0 at s = 0 (g is even
+    in s there)."""
+    from scipy.interpolate import CubicSpline
+
+    s = np.linspace(0.0, 1.0, cells + 1)
+    spl = CubicSpline(s, curve.g(1.0 - s * s), bc_type=((1, 0.0), "not-a-knot"))
+    h = 1.0 / cells
+    c = spl.c  # (4, cells), highest power first, in (s - s_i)
+    return np.ascontiguousarray(np.stack([c[3], c[2] * h, c[1] * h**2, c[0] * h**3], axis=1))
+
+
+def kernel_params(params) -> KernelParams:
+    """Contiguous float64 arrays of the geometry and the tabulated curve (unit curve scale:
+    the scale is a per-rotor argument of the kernels)."""
+    g = params.geometry
+    return KernelParams(
+        np.ascontiguousarray(g.stator_axes),
+        np.ascontiguousarray(g.rotor_axes),
+        g_table(params.curve),
+    )
+
+
+@njit(cache=True, inline="always")
+def _g(c, table):
+    # TorqueCurve.g from the table
+    n = table.shape[0]
+    x = math.sqrt(max(1.0 - abs(c), 0.0)) * n
+    i = min(int(x), n - 1)
+    x -= i
+    return table[i, 0] + x * (table[i, 1] + x * (table[i, 2] + x * table[i, 3]))
+
+
+@njit(cache=True, inline="always")
+def _rot(q, R):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    xx, yy, zz = x * x, y * y, z * z
+    xy, xz, yz = x * y, x * z, y * z
+    wx, wy, wz = w * x, w * y, w * z
+    R[0, 0] = 1 - 2 * (yy + zz)
+    R[0, 1] = 2 * (xy - wz)
+    R[0, 2] = 2 * (xz + wy)
+    R[1, 0] = 2 * (xy + wz)
+    R[1, 1] = 1 - 2 * (xx + zz)
+    R[1, 2] = 2 * (yz - wx)
+    R[2, 0] = 2 * (xz - wy)
+    R[2, 1] = 2 * (yz + wx)
+    R[2, 2] = 1 - 2 * (xx + yy)
+
+
+@njit(cache=True, inline="always")
+def _torque_matrix(R, S, X, table, scale, r, K):
+    # torque.torque_matrix for one rotor: K (3, m_s)
+    m_r = X.shape[0]
+    m_s = S.shape[0]
+    for k in range(m_r):
+        for i in range(3):
+            r[k, i] = R[i, 0] * X[k, 0] + R[i, 1] * X[k, 1] + R[i, 2] * X[k, 2]
+    for j in range(m_s):
+        v0 = 0.0
+        v1 = 0.0
+        v2 = 0.0
+        for k in range(m_r):
+            c = S[j, 0] * r[k, 0] + S[j, 1] * r[k, 1] + S[j, 2] * r[k, 2]
+            gk = scale * _g(c, table)
+            v0 += gk * r[k, 0]
+            v1 += gk * r[k, 1]
+            v2 += gk * r[k, 2]
+        K[0, j] = -(S[j, 1] * v2 - S[j, 2] * v1)
+        K[1, j] = -(S[j, 2] * v0 - S[j, 0] * v2)
+        K[2, j] = -(S[j, 0] * v1 - S[j, 1] * v0)
+
+
+@njit(cache=True, inline="always")
+def _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, dq, dw):
+    _rot(q, R)
+    _torque_matrix(R, S, X, table, scale, r, K)
+    T0 = T_ext[0]
+    T1 = T_ext[1]
+    T2 = T_ext[2]
+    for j in range(u.shape[0]):
+        T0 += K[0, j] * u[j]
+        T1 += K[1, j] * u[j]
+        T2 += K[2, j] * u[j]
+    # tau = R^T T
+    t0 = R[0, 0] * T0 + R[1, 0] * T1 + R[2, 0] * T2
+    t1 = R[0, 1] * T0 + R[1, 1] * T1 + R[2, 1] * T2
+    t2 = R[0, 2] * T0 + R[1, 2] * T1 + R[2, 2] * T2
+    I0, I1, I2 = inertia[0], inertia[1], inertia[2]
+    w0, w1, w2 = om[0], om[1], om[2]
+    L0, L1, L2 = I0 * w0, I1 * w1, I2 * w2
+    dw[0] = (t0 - (w1 * L2 - w2 * L1) - friction * w0) / I0
+    dw[1] = (t1 - (w2 * L0 - w0 * L2) - friction * w1) / I1
+    dw[2] = (t2 - (w0 * L1 - w1 * L0) - friction * w2) / I2
+    a, b, c, d = q[0], q[1], q[2], q[3]
+    # 1/2 q * [0, w]
+    dq[0] = 0.5 * (-b * w0 - c * w1 - d * w2)
+    dq[1] = 0.5 * (a * w0 + c * w2 - d * w1)
+    dq[2] = 0.5 * (a * w1 - b * w2 + d * w0)
+    dq[3] = 0.5 * (a * w2 + b * w1 - c * w0)
+
+
+@njit(cache=True)
+def _rk4_one(q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R, r, K, buf):
+    k1q, k2q, k3q, k4q = buf[0, :4], buf[1, :4], buf[2, :4], buf[3, :4]
+    k1w, k2w, k3w, k4w = buf[0, 4:7], buf[1, 4:7], buf[2, 4:7], buf[3, 4:7]
+    qt, wt = buf[4, :4], buf[4, 4:7]
+    for _ in range(n_sub):
+        _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k1q, k1w)
+        for i in range(4):
+            qt[i] = q[i] + 0.5 * h * k1q[i]
+        for i in range(3):
+            wt[i] = om[i] + 0.5 * h * k1w[i]
+        _deriv(qt, wt, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k2q, k2w)
+        for i in range(4):
+            qt[i] = q[i] + 0.5 * h * k2q[i]
+        for i in range(3):
+            wt[i] = om[i] + 0.5 * h * k2w[i]
+        _deriv(qt, wt, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k3q, k3w)
+        for i in range(4):
+            qt[i] = q[i] + h * k3q[i]
+        for i in range(3):
+            wt[i] = om[i] + h * k3w[i]
+        _deriv(qt, wt, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k4q, k4w)
+        n = 0.0
+        for i in range(4):
+            q[i] = q[i] + (h / 6) * (k1q[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i])
+            n += q[i] * q[i]
+        n = math.sqrt(n)
+        for i in range(4):
+            q[i] = q[i] / n
+        for i in range(3):
+            om[i] = om[i] + (h / 6) * (k1w[i] + 2 * k2w[i] + 2 * k3w[i] + k4w[i])
+
+
+@njit(cache=True)
+def _rk4_serial(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+    B = quat.shape[0]
+    h = dt / n_sub
+    R = np.empty((3, 3))
+    r = np.empty((X.shape[0], 3))
+    K = np.empty((3, S.shape[0]))
+    buf = np.empty((5, 7))
+    for b in range(B):
+        _rk4_one(
+            quat[b],
+            omega[b],
+            u[b],
+            T_ext[b],
+            inertia[b],
+            friction[b],
+            S,
+            X,
+            table,
+            scale[b],
+            n_sub,
+            h,
+            R,
+            r,
+            K,
+            buf,
+        )
+
+
+@njit(cache=True, parallel=True)
+def _rk4_parallel(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+    B = quat.shape[0]
+    h = dt / n_sub
+    for b in prange(B):
+        R = np.empty((3, 3))
+        r = np.empty((X.shape[0], 3))
+        K = np.empty((3, S.shape[0]))
+        buf = np.empty((5, 7))
+        _rk4_one(
+            quat[b],
+            omega[b],
+            u[b],
+            T_ext[b],
+            inertia[b],
+            friction[b],
+            S,
+            X,
+            table,
+            scale[b],
+            n_sub,
+            h,
+            R,
+            r,
+            K,
+            buf,
+        )
+
+
+def rk4_period(
+    quat: np.ndarray,
+    omega: np.ndarray,
+    u: np.ndarray,
+    T_ext: np.ndarray,
+    inertia: np.ndarray,
+    friction: np.ndarray,
+    curve_scale: np.ndarray,
+    kp: KernelParams,
+    n_sub: int,
+    dt: float,
+    parallel: bool | None = None,
+) -> None:
+    """In place: advance quat (B, 4) and omega (B, 3) by one control period ``dt``.
+
+    Same integrator as dynamics.rk4_step. inertia (B, 3) = (I_t, I_t, I_a) per rotor,
+    friction (B,), curve_scale (B,) multiplies the curve. ``parallel`` (default: B >= 64)
+    spreads rotors over threads.
+    """
+    if parallel is None:
+        parallel = quat.shape[0] >= 64
+    fn = _rk4_parallel if parallel else _rk4_serial
+    fn(
+        quat,
+        omega,
+        u,
+        T_ext,
+        inertia,
+        friction,
+        curve_scale,
+        kp.stator_axes,
+        kp.rotor_axes,
+        kp.table,
+        int(n_sub),
+        float(dt),
+    )
+
+
+@njit(cache=True)
+def _incl_currents(quat, T_d, u_spin, u_sat, S, X, table, sigma_min, damping, out, K_out):
+    B = quat.shape[0]
+    m_s = S.shape[0]
+    R = np.empty((3, 3))
+    r = np.empty((X.shape[0], 3))
+    K = np.empty((3, m_s))
+    A = np.empty((3, 3))
+    for b in range(B):
+        _rot(quat[b], R)
+        _torque_matrix(R, S, X, table, 1.0, r, K)
+        K_out[b] = K
+        for i in range(3):
+            for k in range(3):
+                s = 0.0
+                for j in range(m_s):
+                    s += K[i, j] * K[k, j]
+                A[i, k] = s
+        smin = math.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0))
+        ratio = min(max(smin / sigma_min, 0.0), 1.0)
+        lam2 = damping * damping * (1.0 - ratio * ratio)
+        for i in range(3):
+            A[i, i] += lam2
+        y = np.linalg.solve(A, T_d[b])
+        for j in range(m_s):
+            du = K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
+            v = u_spin[b, j] + du
+            out[b, j] = min(max(v, -u_sat), u_sat)
+
+
+def inclination_currents(
+    quat: np.ndarray,
+    T_d: np.ndarray,
+    u_spin: np.ndarray,
+    u_sat: float,
+    kp: KernelParams,
+    sigma_min: float = 1e-3,
+    damping: float = 1e-3,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Total coil currents clip(u_spin + du, -u_sat, u_sat) where du is the minimum-norm
+    (damped) inverse torque model of T_d (B, 3) at orientation quat (B, 4) (eq. 10, 12b).
+
+    Returns (currents (B, m_s), K (B, 3, m_s)). Equals torque.inverse_torque(K, T_d,
+    -u_sat - u_spin, u_sat - u_spin, method="clip").u + u_spin.
+    """
+    B = quat.shape[0]
+    out = np.empty((B, kp.stator_axes.shape[0]))
+    K = np.empty((B, 3, kp.stator_axes.shape[0]))
+    _incl_currents(
+        np.ascontiguousarray(quat),
+        np.ascontiguousarray(T_d, dtype=float),
+        np.ascontiguousarray(u_spin, dtype=float),
+        float(u_sat),
+        kp.stator_axes,
+        kp.rotor_axes,
+        kp.table,
+        sigma_min,
+        damping,
+        out,
+        K,
+    )
+    return out, K
+
+
+@njit(cache=True)
+def _euler_state(quat, omega, out):
+    R = np.empty((3, 3))
+    for b in range(quat.shape[0]):
+        _rot(quat[b], R)
+        sb = min(max(R[0, 2], -1.0), 1.0)
+        beta = math.asin(sb)
+        alpha = math.atan2(-R[1, 2], R[2, 2])
+        gamma = math.atan2(-R[0, 1], R[0, 0])
+        cb, cg, sg = math.cos(beta), math.cos(gamma), math.sin(gamma)
+        wx, wy, wz = omega[b, 0], omega[b, 1], omega[b, 2]
+        # invert omega = J(q) q_dot (lagrangian.body_rate_jacobian)
+        a_dot = (cg * wx - sg * wy) / cb
+        b_dot = sg * wx + cg * wy
+        out[b, 0] = alpha
+        out[b, 1] = beta
+        out[b, 2] = gamma
+        out[b, 3] = a_dot
+        out[b, 4] = b_dot
+        out[b, 5] = wz - sb * a_dot
+
+
+def euler_state(quat: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    """(alpha, beta, gamma, alpha_dot, beta_dot, gamma_dot) (B, 6) of quat (B, 4) and body
+    rates omega (B, 3): geometry.quat_to_euler_xyz and dynamics.euler_rates, fused."""
+    out = np.empty((quat.shape[0], 6))
+    _euler_state(quat, omega, out)
+    return out

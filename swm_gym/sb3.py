@@ -1,0 +1,97 @@
+"""Stable-Baselines3 adapter for the native batched env (needs the ``train`` extra).
+
+SB3 expects its own ``VecEnv`` API (same-step autoreset, ``terminal_observation`` in the
+info of a finished env, ``TimeLimit.truncated``). :class:`SWMSB3VecEnv` runs N motors on the
+batched task of :class:`swm_gym.envs.SWMVectorEnv` and provides exactly that, so PPO steps
+N envs with one kernel call instead of N Python envs. Wrap it in SB3's ``VecMonitor`` for
+episode statistics. Alternative without the adapter:
+``make_vec_env(lambda: gymnasium.make("SWM-v0"), n_envs=N)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from swm_gym.envs import SWMVectorEnv
+
+__all__ = ["SWMSB3VecEnv"]
+
+
+class SWMSB3VecEnv(VecEnv):
+    """N SWM motors as an SB3 VecEnv (same-step autoreset; truncation at max_episode_steps).
+
+    Sub-env i seeded by ``seed(s)`` + reset behaves as ``gym.make("SWM-v0").reset(seed=s+i)``
+    followed by steps, with ``reset()`` called as soon as an episode ends.
+    """
+
+    def __init__(self, num_envs: int, max_episode_steps: int = 2000, **env_kwargs: Any):
+        self.venv = SWMVectorEnv(
+            num_envs=num_envs, max_episode_steps=max_episode_steps, **env_kwargs
+        )
+        super().__init__(
+            num_envs, self.venv.single_observation_space, self.venv.single_action_space
+        )
+        self._actions: np.ndarray | None = None
+        self._elapsed = np.zeros(num_envs, dtype=np.int64)
+        self.max_episode_steps = max_episode_steps
+
+    def reset(self) -> np.ndarray:
+        if all(s is None for s in self._seeds):
+            obs, _ = self.venv.reset()
+        else:
+            obs, _ = self.venv.reset(seed=list(self._seeds))
+        self._reset_seeds()
+        self._elapsed[:] = 0
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+
+    def step_wait(self):
+        task = self.venv._task
+        a = self._actions
+        if not np.isfinite(a).all():
+            raise ValueError("actions contain non-finite values")
+        task.step(a)
+        n = task.cfg.obs_dim
+        obs = task.fout[:, :n].astype(np.float32)
+        rewards = task.fout[:, n].astype(np.float32)
+        terminated = task.iout[:, 0] > 0
+        self._elapsed += 1
+        truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
+        dones = terminated | truncated
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        done_idx = np.flatnonzero(dones)
+        if len(done_idx):
+            for i in done_idx:
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i])
+            task.reset(done_idx, [None] * len(done_idx))
+            obs[done_idx] = task.observe()[done_idx]
+            self._elapsed[done_idx] = 0
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        return None
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        return [getattr(self.venv, attr_name)] * len(self._idx(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        raise AttributeError("SWMSB3VecEnv: set the option when creating the env")
+
+    def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
+        return [getattr(self.venv, method_name)(*args, **kwargs) for _ in self._idx(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        return [False] * len(self._idx(indices))
+
+    def _idx(self, indices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)

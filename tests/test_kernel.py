@@ -1,0 +1,117 @@
+"""The compiled hot path agrees with the numpy reference core."""
+
+import numpy as np
+import pytest
+
+from swm_gym import switching
+from swm_gym.dynamics import RotorState, euler_rates, rk4_step
+from swm_gym.geometry import quat_from_euler_xyz, quat_to_euler_xyz, quat_to_matrix
+from swm_gym.kernel import euler_state, g_table, inclination_currents, kernel_params, rk4_period
+from swm_gym.torque import inverse_torque, torque_matrix
+from swm_gym.torque_curve import calibrated_curve, load_curve
+
+
+def _table_eval(tb, c):
+    n = tb.shape[0]
+    x = np.sqrt(np.maximum(1 - np.abs(c), 0)) * n
+    i = np.minimum(x.astype(int), n - 1)
+    x = x - i
+    return tb[i, 0] + x * (tb[i, 1] + x * (tb[i, 2] + x * tb[i, 3]))
+
+
+@pytest.mark.parametrize(
+    "curve", [calibrated_curve(), load_curve("air_core"), load_curve("iron_core")]
+)
+def test_g_table_matches_curve(curve):
+    c = np.linspace(-1, 1, 400001)
+    g = curve.g(c)
+    assert np.max(np.abs(_table_eval(g_table(curve), c) - g)) <= 1e-8 * np.max(np.abs(g))
+
+
+def _random(rng, B):
+    q = quat_from_euler_xyz(rng.uniform([-0.3, -0.3, -np.pi], [0.3, 0.3, np.pi], (B, 3)))
+    w = rng.uniform(-20, 20, (B, 3))
+    return q, w, rng.uniform(-1, 1, (B, 10)), rng.uniform(-0.05, 0.05, (B, 3))
+
+
+def test_rk4_period_matches_numpy_reference(params, rng):
+    B = 16
+    q, w, u, T = _random(rng, B)
+    kp = kernel_params(params)
+    qk, wk = q.copy(), w.copy()
+    st = RotorState(q, w)
+    I = np.tile(params.rotor.inertia, (B, 1))
+    fr = np.full(B, params.rotor.friction)
+    for _ in range(50):
+        st = rk4_step(st, u, T, params, 4)
+        rk4_period(qk, wk, u, T, I, fr, np.ones(B), kp, 4, params.timing.control_period)
+    assert np.max(np.abs(qk - st.quat)) < 1e-9
+    assert np.max(np.abs(wk - st.omega_body)) < 1e-7  # rad/s, |w| ~ 20
+
+
+def test_rk4_period_serial_equals_parallel_and_per_rotor_params(params, rng):
+    B = 80
+    q, w, u, T = _random(rng, B)
+    kp = kernel_params(params)
+    I = np.tile(params.rotor.inertia, (B, 1)) * rng.uniform(0.9, 1.1, (B, 1))
+    fr = rng.uniform(0.01, 0.03, B)
+    sc = rng.uniform(0.9, 1.1, B)
+    a = (q.copy(), w.copy())
+    b = (q.copy(), w.copy())
+    rk4_period(*a, u, T, I, fr, sc, kp, 4, 1e-3, parallel=False)
+    rk4_period(*b, u, T, I, fr, sc, kp, 4, 1e-3, parallel=True)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    # rotor 3 with its own parameters equals a one-rotor call
+    c = (q[3:4].copy(), w[3:4].copy())
+    rk4_period(*c, u[3:4], T[3:4], I[3:4], fr[3:4], sc[3:4], kp, 4, 1e-3)
+    assert np.array_equal(c[0][0], a[0][3])
+
+
+def test_inclination_currents_match_inverse_torque(params, rng):
+    B = 32
+    q, _, _, _ = _random(rng, B)
+    T_d = np.c_[rng.uniform(-2, 2, (B, 2)), np.zeros(B)]
+    u_spin = rng.choice([-1.0, 1.0], (B, 10))
+    cur, K = inclination_currents(q, T_d, u_spin, 1.0, kernel_params(params))
+    g = params.geometry
+    K_ref = torque_matrix(quat_to_matrix(q), g.stator_axes, g.rotor_axes, params.curve)
+    ref = inverse_torque(K_ref, T_d, -1 - u_spin, 1 - u_spin, method="clip")
+    assert np.max(np.abs(K - K_ref)) < 1e-10
+    assert np.max(np.abs(cur - (ref.u + u_spin))) < 1e-9
+
+
+def test_euler_state_matches_reference(rng):
+    q, w, _, _ = _random(rng, 50)
+    es = euler_state(q, w)
+    a, r = euler_rates(RotorState(q, w))
+    assert np.allclose(es[:, :3], quat_to_euler_xyz(q), atol=1e-12)
+    assert np.allclose(es[:, 3:], r, atol=1e-10)
+    assert np.allclose(a, es[:, :3], atol=1e-12)
+
+
+def test_env_currents_follow_switching_and_inverse_model():
+    import gymnasium as gym
+
+    import swm_gym  # noqa: F401
+
+    env = gym.make("SWM-v0", disturbance=None)
+    env.reset(seed=0)
+    task = env.unwrapped._task
+    p = env.unwrapped.nominal_params
+    rows = switching.switching_rows(p.geometry)
+    seen = []
+    for k in range(80):
+        q_before = task.quat.copy()
+        a = np.array([0.3 * np.sin(k / 7), -0.2])
+        info = env.step(a)[4]
+        row = (task.row0[0] + (k // task.sps)) % 10
+        seen.append(row)
+        g = p.geometry
+        K = torque_matrix(quat_to_matrix(q_before), g.stator_axes, g.rotor_axes, p.curve)
+        T_d = np.array([[2.0 * a[0], 2.0 * a[1], 0.0]])
+        ref = inverse_torque(K, T_d, -1 - rows[row][None], 1 - rows[row][None], method="clip")
+        assert np.max(np.abs(info["currents"] - (ref.u[0] + rows[row]))) < 1e-9
+    # one row per 8 ms switching interval, advancing by one (level 1)
+    steps = np.diff(seen) % 10
+    assert set(steps.tolist()) == {0, 1}
+    assert (np.flatnonzero(steps) + 1).tolist() == list(range(8, 80, 8))
