@@ -1,8 +1,8 @@
 """Compiled (numba) hot path: the same physics as swm_gym.torque / swm_gym.dynamics, fused.
 
-``rk4_period`` advances B rotors over one control period (RK4 substeps, ZOH currents), and
-``inclination_currents`` is the batched minimum-norm inverse torque model with clipping
-(torque.inverse_torque(method="clip")). The numpy functions stay the reference: every formula
+``rk4_period`` advances B rotors over one control period (RK4 substeps, ZOH currents);
+``euler_state`` gives the XYZ angles and their rates (the fused task step, with the inverse
+torque model, is in swm_gym.task_kernel). The numpy functions stay the reference: every formula
 here is a transcription of theirs, except that g(c) is read from a cubic-spline table in
 s = sqrt(1 - |c|) (2048 cells; g is smooth and even in s, so the table is accurate to ~1e-9
 of the peak and costs a few ns instead of an arccos and one exp per curve term).
@@ -22,7 +22,6 @@ __all__ = [
     "KernelParams",
     "euler_state",
     "g_table",
-    "inclination_currents",
     "kernel_params",
     "rk4_period",
 ]
@@ -181,62 +180,39 @@ def _rk4_one(q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R
             om[i] = om[i] + (h / 6) * (k1w[i] + 2 * k2w[i] + 2 * k3w[i] + k4w[i])
 
 
-@njit(cache=True)
-def _rk4_serial(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+def _rk4_driver(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+    # compiled twice below: serially, and with threads over chunks of rotors (prange)
     B = quat.shape[0]
     h = dt / n_sub
-    R = np.empty((3, 3))
-    r = np.empty((X.shape[0], 3))
-    K = np.empty((3, S.shape[0]))
-    buf = np.empty((5, 7))
-    for b in range(B):
-        _rk4_one(
-            quat[b],
-            omega[b],
-            u[b],
-            T_ext[b],
-            inertia[b],
-            friction[b],
-            S,
-            X,
-            table,
-            scale[b],
-            n_sub,
-            h,
-            R,
-            r,
-            K,
-            buf,
-        )
-
-
-@njit(cache=True, parallel=True)
-def _rk4_parallel(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
-    B = quat.shape[0]
-    h = dt / n_sub
-    for b in prange(B):
+    n_chunks = min(B, 64)
+    for c in prange(n_chunks):
         R = np.empty((3, 3))
         r = np.empty((X.shape[0], 3))
         K = np.empty((3, S.shape[0]))
         buf = np.empty((5, 7))
-        _rk4_one(
-            quat[b],
-            omega[b],
-            u[b],
-            T_ext[b],
-            inertia[b],
-            friction[b],
-            S,
-            X,
-            table,
-            scale[b],
-            n_sub,
-            h,
-            R,
-            r,
-            K,
-            buf,
-        )
+        for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
+            _rk4_one(
+                quat[b],
+                omega[b],
+                u[b],
+                T_ext[b],
+                inertia[b],
+                friction[b],
+                S,
+                X,
+                table,
+                scale[b],
+                n_sub,
+                h,
+                R,
+                r,
+                K,
+                buf,
+            )
+
+
+_rk4_serial = njit(cache=True)(_rk4_driver)
+_rk4_parallel = njit(cache=True, parallel=True)(_rk4_driver)
 
 
 def rk4_period(
@@ -277,90 +253,29 @@ def rk4_period(
     )
 
 
-@njit(cache=True)
-def _incl_currents(quat, T_d, u_spin, u_sat, S, X, table, sigma_min, damping, out, K_out):
-    B = quat.shape[0]
-    m_s = S.shape[0]
-    R = np.empty((3, 3))
-    r = np.empty((X.shape[0], 3))
-    K = np.empty((3, m_s))
-    A = np.empty((3, 3))
-    for b in range(B):
-        _rot(quat[b], R)
-        _torque_matrix(R, S, X, table, 1.0, r, K)
-        K_out[b] = K
-        for i in range(3):
-            for k in range(3):
-                s = 0.0
-                for j in range(m_s):
-                    s += K[i, j] * K[k, j]
-                A[i, k] = s
-        smin = math.sqrt(max(np.linalg.eigvalsh(A)[0], 0.0))
-        ratio = min(max(smin / sigma_min, 0.0), 1.0)
-        lam2 = damping * damping * (1.0 - ratio * ratio)
-        for i in range(3):
-            A[i, i] += lam2
-        y = np.linalg.solve(A, T_d[b])
-        for j in range(m_s):
-            du = K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
-            v = u_spin[b, j] + du
-            out[b, j] = min(max(v, -u_sat), u_sat)
-
-
-def inclination_currents(
-    quat: np.ndarray,
-    T_d: np.ndarray,
-    u_spin: np.ndarray,
-    u_sat: float,
-    kp: KernelParams,
-    sigma_min: float = 1e-3,
-    damping: float = 1e-3,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Total coil currents clip(u_spin + du, -u_sat, u_sat) where du is the minimum-norm
-    (damped) inverse torque model of T_d (B, 3) at orientation quat (B, 4) (eq. 10, 12b).
-
-    Returns (currents (B, m_s), K (B, 3, m_s)). Equals torque.inverse_torque(K, T_d,
-    -u_sat - u_spin, u_sat - u_spin, method="clip").u + u_spin.
-    """
-    B = quat.shape[0]
-    out = np.empty((B, kp.stator_axes.shape[0]))
-    K = np.empty((B, 3, kp.stator_axes.shape[0]))
-    _incl_currents(
-        np.ascontiguousarray(quat),
-        np.ascontiguousarray(T_d, dtype=float),
-        np.ascontiguousarray(u_spin, dtype=float),
-        float(u_sat),
-        kp.stator_axes,
-        kp.rotor_axes,
-        kp.table,
-        sigma_min,
-        damping,
-        out,
-        K,
-    )
-    return out, K
+@njit(cache=True, inline="always")
+def _euler6(q, om, R, out):
+    # geometry.matrix_to_euler_xyz and the inverse of lagrangian.body_rate_jacobian
+    _rot(q, R)
+    sb = min(max(R[0, 2], -1.0), 1.0)
+    beta = math.asin(sb)
+    alpha = math.atan2(-R[1, 2], R[2, 2])
+    gamma = math.atan2(-R[0, 1], R[0, 0])
+    cb, cg, sg = math.cos(beta), math.cos(gamma), math.sin(gamma)
+    a_dot = (cg * om[0] - sg * om[1]) / cb
+    out[0] = alpha
+    out[1] = beta
+    out[2] = gamma
+    out[3] = a_dot
+    out[4] = sg * om[0] + cg * om[1]
+    out[5] = om[2] - sb * a_dot
 
 
 @njit(cache=True)
 def _euler_state(quat, omega, out):
     R = np.empty((3, 3))
     for b in range(quat.shape[0]):
-        _rot(quat[b], R)
-        sb = min(max(R[0, 2], -1.0), 1.0)
-        beta = math.asin(sb)
-        alpha = math.atan2(-R[1, 2], R[2, 2])
-        gamma = math.atan2(-R[0, 1], R[0, 0])
-        cb, cg, sg = math.cos(beta), math.cos(gamma), math.sin(gamma)
-        wx, wy, wz = omega[b, 0], omega[b, 1], omega[b, 2]
-        # invert omega = J(q) q_dot (lagrangian.body_rate_jacobian)
-        a_dot = (cg * wx - sg * wy) / cb
-        b_dot = sg * wx + cg * wy
-        out[b, 0] = alpha
-        out[b, 1] = beta
-        out[b, 2] = gamma
-        out[b, 3] = a_dot
-        out[b, 4] = b_dot
-        out[b, 5] = wz - sb * a_dot
+        _euler6(quat[b], omega[b], R, out[b])
 
 
 def euler_state(quat: np.ndarray, omega: np.ndarray) -> np.ndarray:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from swm_gym.kernel import _rk4_one, _rot, _torque_matrix
+from swm_gym.kernel import _euler6, _rk4_one, _rot, _torque_matrix
 
 
 @njit(cache=True, inline="always")
@@ -49,23 +49,6 @@ def _solve_sym3(A, b, y):
     y[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
     y[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det
     y[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
-
-
-@njit(cache=True, inline="always")
-def _euler6(q, om, R, out):
-    _rot(q, R)
-    sb = min(max(R[0, 2], -1.0), 1.0)
-    beta = math.asin(sb)
-    alpha = math.atan2(-R[1, 2], R[2, 2])
-    gamma = math.atan2(-R[0, 1], R[0, 0])
-    cb, cg, sg = math.cos(beta), math.cos(gamma), math.sin(gamma)
-    a_dot = (cg * om[0] - sg * om[1]) / cb
-    out[0] = alpha
-    out[1] = beta
-    out[2] = gamma
-    out[3] = a_dot
-    out[4] = sg * om[0] + cg * om[1]
-    out[5] = om[2] - sb * a_dot
 
 
 @njit(cache=True, inline="always")
@@ -289,8 +272,7 @@ def _task_one(
     _observe(es[b], target, noise, full, high, fo[:nobs])
 
 
-@njit(cache=True)
-def _task_step_serial(
+def _task_step_driver(
     actions,
     active,
     icfg,
@@ -314,77 +296,7 @@ def _task_step_serial(
     fout,
     iout,
 ):
-    R, r, K, A = (
-        np.empty((3, 3)),
-        np.empty((X.shape[0], 3)),
-        np.empty((3, S.shape[0])),
-        np.empty((3, 3)),
-    )
-    buf, Td, y = np.empty((5, 7)), np.zeros(3), np.empty(3)
-    a, target, noise = np.empty(actions.shape[1]), np.empty(2), np.empty(3)
-    for b in range(quat.shape[0]):
-        _task_one(
-            b,
-            actions,
-            active,
-            icfg,
-            fcfg,
-            expand,
-            rows,
-            S,
-            X,
-            table,
-            istate,
-            quat,
-            omega,
-            gstate,
-            plant,
-            targ,
-            dist_block,
-            external,
-            noise_block,
-            high,
-            es,
-            fout,
-            iout,
-            R,
-            r,
-            K,
-            A,
-            buf,
-            Td,
-            y,
-            a,
-            target,
-            noise,
-        )
-
-
-@njit(cache=True, parallel=True)
-def _task_step_parallel(
-    actions,
-    active,
-    icfg,
-    fcfg,
-    expand,
-    rows,
-    S,
-    X,
-    table,
-    istate,
-    quat,
-    omega,
-    gstate,
-    plant,
-    targ,
-    dist_block,
-    external,
-    noise_block,
-    high,
-    es,
-    fout,
-    iout,
-):
+    # compiled twice below: serially, and with threads over chunks of envs (prange)
     B = quat.shape[0]
     n_chunks = min(B, 64)
     for c in prange(n_chunks):
@@ -432,6 +344,10 @@ def _task_step_parallel(
                 target,
                 noise,
             )
+
+
+_task_step_serial = njit(cache=True)(_task_step_driver)
+_task_step_parallel = njit(cache=True, parallel=True)(_task_step_driver)
 
 
 def task_step(*args) -> None:

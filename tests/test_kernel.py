@@ -6,7 +6,7 @@ import pytest
 from swm_gym import switching
 from swm_gym.dynamics import RotorState, euler_rates, rk4_step
 from swm_gym.geometry import quat_from_euler_xyz, quat_to_euler_xyz, quat_to_matrix
-from swm_gym.kernel import euler_state, g_table, inclination_currents, kernel_params, rk4_period
+from swm_gym.kernel import euler_state, g_table, kernel_params, rk4_period
 from swm_gym.torque import inverse_torque, torque_matrix
 from swm_gym.torque_curve import calibrated_curve, load_curve
 
@@ -65,19 +65,6 @@ def test_rk4_period_serial_equals_parallel_and_per_rotor_params(params, rng):
     c = (q[3:4].copy(), w[3:4].copy())
     rk4_period(*c, u[3:4], T[3:4], I[3:4], fr[3:4], sc[3:4], kp, 4, 1e-3)
     assert np.array_equal(c[0][0], a[0][3])
-
-
-def test_inclination_currents_match_inverse_torque(params, rng):
-    B = 32
-    q, _, _, _ = _random(rng, B)
-    T_d = np.c_[rng.uniform(-2, 2, (B, 2)), np.zeros(B)]
-    u_spin = rng.choice([-1.0, 1.0], (B, 10))
-    cur, K = inclination_currents(q, T_d, u_spin, 1.0, kernel_params(params))
-    g = params.geometry
-    K_ref = torque_matrix(quat_to_matrix(q), g.stator_axes, g.rotor_axes, params.curve)
-    ref = inverse_torque(K_ref, T_d, -1 - u_spin, 1 - u_spin, method="clip")
-    assert np.max(np.abs(K - K_ref)) < 1e-10
-    assert np.max(np.abs(cur - (ref.u + u_spin))) < 1e-9
 
 
 def test_euler_state_matches_reference(rng):
