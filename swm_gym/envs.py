@@ -63,8 +63,10 @@ class SWMEnv(gym.Env):
     ## Action Space
     ``action_mode="torque"`` (default): Box(-1, 1, (2,)): desired inclination torque about
     stator X and Y, T_d = torque_scale * [a0, a1, 0] N m (torque_scale = 2 N m); mapped to
-    currents by the minimum-norm inverse torque model (eq. 12b, damped) at the rotor's
-    orientation, added to the switching currents and clipped to +-u_sat (eq. 10).
+    current increments on top of the switching currents by the damped minimum-norm inverse
+    torque model (eq. 12b) at the rotor's orientation, with saturation-aware allocation
+    (redistributed pseudo-inverse: increments that hit +-u_sat are fixed and the remaining
+    torque is re-solved with the free pairs; docs/envs.md), then clipped to +-u_sat (eq. 10).
     ``action_mode="current"``: Box(-1, 1, (5,)): the inclination terms u_ab,j = 2 a_j of eq. 10
     for the independent EM pairs 1-5; pairs 6-10 get the push-pull opposite; currents
     u_j = clip(u_gamma_j (1 + u_ab,j), +-u_sat). Zero action = pure spin currents in both modes.

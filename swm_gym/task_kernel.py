@@ -38,17 +38,20 @@ def _min_eig_sym3(A):
 
 @njit(cache=True, inline="always")
 def _solve_sym3(A, b, y):
-    # y = A^-1 b for a symmetric positive-definite 3x3 A (adjugate / determinant)
-    c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
-    c01 = A[1, 2] * A[2, 0] - A[1, 0] * A[2, 2]
-    c02 = A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]
-    c11 = A[0, 0] * A[2, 2] - A[0, 2] * A[2, 0]
-    c12 = A[0, 1] * A[2, 0] - A[0, 0] * A[2, 1]
-    c22 = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
-    det = A[0, 0] * c00 + A[0, 1] * c01 + A[0, 2] * c02
-    y[0] = (c00 * b[0] + c01 * b[1] + c02 * b[2]) / det
-    y[1] = (c01 * b[0] + c11 * b[1] + c12 * b[2]) / det
-    y[2] = (c02 * b[0] + c12 * b[1] + c22 * b[2]) / det
+    # y = A^-1 b for a symmetric positive-definite 3x3 A by Cholesky (backward stable: A may be
+    # nearly singular, regularized by a tiny damping; cofactors would lose ~12 digits there)
+    l00 = math.sqrt(A[0, 0])
+    l10 = A[1, 0] / l00
+    l20 = A[2, 0] / l00
+    l11 = math.sqrt(A[1, 1] - l10 * l10)
+    l21 = (A[2, 1] - l20 * l10) / l11
+    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
+    z0 = b[0] / l00
+    z1 = (b[1] - l10 * z0) / l11
+    z2 = (b[2] - l20 * z0 - l21 * z1) / l22
+    y[2] = z2 / l22
+    y[1] = (z1 - l21 * y[2]) / l11
+    y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
 
 
 @njit(cache=True, inline="always")
@@ -145,6 +148,9 @@ def _task_one(
     a,
     target,
     noise,
+    du_acc,
+    free,
+    res,
 ):
     """The task step of env b (scratch arrays passed in)."""
     torque_mode, level, sps, n_sub, full, use_external = (
@@ -178,26 +184,53 @@ def _task_one(
     k = istate[b, 0]
     row = (istate[b, 1] + level * (k // sps)) % n_rows
     if torque_mode:
-        # inclination torque -> minimum-norm damped inverse (torque.inverse_torque, clip)
+        # inclination torque -> redistributed damped pseudo-inverse on the increments
+        # (torque.inverse_torque(method="redistribute") with bounds -u_sat - u_spin,
+        # u_sat - u_spin), then u = u_spin + du
         Td[0] = torque_scale * a[0]
         Td[1] = torque_scale * a[1]
+        Td[2] = 0.0
         _rot(quat[b], R)
         _torque_matrix(R, S, X, table, 1.0, r, K)
-        for i in range(3):
-            for jj in range(3):
-                s = 0.0
-                for j in range(m_s):
-                    s += K[i, j] * K[jj, j]
-                A[i, jj] = s
-        smin = math.sqrt(max(_min_eig_sym3(A), 0.0))
-        ratio = min(max(smin / 1e-3, 0.0), 1.0)
-        lam2 = 1e-6 * (1.0 - ratio * ratio)
-        for i in range(3):
-            A[i, i] += lam2
-        _solve_sym3(A, Td, y)
         for j in range(m_s):
-            du = K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
-            cur[j] = min(max(rows[row, j] + du, -u_sat), u_sat)
+            du_acc[j] = 0.0
+            free[j] = True
+        for _it in range(m_s):
+            for i in range(3):
+                res[i] = Td[i]
+                for j in range(m_s):
+                    res[i] -= K[i, j] * du_acc[j]
+            for i in range(3):
+                for jj in range(3):
+                    s = 0.0
+                    for j in range(m_s):
+                        if free[j]:
+                            s += K[i, j] * K[jj, j]
+                    A[i, jj] = s
+            smin = math.sqrt(max(_min_eig_sym3(A), 0.0))
+            ratio = min(max(smin / 1e-3, 0.0), 1.0)
+            lam2 = 1e-6 * (1.0 - ratio * ratio)
+            for i in range(3):
+                A[i, i] += lam2
+            _solve_sym3(A, res, y)
+            hit = False
+            any_free = False
+            for j in range(m_s):
+                if free[j]:
+                    v = du_acc[j] + K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
+                    lo = -u_sat - rows[row, j]
+                    hi = u_sat - rows[row, j]
+                    if v < lo or v > hi:
+                        free[j] = False
+                        hit = True
+                        v = min(max(v, lo), hi)
+                    else:
+                        any_free = True
+                    du_acc[j] = v
+            if not hit or not any_free:
+                break
+        for j in range(m_s):
+            cur[j] = min(max(rows[row, j] + du_acc[j], -u_sat), u_sat)
     else:
         for j in range(m_s):
             uab = 0.0
@@ -308,6 +341,7 @@ def _task_step_driver(
         )
         buf, Td, y = np.empty((5, 7)), np.zeros(3), np.empty(3)
         a, target, noise = np.empty(actions.shape[1]), np.empty(2), np.empty(3)
+        du_acc, free, res = np.empty(S.shape[0]), np.empty(S.shape[0], dtype=np.bool_), np.empty(3)
         for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
             _task_one(
                 b,
@@ -343,6 +377,9 @@ def _task_step_driver(
                 a,
                 target,
                 noise,
+                du_acc,
+                free,
+                res,
             )
 
 

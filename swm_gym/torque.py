@@ -85,7 +85,7 @@ def inverse_torque(
     lower: np.ndarray | float | None = None,
     upper: np.ndarray | float | None = None,
     *,
-    method: Literal["clip", "bounded"] = "clip",
+    method: Literal["clip", "redistribute", "bounded"] = "clip",
     sigma_min: float = 1e-3,
     damping: float = 1e-3,
     tol: float = 1e-9,
@@ -99,6 +99,10 @@ def inverse_torque(
     on top of spin currents) are then enforced by ``method``:
 
     - "clip": clip the minimum-norm solution (cheap, batched; under-delivers when clipped);
+    - "redistribute": redistributed pseudo-inverse (control allocation): clip, fix the currents
+      that hit a bound, solve again for the remaining torque with the free currents, repeat
+      (at most m_s times); reaches the bounded optimum in the cases we checked, at a fixed
+      small cost (the env's torque mode uses it, in swm_gym.task_kernel);
     - "bounded": bounded least squares min |K u - T_d| s.t. bounds (scipy ``lsq_linear``),
       then the minimum-norm correction within the bounds is not sought; it is per sample.
 
@@ -135,6 +139,10 @@ def inverse_torque(
     u = np.einsum("bji,bj->bi", K, np.linalg.solve(A, T_d[..., None])[..., 0])
     if method == "clip":
         u = np.clip(u, lo, hi)
+    elif method == "redistribute":
+        u = np.stack(
+            [_redistribute(K[b], T_d[b], lo[b], hi[b], sigma_min, damping) for b in range(B)]
+        )
     elif method == "bounded":
         from scipy.optimize import lsq_linear
 
@@ -151,6 +159,30 @@ def inverse_torque(
     return InverseResult(
         u=u, torque=T, residual=residual, reachable=residual <= tol, saturated=saturated
     )
+
+
+def _damped_min_norm(K: np.ndarray, T: np.ndarray, sigma_min: float, damping: float):
+    """K^T (K K^T + lam^2 I)^-1 T for one (3, m) K, with inverse_torque's damping rule."""
+    KKt = K @ K.T
+    smin = np.sqrt(max(np.linalg.eigvalsh(KKt)[0], 0.0))
+    ratio = min(max(smin / sigma_min, 0.0), 1.0)
+    return K.T @ np.linalg.solve(KKt + damping**2 * (1 - ratio**2) * np.eye(3), T)
+
+
+def _redistribute(K, T_d, lo, hi, sigma_min, damping):
+    m = K.shape[1]
+    u = np.zeros(m)
+    free = np.ones(m, dtype=bool)
+    for _ in range(m):
+        du = np.zeros(m)
+        du[free] = _damped_min_norm(K[:, free], T_d - K @ u, sigma_min, damping)
+        un = u + du
+        hit = free & ((un < lo) | (un > hi))
+        u = np.clip(un, lo, hi)
+        free &= ~hit
+        if not hit.any() or not free.any():
+            break
+    return u
 
 
 def _small_rotations(h: float) -> np.ndarray:

@@ -96,7 +96,9 @@ def test_env_currents_follow_switching_and_inverse_model():
         g = p.geometry
         K = torque_matrix(quat_to_matrix(q_before), g.stator_axes, g.rotor_axes, p.curve)
         T_d = np.array([[2.0 * a[0], 2.0 * a[1], 0.0]])
-        ref = inverse_torque(K, T_d, -1 - rows[row][None], 1 - rows[row][None], method="clip")
+        ref = inverse_torque(
+            K, T_d, -1 - rows[row][None], 1 - rows[row][None], method="redistribute"
+        )
         assert np.max(np.abs(info["currents"] - (ref.u[0] + rows[row]))) < 1e-9
     # one row per 8 ms switching interval, advancing by one (level 1)
     steps = np.diff(seen) % 10

@@ -227,3 +227,26 @@ def test_magpylib_recomputation_matches_shipped_table():
         assert np.allclose(got, f[idx], rtol=1e-6, atol=1e-9), name
         # and the sign is physical: positive current attracts (f > 0 near alignment)
         assert got[2] > 0
+
+
+def test_redistributed_allocation_reaches_what_clipping_misses(params):
+    """Holding alpha = 5 deg needs the spin currents' restoring torque cancelled with the spin
+    currents at the limit: clipping the minimum-norm increments under-delivers by 0.3-0.45 N m,
+    redistribution (and bounded least squares) deliver it exactly, within the bounds."""
+    g = params.geometry
+    rows = switching_rows(g)
+    det = row_detent_angles(g)
+    for k in range(10):
+        for off in np.radians([-4.5, 0.0, 4.5]):
+            R = G.euler_xyz_to_matrix(np.array([[math.radians(5.0), 0.0, det[k] + off]]))
+            K = torque_matrix(R, g.stator_axes, g.rotor_axes, params.curve)
+            us = rows[k][None]
+            T_d = -forward_torque(K, us)
+            T_d[:, 2] = 0.0
+            lo, hi = -1 - us, 1 - us
+            clip = inverse_torque(K, T_d, lo, hi, method="clip")
+            red = inverse_torque(K, T_d, lo, hi, method="redistribute")
+            bnd = inverse_torque(K, T_d, lo, hi, method="bounded")
+            assert clip.residual[0] > 0.2
+            assert red.reachable[0] and bnd.reachable[0]
+            assert np.all(red.u >= lo - 1e-12) and np.all(red.u <= hi + 1e-12)
