@@ -180,39 +180,63 @@ def _rk4_one(q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R
             om[i] = om[i] + (h / 6) * (k1w[i] + 2 * k2w[i] + 2 * k3w[i] + k4w[i])
 
 
-def _rk4_driver(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
-    # compiled twice below: serially, and with threads over chunks of rotors (prange)
-    B = quat.shape[0]
+@njit(cache=True)
+def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
     h = dt / n_sub
-    n_chunks = min(B, 64)
-    for c in prange(n_chunks):
-        R = np.empty((3, 3))
-        r = np.empty((X.shape[0], 3))
-        K = np.empty((3, S.shape[0]))
-        buf = np.empty((5, 7))
-        for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
-            _rk4_one(
-                quat[b],
-                omega[b],
-                u[b],
-                T_ext[b],
-                inertia[b],
-                friction[b],
-                S,
-                X,
-                table,
-                scale[b],
-                n_sub,
-                h,
-                R,
-                r,
-                K,
-                buf,
-            )
+    R = np.empty((3, 3))
+    r = np.empty((X.shape[0], 3))
+    K = np.empty((3, S.shape[0]))
+    buf = np.empty((5, 7))
+    for b in range(lo, hi):
+        _rk4_one(
+            quat[b],
+            omega[b],
+            u[b],
+            T_ext[b],
+            inertia[b],
+            friction[b],
+            S,
+            X,
+            table,
+            scale[b],
+            n_sub,
+            h,
+            R,
+            r,
+            K,
+            buf,
+        )
 
 
-_rk4_serial = njit(cache=True)(_rk4_driver)
-_rk4_parallel = njit(cache=True, parallel=True)(_rk4_driver)
+# Two entry points (numba's cache keys on the function, not on ``parallel``).
+@njit(cache=True)
+def _rk4_serial(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+    _rk4_chunk(
+        0, quat.shape[0], quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt
+    )
+
+
+@njit(cache=True, parallel=True)
+def _rk4_parallel(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+    B = quat.shape[0]
+    n = min(B, 64)
+    for c in prange(n):
+        _rk4_chunk(
+            c * B // n,
+            (c + 1) * B // n,
+            quat,
+            omega,
+            u,
+            T_ext,
+            inertia,
+            friction,
+            scale,
+            S,
+            X,
+            table,
+            n_sub,
+            dt,
+        )
 
 
 def rk4_period(

@@ -305,7 +305,10 @@ def _task_one(
     _observe(es[b], target, noise, full, high, fo[:nobs])
 
 
-def _task_step_driver(
+@njit(cache=True)
+def _task_chunk(
+    lo,
+    hi,
     actions,
     active,
     icfg,
@@ -329,62 +332,166 @@ def _task_step_driver(
     fout,
     iout,
 ):
-    # compiled twice below: serially, and with threads over chunks of envs (prange)
-    B = quat.shape[0]
-    n_chunks = min(B, 64)
-    for c in prange(n_chunks):
-        R, r, K, A = (
-            np.empty((3, 3)),
-            np.empty((X.shape[0], 3)),
-            np.empty((3, S.shape[0])),
-            np.empty((3, 3)),
+    # envs lo..hi-1 with their own scratch arrays
+    R, r, K, A = (
+        np.empty((3, 3)),
+        np.empty((X.shape[0], 3)),
+        np.empty((3, S.shape[0])),
+        np.empty((3, 3)),
+    )
+    buf, Td, y = np.empty((5, 7)), np.zeros(3), np.empty(3)
+    a, target, noise = np.empty(actions.shape[1]), np.empty(2), np.empty(3)
+    du_acc, free, res = np.empty(S.shape[0]), np.empty(S.shape[0], dtype=np.bool_), np.empty(3)
+    for b in range(lo, hi):
+        _task_one(
+            b,
+            actions,
+            active,
+            icfg,
+            fcfg,
+            expand,
+            rows,
+            S,
+            X,
+            table,
+            istate,
+            quat,
+            omega,
+            gstate,
+            plant,
+            targ,
+            dist_block,
+            external,
+            noise_block,
+            high,
+            es,
+            fout,
+            iout,
+            R,
+            r,
+            K,
+            A,
+            buf,
+            Td,
+            y,
+            a,
+            target,
+            noise,
+            du_acc,
+            free,
+            res,
         )
-        buf, Td, y = np.empty((5, 7)), np.zeros(3), np.empty(3)
-        a, target, noise = np.empty(actions.shape[1]), np.empty(2), np.empty(3)
-        du_acc, free, res = np.empty(S.shape[0]), np.empty(S.shape[0], dtype=np.bool_), np.empty(3)
-        for b in range(c * B // n_chunks, (c + 1) * B // n_chunks):
-            _task_one(
-                b,
-                actions,
-                active,
-                icfg,
-                fcfg,
-                expand,
-                rows,
-                S,
-                X,
-                table,
-                istate,
-                quat,
-                omega,
-                gstate,
-                plant,
-                targ,
-                dist_block,
-                external,
-                noise_block,
-                high,
-                es,
-                fout,
-                iout,
-                R,
-                r,
-                K,
-                A,
-                buf,
-                Td,
-                y,
-                a,
-                target,
-                noise,
-                du_acc,
-                free,
-                res,
-            )
 
 
-_task_step_serial = njit(cache=True)(_task_step_driver)
-_task_step_parallel = njit(cache=True, parallel=True)(_task_step_driver)
+# Two entry points (numba's cache keys on the function, not on ``parallel``, so one Python
+# function compiled both ways would share a cache entry).
+@njit(cache=True)
+def _task_step_serial(
+    actions,
+    active,
+    icfg,
+    fcfg,
+    expand,
+    rows,
+    S,
+    X,
+    table,
+    istate,
+    quat,
+    omega,
+    gstate,
+    plant,
+    targ,
+    dist_block,
+    external,
+    noise_block,
+    high,
+    es,
+    fout,
+    iout,
+):
+    _task_chunk(
+        0,
+        quat.shape[0],
+        actions,
+        active,
+        icfg,
+        fcfg,
+        expand,
+        rows,
+        S,
+        X,
+        table,
+        istate,
+        quat,
+        omega,
+        gstate,
+        plant,
+        targ,
+        dist_block,
+        external,
+        noise_block,
+        high,
+        es,
+        fout,
+        iout,
+    )
+
+
+@njit(cache=True, parallel=True)
+def _task_step_parallel(
+    actions,
+    active,
+    icfg,
+    fcfg,
+    expand,
+    rows,
+    S,
+    X,
+    table,
+    istate,
+    quat,
+    omega,
+    gstate,
+    plant,
+    targ,
+    dist_block,
+    external,
+    noise_block,
+    high,
+    es,
+    fout,
+    iout,
+):
+    B = quat.shape[0]
+    n = min(B, 64)
+    for c in prange(n):
+        _task_chunk(
+            c * B // n,
+            (c + 1) * B // n,
+            actions,
+            active,
+            icfg,
+            fcfg,
+            expand,
+            rows,
+            S,
+            X,
+            table,
+            istate,
+            quat,
+            omega,
+            gstate,
+            plant,
+            targ,
+            dist_block,
+            external,
+            noise_block,
+            high,
+            es,
+            fout,
+            iout,
+        )
 
 
 def task_step(*args) -> None:
