@@ -62,7 +62,8 @@ class SWMEnv(gym.Env):
 
     ## Action Space
     ``action_mode="torque"`` (default): Box(-1, 1, (2,)): desired inclination torque about
-    stator X and Y, T_d = torque_scale * [a0, a1, 0] N m (torque_scale = 2 N m); mapped to
+    stator X and Y, T_d = torque_scale * [a0, a1, 0] N m (torque_scale = 5 N m: holding
+    5 deg needs up to ~3 N m of feed-forward against the spin currents); mapped to
     current increments on top of the switching currents by the damped minimum-norm inverse
     torque model (eq. 12b) at the rotor's orientation, with saturation-aware allocation
     (redistributed pseudo-inverse: increments that hit +-u_sat are fixed and the remaining
@@ -74,7 +75,7 @@ class SWMEnv(gym.Env):
     or one of the wrong shape raises ValueError.
 
     ## Observation Space
-    ``observation_mode="full"`` (default), Box float32 (11,):
+    ``observation_mode="full"`` (default), Box float32 (13,):
 
     | i | name | unit | bound |
     |---|---|---|---|
@@ -84,11 +85,17 @@ class SWMEnv(gym.Env):
     | 5, 6 | sin gamma, cos gamma | - | +-1 |
     | 7, 8 | target alpha_d, beta_d | rad | +-pi/2 |
     | 9, 10 | alpha - alpha_d, beta - beta_d | rad | +-2 pi |
+    | 11, 12 | sin theta, cos theta of the switching field | - | +-1 |
 
-    ``observation_mode="orientation"``, Box float32 (8,): measured angles only (the paper's
+    theta is the electrical angle of the switching row the next period applies (the row's
+    detent is at gamma = theta/p): the controller's own spin command, which a model-based
+    inclination law needs (switching.row_theta).
+
+    ``observation_mode="orientation"``, Box float32 (10,): measured angles only (the paper's
     Hall-sensor assembly), each with Gaussian noise of ``sensor_noise_deg`` (0.01 deg):
     alpha_m, beta_m, sin gamma_m, cos gamma_m, alpha_d, beta_d, alpha_m - alpha_d,
-    beta_m - beta_d. The current driver of the torque mode uses the rotor's orientation.
+    beta_m - beta_d, sin theta, cos theta. The current driver of the torque mode uses the
+    rotor's orientation.
 
     ## Rewards
     r = 1/(1 + (e/0.5 deg)^2) - 0.05 mean(a^2), e the inclination error (norm of the alpha, beta

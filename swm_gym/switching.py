@@ -38,6 +38,7 @@ __all__ = [
     "printed_table5_phases",
     "row_detent_angles",
     "row_index",
+    "row_theta",
     "spin_currents",
     "switching_rows",
     "symmetry",
@@ -93,6 +94,12 @@ def _row1_theta(sym: SwitchingSymmetry) -> float:
     # EM pair 1 (delta = 0) turns N where cos(-theta) crosses 0 upward: theta = -pi/2.
     # Row 1 spans [-pi/2, -pi/2 + pi/n_max); its detent is the middle.
     return -math.pi / 2 + sym.electrical_step / 2
+
+
+def row_theta(sym: SwitchingSymmetry, row: int) -> float:
+    """Electrical angle theta [rad] of the centre of 0-based row ``row``: the switching field's
+    angle, u_j = |u_m| sgn cos(p delta_sj - theta) (detent at gamma = theta/p)."""
+    return _row1_theta(sym) + row * sym.electrical_step
 
 
 @functools.lru_cache(maxsize=32)

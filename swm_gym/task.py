@@ -44,7 +44,7 @@ class TaskConfig:
     disturbance_axes: str = "xy"
     randomize: dict | bool | None = None
     sensor_noise_deg: float = 0.01
-    torque_scale: float = 2.0
+    torque_scale: float = 5.0
     error_scale_deg: float = 0.5
     effort_weight: float = 0.05
     init_tilt_deg: float = 0.2
@@ -170,7 +170,7 @@ class TaskConfig:
 
     @property
     def obs_dim(self) -> int:
-        return 11 if self.observation_mode == "full" else 8
+        return len(OBS_HIGH[self.observation_mode])
 
 
 @functools.lru_cache(maxsize=16)
@@ -297,6 +297,8 @@ class SWMBatch:
                 c.error_scale_deg,
                 c.effort_weight,
                 math.radians(c.workspace_deg),
+                switching.row_theta(sym, 0),
+                sym.electrical_step,
             ]
         )
         self.fout = np.zeros((B, nobs + 9 + g.m_s))
@@ -445,11 +447,12 @@ class SWMBatch:
             self.quat,
             self.omega,
             self.istate,
-            self.dt,
+            self.icfg,
+            self.fcfg,
+            self.sym.n_rows,
             self.targ,
             self.plant,
             self.noise_block,
-            self.cfg.observation_mode == "full",
             self.high,
             self.es,
             obs,
@@ -483,10 +486,23 @@ OBS_HIGH = {
             math.pi / 2,
             2 * math.pi,
             2 * math.pi,
+            1.0,
+            1.0,
         ]
     ),
     "orientation": np.array(
-        [math.pi, math.pi / 2, 1.0, 1.0, math.pi / 2, math.pi / 2, 2 * math.pi, 2 * math.pi]
+        [
+            math.pi,
+            math.pi / 2,
+            1.0,
+            1.0,
+            math.pi / 2,
+            math.pi / 2,
+            2 * math.pi,
+            2 * math.pi,
+            1.0,
+            1.0,
+        ]
     ),
 }
 OBS_NAMES = {
@@ -502,6 +518,8 @@ OBS_NAMES = {
         "beta_target",
         "alpha_error",
         "beta_error",
+        "sin_field",
+        "cos_field",
     ],
     "orientation": [
         "alpha_meas",
@@ -512,5 +530,7 @@ OBS_NAMES = {
         "beta_target",
         "alpha_error",
         "beta_error",
+        "sin_field",
+        "cos_field",
     ],
 }

@@ -55,7 +55,8 @@ def _solve_sym3(A, b, y):
 
 
 @njit(cache=True, inline="always")
-def _observe(es, target, noise, full, high, obs):
+def _observe(es, target, noise, full, high, field, obs):
+    # field: electrical angle of the switching row the next period applies
     if full:
         obs[0] = es[0]
         obs[1] = es[1]
@@ -68,6 +69,8 @@ def _observe(es, target, noise, full, high, obs):
         obs[8] = target[1]
         obs[9] = es[0] - target[0]
         obs[10] = es[1] - target[1]
+        obs[11] = math.sin(field)
+        obs[12] = math.cos(field)
     else:
         a = es[0] + noise[0]
         b = es[1] + noise[1]
@@ -80,6 +83,8 @@ def _observe(es, target, noise, full, high, obs):
         obs[5] = target[1]
         obs[6] = a - target[0]
         obs[7] = b - target[1]
+        obs[8] = math.sin(field)
+        obs[9] = math.cos(field)
     for i in range(obs.shape[0]):
         obs[i] = min(max(obs[i], -high[i]), high[i])
 
@@ -91,24 +96,31 @@ def _target(b, t, amp, freq, phase, out):
 
 
 @njit(cache=True)
-def task_observe(quat, omega, istate, dt, targ, plant, noise_block, full, high, es_out, obs_out):
+def task_observe(
+    quat, omega, istate, icfg, fcfg, n_rows, targ, plant, noise_block, high, es_out, obs_out
+):
     """Observations (B, obs_dim) and Euler state (B, 6) of the current state."""
     R = np.empty((3, 3))
     target = np.empty(2)
     noise = np.empty(3)
     amp, freq, phase = targ[:, 0:2], targ[:, 2:4], targ[:, 4:6]
+    level, sps, full = icfg[1], icfg[2], icfg[4]
+    dt, theta1, estep = fcfg[1], fcfg[8], fcfg[9]
     for b in range(quat.shape[0]):
         _euler6(quat[b], omega[b], R, es_out[b])
-        _target(b, istate[b, 0] * dt, amp, freq, phase, target)
-        j = istate[b, 0] - istate[b, 2]
+        k = istate[b, 0]
+        _target(b, k * dt, amp, freq, phase, target)
+        j = k - istate[b, 2]
         for i in range(3):
             noise[i] = noise_block[b, j, i] * plant[b, 5]
-        _observe(es_out[b], target, noise, full, high, obs_out[b])
+        row = (istate[b, 1] + level * (k // sps)) % n_rows
+        _observe(es_out[b], target, noise, full, high, theta1 + row * estep, obs_out[b])
 
 
 # layout of the packed arrays of task_step (swm_gym.task builds them)
 # icfg: torque_mode, level, sps, n_sub, full_obs, use_external
-# fcfg: torque_scale, dt, u_sat, spin_cmd, half_period, error_scale_deg, effort_weight, workspace
+# fcfg: torque_scale, dt, u_sat, spin_cmd, half_period, error_scale_deg, effort_weight, workspace,
+#       theta1 (electrical angle of row 1), electrical step per row
 # istate (B, 3): k, row0, block_start;   gstate (B, 3): gamma_prev, gamma_unw, gamma_start
 # plant (B, 6): I_t, I_t, I_a, friction, curve_scale, noise_sd;   targ (B, 6): amp, freq, phase
 # fout (B, obs_dim + 6 + 3 + m_s): obs | reward, err_deg, lag, r_track, r_effort, satfrac |
@@ -302,7 +314,8 @@ def _task_one(
     jn = k - istate[b, 2]
     for i in range(3):
         noise[i] = noise_block[b, jn, i] * plant[b, 5]
-    _observe(es[b], target, noise, full, high, fo[:nobs])
+    row_next = (istate[b, 1] + level * (k // sps)) % n_rows
+    _observe(es[b], target, noise, full, high, fcfg[8] + row_next * fcfg[9], fo[:nobs])
 
 
 @njit(cache=True)

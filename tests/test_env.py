@@ -59,9 +59,9 @@ def test_sb3_check_env(env_id, action_mode, obs_mode):
 def test_spaces_and_info_keys():
     env = gym.make("SWM-v0")
     assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
-    assert env.observation_space.shape == (11,) and np.all(np.isfinite(env.observation_space.high))
+    assert env.observation_space.shape == (13,) and np.all(np.isfinite(env.observation_space.high))
     assert gym.make("SWM-v0", action_mode="current").action_space.shape == (5,)
-    assert gym.make("SWM-v0", observation_mode="orientation").observation_space.shape == (8,)
+    assert gym.make("SWM-v0", observation_mode="orientation").observation_space.shape == (10,)
     obs, info = env.reset(seed=0)
     assert env.observation_space.contains(obs)
     _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
@@ -182,7 +182,7 @@ def test_pickle_round_trip_continues_identically():
 def test_async_vector_env_works():
     venv = gym.make_vec("SWM-v0", num_envs=2, vectorization_mode="async")
     obs, _ = venv.reset(seed=1)
-    assert obs.shape == (2, 11)
+    assert obs.shape == (2, 13)
     for _ in range(5):
         obs, _r, _te, _tr, _ = venv.step(np.zeros((2, 2), dtype=np.float32))
     assert np.all(np.isfinite(obs))
@@ -346,7 +346,7 @@ def test_make_without_import_and_control_period_kwarg():
         "print(env.reset(seed=0)[0].shape)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "(11,)"
+    assert out.stdout.strip() == "(13,)"
     env = gym.make("SWM-v0", control_period=2e-3)
     assert nominal_params(env).timing.control_period == 2e-3
     env.reset(seed=0)

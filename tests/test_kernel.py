@@ -95,11 +95,17 @@ def test_env_currents_follow_switching_and_inverse_model():
         seen.append(row)
         g = p.geometry
         K = torque_matrix(quat_to_matrix(q_before), g.stator_axes, g.rotor_axes, p.curve)
-        T_d = np.array([[2.0 * a[0], 2.0 * a[1], 0.0]])
+        s = env.unwrapped.cfg.torque_scale
+        T_d = np.array([[s * a[0], s * a[1], 0.0]])
         ref = inverse_torque(
             K, T_d, -1 - rows[row][None], 1 - rows[row][None], method="redistribute"
         )
         assert np.max(np.abs(info["currents"] - (ref.u[0] + rows[row]))) < 1e-9
+        # the observed switching field is the row the next period applies
+        obs = env.unwrapped._task.observe()[0]
+        theta = np.arctan2(obs[11], obs[12])
+        nxt = (task.row0[0] + ((k + 1) // task.sps)) % 10
+        assert abs(np.angle(np.exp(1j * (theta - switching.row_theta(task.sym, nxt))))) < 1e-6
     # one row per 8 ms switching interval, advancing by one (level 1)
     steps = np.diff(seen) % 10
     assert set(steps.tolist()) == {0, 1}
