@@ -129,7 +129,8 @@ class SWMEnv(gym.Env):
     ranges with keys inertia, friction, curve_scale, sensor_noise overriding the defaults
     0.1, 0.3, 0.1, 0.5; each factor is uniform in 1 +- range per episode),
     sensor_noise_deg, torque_scale, error_scale_deg, effort_weight, init_tilt_deg,
-    workspace_deg, control_period (None: params.timing.control_period = 1 ms; must be a multiple
+    workspace_deg, target_deg ((alpha_d, beta_d) in deg: a fixed target instead of the random
+    one), control_period (None: params.timing.control_period = 1 ms; must be a multiple
     of the 0.25 ms substep and divide switch_interval), render_mode ("rgb_array", "human" or
     None). Episode length: ``gym.make(..., max_episode_steps=N)`` (2000); set ``horizon_steps``
     to N too, so that the disturbances span the episode (the vector env does this itself).

@@ -50,6 +50,7 @@ class TaskConfig:
     init_tilt_deg: float = 0.2
     workspace_deg: float = 20.0
     control_period: float | None = None
+    target_deg: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         from swm_gym.disturbances import KINDS
@@ -100,6 +101,15 @@ class TaskConfig:
             f"must be in [0, workspace_deg={self.workspace_deg})",
         )
         req(self.target_mode in ("fixed", "moving"), "target_mode", "must be 'fixed' or 'moving'")
+        if self.target_deg is not None:
+            t = tuple(float(v) for v in self.target_deg)
+            req(
+                len(t) == 2 and all(math.isfinite(v) and abs(v) < self.workspace_deg for v in t),
+                "target_deg",
+                f"must be two finite angles inside +-{self.workspace_deg} deg",
+            )
+            req(self.target_mode == "fixed", "target_deg", "needs target_mode='fixed'")
+            object.__setattr__(self, "target_deg", t)
         req(
             self.disturbance is None or self.disturbance in (*KINDS, "mixed"),
             "disturbance",
@@ -322,6 +332,8 @@ class SWMBatch:
             # draw order is part of the reproducibility contract: target, start, plant, torque
             if c.target_mode == "fixed":
                 self.target_amp[i] = rng.uniform(-tmax, tmax, 2)
+                if c.target_deg is not None:  # drawn anyway: the draw order stays the same
+                    self.target_amp[i] = np.radians(c.target_deg)
                 self.target_freq[i] = 0.0
                 self.target_phase[i] = math.pi / 2  # sin(pi/2) = 1: constant target
             else:

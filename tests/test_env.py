@@ -354,3 +354,13 @@ def test_make_without_import_and_control_period_kwarg():
     assert env.unwrapped._task.dt == 2e-3
     with pytest.raises(ValueError, match="^control_period:"):
         gym.make("SWM-v0", control_period=3e-4)
+
+
+def test_fixed_target_kwarg():
+    env = gym.make("SWM-v0", target_deg=(5.0, -2.0))
+    obs, _ = env.reset(seed=0)
+    assert np.allclose(np.degrees(obs[7:9]), [5.0, -2.0], atol=1e-5)
+    with pytest.raises(ValueError, match="^target_deg:"):
+        gym.make("SWM-v0", target_deg=(25.0, 0.0))
+    with pytest.raises(ValueError, match="^target_deg:"):
+        gym.make("SWMTrack-v0", target_deg=(5.0, 0.0))
