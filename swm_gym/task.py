@@ -257,21 +257,13 @@ class SWMBatch:
         self.quat = np.zeros((B, 4))
         self.quat[:, 0] = 1.0
         self.omega = np.zeros((B, 3))
-        # packed per-env arrays (layout in task_kernel) and named views into them
+        # packed per-env arrays (layout in task_kernel); the named properties below are views
+        # into them (properties, not attributes, so that pickling keeps them views)
         self.istate = np.zeros((B, 3), dtype=np.int64)
-        self.k, self.row0, self.block_start = (self.istate[:, i] for i in range(3))
         self.gstate = np.zeros((B, 3))
-        self.gamma_prev, self.gamma_unw, self.gamma_start = (self.gstate[:, i] for i in range(3))
         self.targ = np.zeros((B, 6))
-        self.target_amp, self.target_freq, self.target_phase = (
-            self.targ[:, 0:2],
-            self.targ[:, 2:4],
-            self.targ[:, 4:6],
-        )
         self.plant = np.zeros((B, 6))
-        self.inertia = self.plant[:, 0:3]
         self.inertia[:] = p.rotor.inertia
-        self.friction, self.curve_scale, self.noise_sd = (self.plant[:, i] for i in (3, 4, 5))
         self.friction[:] = p.rotor.friction
         self.curve_scale[:] = 1.0
         self.noise_sd[:] = math.radians(c.sensor_noise_deg)
@@ -315,6 +307,20 @@ class SWMBatch:
         self.iout = np.zeros((B, 2), dtype=np.int64)
         self._all = np.ones(B, dtype=np.bool_)
         self._budget = 0
+
+    k = property(lambda self: self.istate[:, 0], doc="ticks since reset (B,)")
+    row0 = property(lambda self: self.istate[:, 1], doc="switching row at tick 0 (B,)")
+    block_start = property(lambda self: self.istate[:, 2], doc="tick of block sample 0 (B,)")
+    gamma_prev = property(lambda self: self.gstate[:, 0])
+    gamma_unw = property(lambda self: self.gstate[:, 1], doc="unwrapped spin angle (B,)")
+    gamma_start = property(lambda self: self.gstate[:, 2])
+    target_amp = property(lambda self: self.targ[:, 0:2])
+    target_freq = property(lambda self: self.targ[:, 2:4])
+    target_phase = property(lambda self: self.targ[:, 4:6])
+    inertia = property(lambda self: self.plant[:, 0:3], doc="(I_t, I_t, I_a) per env (B, 3)")
+    friction = property(lambda self: self.plant[:, 3])
+    curve_scale = property(lambda self: self.plant[:, 4])
+    noise_sd = property(lambda self: self.plant[:, 5], doc="sensor noise std [rad] (B,)")
 
     # -- reset ------------------------------------------------------------------------------
     def reset(self, idx: np.ndarray, seeds: list[int | None]) -> None:

@@ -173,7 +173,7 @@ def test_pickle_round_trip_continues_identically():
     for _ in range(100):
         env.step(np.full(2, 0.1))
     clone = pickle.loads(pickle.dumps(env))
-    for _ in range(100):
+    for _ in range(400):  # crosses a disturbance / noise block refill
         a = env.step(np.full(2, -0.2))
         b = clone.step(np.full(2, -0.2))
         assert np.array_equal(a[0], b[0]) and a[1] == b[1]
