@@ -3,7 +3,8 @@
 Writes ``DIR/bench.json``: swm_single_steps_per_s, pendulum_single_steps_per_s (both through
 ``gymnasium.make`` with its default wrappers), vector_steps_per_s for N = 1, 64, 1024
 (env-steps per second of the native vector env), the ratio to the targets and a breakdown
-of where a single-env step spends its time. Best of ``repeat`` timed runs each.
+of where a single-env step spends its time. Best of ``repeat`` timed runs each; the two
+single envs are timed alternately.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ def _best(fn, repeat: int) -> float:
     return best
 
 
-def _single_rate(env_id: str, steps: int, repeat: int, **kw) -> float:
-    env = gym.make(env_id, **kw)
+def _single_runner(env_id: str, steps: int):
+    env = gym.make(env_id)
     env.reset(seed=0)
     acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
     acts = acts.astype(env.action_space.dtype)
@@ -42,7 +43,18 @@ def _single_rate(env_id: str, steps: int, repeat: int, **kw) -> float:
                 env.reset()
 
     run()  # warm-up (numba compilation, caches)
-    return steps / _best(run, repeat)
+    return run
+
+
+def _single_rates(steps: int, repeat: int) -> tuple[float, float]:
+    """SWM-v0 and Pendulum-v1 steps/s, timed alternately (so that both see the same machine
+    load), best of ``repeat`` each."""
+    swm, pend = _single_runner("SWM-v0", steps), _single_runner("Pendulum-v1", steps)
+    t_swm = t_pend = float("inf")
+    for _ in range(repeat):
+        t_swm = min(t_swm, _best(swm, 1))
+        t_pend = min(t_pend, _best(pend, 1))
+    return steps / t_swm, steps / t_pend
 
 
 def _vector_rate(num_envs: int, steps: int, repeat: int) -> float:
@@ -116,7 +128,7 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     }
 
 
-def run_bench(out: Path, steps: int = 5000, repeat: int = 3) -> dict:
+def run_bench(out: Path, steps: int = 5000, repeat: int = 7) -> dict:
     res: dict = {
         "machine": platform.machine(),
         "cpus": os.cpu_count(),
@@ -124,8 +136,7 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 3) -> dict:
         "numpy": np.__version__,
         "command": f"swm-gym bench --out {out}",
     }
-    res["swm_single_steps_per_s"] = _single_rate("SWM-v0", steps, repeat)
-    res["pendulum_single_steps_per_s"] = _single_rate("Pendulum-v1", steps, repeat)
+    res["swm_single_steps_per_s"], res["pendulum_single_steps_per_s"] = _single_rates(steps, repeat)
     res["single_ratio_to_pendulum"] = (
         res["swm_single_steps_per_s"] / res["pendulum_single_steps_per_s"]
     )

@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
     b = sub.add_parser("bench", help="env throughput vs Pendulum-v1 (writes DIR/bench.json)")
     b.add_argument("--out", required=True)
     b.add_argument("--steps", type=int, default=5000)
-    b.add_argument("--repeat", type=int, default=3)
+    b.add_argument("--repeat", type=int, default=7)
     b.set_defaults(func=_bench)
     n = sub.add_parser("paper-numbers", help="print Tables 1, 4, 5 and the eigenvalues (JSON)")
     n.set_defaults(func=_paper_numbers)

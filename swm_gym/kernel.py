@@ -5,7 +5,9 @@
 torque model, is in swm_gym.task_kernel). The numpy functions stay the reference: every formula
 here is a transcription of theirs, except that g(c) is read from a cubic-spline table in
 s = sqrt(1 - |c|) (2048 cells; g is smooth and even in s, so the table is accurate to ~1e-9
-of the peak and costs a few ns instead of an arccos and one exp per curve term).
+of the peak and costs a few ns instead of an arccos and one exp per curve term), and that
+fast-math contraction (FMA) is allowed (no reassociation, so the serial and threaded builds
+give identical results; no no-NaN assumption, so non-finite states stay detectable).
 tests/test_kernel.py checks the kernels against the numpy reference. Per-rotor parameters
 (inertia, friction, curve scale) are arrays, so a vector env with domain randomization runs
 in one call.
@@ -17,6 +19,9 @@ import math
 
 import numpy as np
 from numba import njit, prange
+
+# fast-math flags without no-NaN / no-Inf (non-finite states must stay detectable)
+FASTMATH = {"contract", "arcp", "nsz", "afn"}
 
 __all__ = [
     "KernelParams",
@@ -69,16 +74,6 @@ def kernel_params(params) -> KernelParams:
 
 
 @njit(cache=True, inline="always")
-def _g(c, table):
-    # TorqueCurve.g from the table
-    n = table.shape[0]
-    x = math.sqrt(max(1.0 - abs(c), 0.0)) * n
-    i = min(int(x), n - 1)
-    x -= i
-    return table[i, 0] + x * (table[i, 1] + x * (table[i, 2] + x * table[i, 3]))
-
-
-@njit(cache=True, inline="always")
 def _rot(q, R):
     w, x, y, z = q[0], q[1], q[2], q[3]
     xx, yy, zz = x * x, y * y, z * z
@@ -97,19 +92,31 @@ def _rot(q, R):
 
 @njit(cache=True, inline="always")
 def _torque_matrix(R, S, X, table, scale, r, K):
-    # torque.torque_matrix for one rotor: K (3, m_s)
+    # torque.torque_matrix for one rotor: K (3, m_s). Scratch r (m_r, 3 + m_s): columns 0-2
+    # the rotated PM axes r_k = R x_k, column 3 + j the table coordinate of pair (j, k); the
+    # coordinates are computed in one pass (square roots back to back) before the lookups.
     m_r = X.shape[0]
     m_s = S.shape[0]
+    n = table.shape[0]
     for k in range(m_r):
-        for i in range(3):
-            r[k, i] = R[i, 0] * X[k, 0] + R[i, 1] * X[k, 1] + R[i, 2] * X[k, 2]
+        r0 = R[0, 0] * X[k, 0] + R[0, 1] * X[k, 1] + R[0, 2] * X[k, 2]
+        r1 = R[1, 0] * X[k, 0] + R[1, 1] * X[k, 1] + R[1, 2] * X[k, 2]
+        r2 = R[2, 0] * X[k, 0] + R[2, 1] * X[k, 1] + R[2, 2] * X[k, 2]
+        r[k, 0] = r0
+        r[k, 1] = r1
+        r[k, 2] = r2
+        for j in range(m_s):
+            c = S[j, 0] * r0 + S[j, 1] * r1 + S[j, 2] * r2
+            r[k, 3 + j] = math.sqrt(max(1.0 - abs(c), 0.0)) * n
     for j in range(m_s):
         v0 = 0.0
         v1 = 0.0
         v2 = 0.0
         for k in range(m_r):
-            c = S[j, 0] * r[k, 0] + S[j, 1] * r[k, 1] + S[j, 2] * r[k, 2]
-            gk = scale * _g(c, table)
+            x = r[k, 3 + j]
+            i = min(int(x), n - 1)
+            x -= i
+            gk = scale * (table[i, 0] + x * (table[i, 1] + x * (table[i, 2] + x * table[i, 3])))
             v0 += gk * r[k, 0]
             v1 += gk * r[k, 1]
             v2 += gk * r[k, 2]
@@ -147,7 +154,7 @@ def _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, dq, 
     dq[3] = 0.5 * (a * w2 + b * w1 - c * w0)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _rk4_one(q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R, r, K, buf):
     k1q, k2q, k3q, k4q = buf[0, :4], buf[1, :4], buf[2, :4], buf[3, :4]
     k1w, k2w, k3w, k4w = buf[0, 4:7], buf[1, 4:7], buf[2, 4:7], buf[3, 4:7]
@@ -184,7 +191,7 @@ def _rk4_one(q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R
 def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
     h = dt / n_sub
     R = np.empty((3, 3))
-    r = np.empty((X.shape[0], 3))
+    r = np.empty((X.shape[0], 3 + S.shape[0]))
     K = np.empty((3, S.shape[0]))
     buf = np.empty((5, 7))
     for b in range(lo, hi):

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from swm_gym.kernel import _euler6, _rk4_one, _rot, _torque_matrix
+from swm_gym.kernel import FASTMATH, _euler6, _rk4_one, _rot, _torque_matrix
 
 
 @njit(cache=True, inline="always")
@@ -125,7 +125,7 @@ def task_observe(
 # plant (B, 6): I_t, I_t, I_a, friction, curve_scale, noise_sd;   targ (B, 6): amp, freq, phase
 # fout (B, obs_dim + 6 + 3 + m_s): obs | reward, err_deg, lag, r_track, r_effort, satfrac |
 #     t_ext (3) | currents (m_s);   iout (B, 2): termination code, clipped action components
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _task_one(
     b,
     actions,
@@ -348,7 +348,7 @@ def _task_chunk(
     # envs lo..hi-1 with their own scratch arrays
     R, r, K, A = (
         np.empty((3, 3)),
-        np.empty((X.shape[0], 3)),
+        np.empty((X.shape[0], 3 + S.shape[0])),
         np.empty((3, S.shape[0])),
         np.empty((3, 3)),
     )
