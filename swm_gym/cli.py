@@ -1,6 +1,9 @@
-"""Command-line interface: ``swm-gym demo`` and ``swm-gym paper-numbers``.
+"""Command-line interface.
 
 swm-gym demo [--level 1] [--switch-interval-ms 8] [--duration 2.5] [--out out/demo]
+swm-gym evaluate --policies spin-only[,sb3:MODEL.zip] --scenario NAME|PATH --episodes N
+                 --seed S --out DIR [--env vector|single]
+swm-gym bench --out DIR
 swm-gym paper-numbers
 """
 
@@ -134,6 +137,52 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _make_policies(spec: str, action_dim: int):
+    from swm_gym.evaluation import SB3Policy, SpinOnly
+
+    out = []
+    for name in [s.strip() for s in spec.split(",") if s.strip()]:
+        if name == "spin-only":
+            out.append(SpinOnly(action_dim))
+        elif name.startswith("sb3:"):
+            path = name[4:]
+            try:
+                from stable_baselines3 import PPO
+            except ImportError as e:
+                raise ValueError("sb3 policies need the train extra (stable-baselines3)") from e
+            try:
+                model = PPO.load(path, device="cpu")
+            except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
+                raise ValueError(f"cannot load SB3 model {path!r}: {type(e).__name__}: {e}") from e
+            out.append(SB3Policy(model, name=Path(path).stem))
+        else:
+            raise ValueError(f"unknown policy {name!r}; available: spin-only, sb3:PATH.zip")
+    if not out:
+        raise ValueError("--policies: give at least one policy")
+    return out
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import gymnasium as gym
+
+    from swm_gym.evaluation import evaluate, load_scenario, write_results
+
+    try:
+        sc = load_scenario(args.scenario)
+        dim = gym.make(
+            sc.env_id, **{k: v for k, v in sc.env_kwargs.items() if k == "action_mode"}
+        ).action_space.shape[0]
+        policies = _make_policies(args.policies, dim)
+        res = evaluate(policies, sc, args.episodes, args.seed, vector=args.env == "vector")
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    files = write_results(res, Path(args.out))
+    print(Path(args.out, "results.md").read_text())
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swm-gym", description="Spherical wheel motor gym")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -144,6 +193,14 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--duration", type=float, default=2.5)
     d.add_argument("--out", default="out/demo")
     d.set_defaults(func=_demo)
+    e = sub.add_parser("evaluate", help="evaluate policies on a scenario (JSON, Markdown, plots)")
+    e.add_argument("--policies", required=True, help="comma list: spin-only, sb3:PATH.zip")
+    e.add_argument("--scenario", required=True, help="name in configs/scenarios or a YAML path")
+    e.add_argument("--episodes", type=int, default=16)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--env", choices=["vector", "single"], default="vector")
+    e.add_argument("--out", required=True)
+    e.set_defaults(func=_evaluate)
     b = sub.add_parser("bench", help="env throughput vs Pendulum-v1 (writes DIR/bench.json)")
     b.add_argument("--out", required=True)
     b.add_argument("--steps", type=int, default=5000)
