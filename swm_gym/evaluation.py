@@ -325,10 +325,12 @@ def write_results(res: dict, out: Path) -> list[Path]:
     except ImportError:
         return written
     fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
-    for name, rec in res["_traces"].items():
+    for j, (name, rec) in enumerate(res["_traces"].items()):
         t = np.arange(rec.ang.shape[0]) * rec.dt
-        ax[0].plot(t, np.degrees(rec.ang[:, 0, 0]), lw=0.8, label=name)
-        ax[1].plot(t, np.degrees(rec.ang[:, 0, 1]), lw=0.8, label=name)
+        for i in range(2):
+            ax[i].plot(t, np.degrees(rec.ang[:, 0, i]), lw=0.8, label=name)
+            if j == 0:  # the same target for every policy
+                ax[i].plot(t, np.degrees(rec.tgt[:, 0, i]), "k--", lw=0.8, label="target")
     ax[0].set_ylabel("alpha [deg] (episode 0)")
     ax[1].set_ylabel("beta [deg]")
     ax[1].set_xlabel("time [s]")
