@@ -2,7 +2,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: demo test test-fast lint bench spin-map torque-curve clean
+.PHONY: compare demo test test-fast lint bench reproduce spin-map torque-curve clean
 
 $(VENV)/.dev: pyproject.toml
 	python3 -m venv $(VENV)
@@ -11,8 +11,15 @@ $(VENV)/.dev: pyproject.toml
 	$(PY) -m pip install -q -e ".[dev,train]"
 	touch $@
 
-demo: $(VENV)/.dev            ## the main job (for now: the open-loop spin demo)
+compare: $(VENV)/.dev         ## the main job: the controllers on SWM-v0 under random external torques
+	$(VENV)/bin/swm-gym evaluate --policies spin-only,ol,pd,pd-observer,pd-tuned,pid,pid-observer \
+		--scenario random_torques --episodes 8 --seed 0 --out out/compare
+
+demo: $(VENV)/.dev            ## the open-loop spin demo (187.5 rpm)
 	$(VENV)/bin/swm-gym demo --out out/demo
+
+reproduce: $(VENV)/.dev       ## the paper's tables and figures (out/paper, about 2 min)
+	$(VENV)/bin/swm-gym reproduce --out out/paper
 
 test: $(VENV)/.dev            ## the whole test suite (what CI runs)
 	$(PY) -m pytest -q

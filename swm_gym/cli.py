@@ -1,8 +1,9 @@
 """Command-line interface.
 
 swm-gym demo [--level 1] [--switch-interval-ms 8] [--duration 2.5] [--out out/demo]
-swm-gym evaluate --policies spin-only[,sb3:MODEL.zip] --scenario NAME|PATH --episodes N
+swm-gym evaluate --policies ol,pd,pd-observer,pid[,sb3:MODEL.zip] --scenario NAME|PATH --episodes N
                  --seed S --out DIR [--env vector|single]
+swm-gym reproduce --out DIR [--fast]
 swm-gym bench --out DIR
 swm-gym paper-numbers
 """
@@ -109,6 +110,15 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from swm_gym.reproduce import reproduce
+
+    res = reproduce(Path(args.out), fast=args.fast)
+    print((Path(args.out) / "paper.md").read_text())
+    print(f"wrote {Path(args.out) / 'paper.json'} in {res['wall_time_s']:.0f} s")
+    return 0
+
+
 def _paper_numbers(_args: argparse.Namespace) -> int:
     from swm_gym.paper_numbers import paper_numbers
 
@@ -137,42 +147,12 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _make_policies(spec: str, action_dim: int):
-    from swm_gym.evaluation import SB3Policy, SpinOnly
-
-    out = []
-    for name in [s.strip() for s in spec.split(",") if s.strip()]:
-        if name == "spin-only":
-            out.append(SpinOnly(action_dim))
-        elif name.startswith("sb3:"):
-            path = name[4:]
-            try:
-                from stable_baselines3 import PPO
-            except ImportError as e:
-                raise ValueError("sb3 policies need the train extra (stable-baselines3)") from e
-            try:
-                model = PPO.load(path, device="cpu")
-            except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
-                raise ValueError(f"cannot load SB3 model {path!r}: {type(e).__name__}: {e}") from e
-            out.append(SB3Policy(model, name=Path(path).stem))
-        else:
-            raise ValueError(f"unknown policy {name!r}; available: spin-only, sb3:PATH.zip")
-    if not out:
-        raise ValueError("--policies: give at least one policy")
-    return out
-
-
 def _evaluate(args: argparse.Namespace) -> int:
-    import gymnasium as gym
-
-    from swm_gym.evaluation import evaluate, load_scenario, write_results
+    from swm_gym.evaluation import evaluate, load_scenario, make_policies, write_results
 
     try:
         sc = load_scenario(args.scenario)
-        dim = gym.make(
-            sc.env_id, **{k: v for k, v in sc.env_kwargs.items() if k == "action_mode"}
-        ).action_space.shape[0]
-        policies = _make_policies(args.policies, dim)
+        policies = make_policies(args.policies, sc)
         res = evaluate(policies, sc, args.episodes, args.seed, vector=args.env == "vector")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
@@ -194,7 +174,12 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--out", default="out/demo")
     d.set_defaults(func=_demo)
     e = sub.add_parser("evaluate", help="evaluate policies on a scenario (JSON, Markdown, plots)")
-    e.add_argument("--policies", required=True, help="comma list: spin-only, sb3:PATH.zip")
+    e.add_argument(
+        "--policies",
+        required=True,
+        help="comma list of spin-only, ol, ol-fourier, pd, pd-observer, pd-tuned, "
+        "pd-tuned-observer, pid, pid-observer, sb3:PATH.zip (docs/controllers.md)",
+    )
     e.add_argument("--scenario", required=True, help="name in configs/scenarios or a YAML path")
     e.add_argument("--episodes", type=int, default=16)
     e.add_argument("--seed", type=int, default=0)
@@ -206,6 +191,10 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--steps", type=int, default=5000)
     b.add_argument("--repeat", type=int, default=7)
     b.set_defaults(func=_bench)
+    r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures (DIR/paper.*)")
+    r.add_argument("--out", required=True)
+    r.add_argument("--fast", action="store_true", help="short episodes (a quick check)")
+    r.set_defaults(func=_reproduce)
     n = sub.add_parser("paper-numbers", help="print Tables 1, 4, 5 and the eigenvalues (JSON)")
     n.set_defaults(func=_paper_numbers)
     args = ap.parse_args(argv)

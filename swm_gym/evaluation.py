@@ -10,9 +10,14 @@ Metrics per episode (the inclination error e = |(alpha - alpha_d, beta - beta_d)
 
 - ``rms_error_deg``: RMS of e over the steady window (the last ``steady_window_s``);
 - ``max_ss_error_deg``: the Table 8 metric: the largest |alpha - alpha_d| or |beta - beta_d|
-  over the steady window (per axis in ``max_ss_alpha_deg``, ``max_ss_beta_deg``);
-- ``settling_time_s``: the first time after which e stays within ``settle_band_deg`` to the
-  end (None when it never does);
+  over the steady window (per axis in ``max_ss_alpha_deg``, ``max_ss_beta_deg``), the
+  stepping ripple included;
+- ``ss_offset_deg``: the steady-state error in the classical sense, the larger of
+  |mean(alpha - alpha_d)| and |mean(beta - beta_d)| over the steady window (per axis in
+  ``ss_offset_alpha_deg``, ``ss_offset_beta_deg``);
+- ``settling_time_s``: the first time after which the error, with its alpha and beta parts
+  averaged over one switching interval (the stepping ripple's period; a trailing moving
+  average), stays within ``settle_band_deg`` to the end (None when it never does);
 - ``rms_current_a``: RMS of the ten coil currents over the episode;
 - ``saturation_fraction``: mean fraction of coils at +-u_sat;
 - ``spin_rate_error``: mean spin rate minus the commanded rate over the episode [rad/s];
@@ -43,6 +48,8 @@ __all__ = [
     "SpinOnly",
     "evaluate",
     "load_scenario",
+    "make_policies",
+    "policy_names",
     "write_results",
 ]
 
@@ -51,7 +58,9 @@ SCENARIO_DIR = Path(__file__).resolve().parents[1] / "configs" / "scenarios"
 
 class Policy(Protocol):
     """Batched policy: ``reset(num_envs, seed)`` at episode start, ``act(obs)`` (B, obs_dim)
-    -> (B, act_dim) in [-1, 1]."""
+    -> (B, act_dim) in [-1, 1]. An optional ``env_overrides`` dict names the env options the
+    policy needs (``action_mode``, ``observation_mode``); the harness applies them on top of
+    the scenario's, which changes neither the seeds nor the disturbance draws."""
 
     name: str
 
@@ -135,6 +144,62 @@ def load_scenario(name_or_path: str) -> Scenario:
     return Scenario(**data)
 
 
+def policy_names() -> list[str]:
+    """The names :func:`make_policies` accepts (besides ``sb3:PATH.zip``)."""
+    from swm_gym.controllers import CONTROLLERS
+
+    return ["spin-only", *CONTROLLERS]
+
+
+def make_policies(spec: str | list[str], scenario: Scenario) -> list[Policy]:
+    """Policies by name for ``scenario``: ``spin-only``, the controllers of
+    :data:`swm_gym.controllers.CONTROLLERS` (``ol``, ``pd``, ``pd-observer``, ...), and
+    ``sb3:PATH.zip``. A controller gets the nominal model and the public task options of the
+    scenario's env (with its own ``env_overrides``), nothing else."""
+    from swm_gym.controllers import CONTROLLERS, context_from_env
+
+    names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
+    names = [n for n in names if n]
+    if not names:
+        raise ValueError("policies: give at least one policy")
+    if len(set(names)) != len(names):
+        raise ValueError(f"policies: duplicate names in {names}")
+    out: list[Policy] = []
+    for name in names:
+        if name == "spin-only":
+            kw = _env_kwargs(scenario)
+            env = gym.make(scenario.env_id, **kw)
+            out.append(SpinOnly(env.action_space.shape[0]))
+            env.close()
+        elif name in CONTROLLERS:
+            factory, overrides, _ = CONTROLLERS[name]
+            env = gym.make(scenario.env_id, **{**_env_kwargs(scenario), **overrides})
+            out.append(factory(context_from_env(env), name))
+            env.close()
+        elif name.startswith("sb3:"):
+            out.append(load_sb3_policy(name[4:]))
+        else:
+            raise ValueError(
+                f"unknown policy {name!r}; available: {', '.join(policy_names())}, sb3:PATH.zip"
+            )
+    return out
+
+
+def load_sb3_policy(path: str, name: str | None = None) -> SB3Policy:
+    """An SB3 PPO model file as a policy; a clear ValueError for a missing extra or bad file."""
+    try:
+        from stable_baselines3 import PPO
+    except ImportError as e:
+        raise ValueError("sb3 policies need the train extra (stable-baselines3)") from e
+    if not Path(path).is_file():
+        raise ValueError(f"cannot load SB3 model {path!r}: no such file")
+    try:
+        model = PPO.load(path, device="cpu")
+    except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
+        raise ValueError(f"cannot load SB3 model {path!r}: {type(e).__name__}: {e}") from e
+    return SB3Policy(model, name=name or Path(path).stem)
+
+
 def _env_kwargs(sc: Scenario) -> dict:
     kw = dict(sc.env_kwargs)
     kw.setdefault("horizon_steps", sc.episode_steps)
@@ -143,9 +208,25 @@ def _env_kwargs(sc: Scenario) -> dict:
     return kw
 
 
+def _policy_kwargs(policy: Policy, sc: Scenario) -> dict:
+    kw = _env_kwargs(sc)
+    overrides = dict(getattr(policy, "env_overrides", None) or {})
+    allowed = {"action_mode", "observation_mode"}
+    if set(overrides) - allowed:
+        raise ValueError(
+            f"policy {policy.name!r}: env_overrides may set only {sorted(allowed)}, "
+            f"got {sorted(overrides)}"
+        )
+    kw.update(overrides)
+    return kw
+
+
 def _rollout_vector(policy: Policy, sc: Scenario, episodes: int, seed: int):
     venv = gym.make_vec(
-        sc.env_id, num_envs=episodes, max_episode_steps=sc.episode_steps, **_env_kwargs(sc)
+        sc.env_id,
+        num_envs=episodes,
+        max_episode_steps=sc.episode_steps,
+        **_policy_kwargs(policy, sc),
     )
     obs, _ = venv.reset(seed=seed)
     if sc.external_torque is not None:
@@ -167,7 +248,7 @@ def _rollout_vector(policy: Policy, sc: Scenario, episodes: int, seed: int):
 def _rollout_single(policy: Policy, sc: Scenario, episodes: int, seed: int):
     rec = None
     for i in range(episodes):
-        env = gym.make(sc.env_id, max_episode_steps=sc.episode_steps, **_env_kwargs(sc))
+        env = gym.make(sc.env_id, max_episode_steps=sc.episode_steps, **_policy_kwargs(policy, sc))
         obs, _ = env.reset(seed=seed + i)
         if sc.external_torque is not None:
             env.unwrapped.set_external_torque(np.array(sc.external_torque))
@@ -197,6 +278,7 @@ class _Recorder:
         self.lag = np.full((steps, episodes), np.nan)
         self.failed = np.zeros(episodes, dtype=bool)
         self.dt = cfg.params.timing.control_period
+        self.ripple_steps = max(1, round(cfg.switch_interval / self.dt))
 
     def record(self, k, ang, tgt, info, alive):
         m = alive
@@ -227,6 +309,9 @@ class _Recorder:
                 "max_ss_error_deg",
                 "max_ss_alpha_deg",
                 "max_ss_beta_deg",
+                "ss_offset_deg",
+                "ss_offset_alpha_deg",
+                "ss_offset_beta_deg",
                 "settling_time_s",
                 "rms_current_a",
                 "saturation_fraction",
@@ -241,7 +326,16 @@ class _Recorder:
             per["max_ss_alpha_deg"].append(a_max)
             per["max_ss_beta_deg"].append(b_max)
             per["max_ss_error_deg"].append(max(a_max, b_max))
-            outside = np.flatnonzero(e[:, i] > sc.settle_band_deg)
+            a_off = float(abs(np.mean(err[T - w :, i, 0])))
+            b_off = float(abs(np.mean(err[T - w :, i, 1])))
+            per["ss_offset_alpha_deg"].append(a_off)
+            per["ss_offset_beta_deg"].append(b_off)
+            per["ss_offset_deg"].append(max(a_off, b_off))
+            n = self.ripple_steps
+            c = np.cumsum(np.concatenate([np.zeros((1, 2)), err[:, i]]), axis=0)
+            lo = np.maximum(np.arange(1, T + 1) - n, 0)
+            err_avg = (c[1:] - c[lo]) / (np.arange(1, T + 1) - lo)[:, None]
+            outside = np.flatnonzero(np.hypot(err_avg[:, 0], err_avg[:, 1]) > sc.settle_band_deg)
             settle = (
                 None
                 if len(outside) and outside[-1] == T - 1
@@ -301,6 +395,7 @@ def write_results(res: dict, out: Path) -> list[Path]:
     cols = [
         "rms_error_deg",
         "max_ss_error_deg",
+        "ss_offset_deg",
         "settling_time_s",
         "rms_current_a",
         "saturation_fraction",

@@ -56,10 +56,15 @@ class TaskConfig:
         from swm_gym.disturbances import KINDS
 
         if self.control_period is not None:
-            # fold the override into params (validated there: the substep must divide it)
+            # fold the override into params (validated there: the substep must divide it);
+            # a control period shorter than the substep becomes the substep
             try:
+                cp = float(self.control_period)
+                sub = self.params.timing.substep
                 timing = dataclasses.replace(
-                    self.params.timing, control_period=float(self.control_period)
+                    self.params.timing,
+                    control_period=cp,
+                    substep=cp if 0 < cp < sub else sub,
                 )
             except ValueError as e:
                 raise ValueError(f"control_period: {e}") from None

@@ -12,6 +12,7 @@ from swm_gym.evaluation import Scenario, SpinOnly, evaluate, load_scenario, writ
 KEYS = {
     "rms_error_deg",
     "max_ss_error_deg",
+    "ss_offset_deg",
     "settling_time_s",
     "rms_current_a",
     "saturation_fraction",
@@ -89,7 +90,7 @@ def test_cli_evaluate_and_bad_policy(tmp_path):
             "swm_gym.cli",
             "evaluate",
             "--policies",
-            "spin-only",
+            "spin-only,ol,pd-observer",
             "--scenario",
             "clean_step_to_5deg",
             "--episodes",
@@ -101,7 +102,9 @@ def test_cli_evaluate_and_bad_policy(tmp_path):
         text=True,
     )
     assert out.returncode == 0, out.stderr
-    assert json.loads((tmp_path / "results.json").read_text())["episodes"] == 2
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert res["episodes"] == 2 and list(res["policies"]) == ["spin-only", "ol", "pd-observer"]
+    assert "| pd-observer |" in out.stdout
     bad = subprocess.run(
         [
             sys.executable,
@@ -156,3 +159,19 @@ def test_sb3_model_through_the_harness_and_a_corrupt_file(tmp_path):
         [*args, "--policies", f"sb3:{tmp_path / 'bad.zip'}"], capture_output=True, text=True
     )
     assert bad.returncode == 2 and "cannot load SB3 model" in bad.stderr
+
+
+def test_make_policies_names_and_errors(tmp_path):
+    from swm_gym.evaluation import make_policies, policy_names
+
+    sc = load_scenario("paper_fig9")
+    pols = make_policies("ol, pid-observer", sc)
+    assert [p.name for p in pols] == ["ol", "pid-observer"]
+    assert pols[1].env_overrides["observation_mode"] == "orientation"
+    assert {"ol", "ol-fourier", "pd", "pd-observer", "pid"} <= set(policy_names())
+    with pytest.raises(ValueError, match="duplicate"):
+        make_policies("ol,ol", sc)
+    with pytest.raises(ValueError, match="at least one"):
+        make_policies(" , ", sc)
+    with pytest.raises(ValueError, match="no such file"):
+        make_policies(f"sb3:{tmp_path / 'missing.zip'}", sc)

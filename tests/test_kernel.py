@@ -60,7 +60,9 @@ def test_rk4_period_serial_equals_parallel_and_per_rotor_params(params, rng):
     b = (q.copy(), w.copy())
     rk4_period(*a, u, T, I, fr, sc, kp, 4, 1e-3, parallel=False)
     rk4_period(*b, u, T, I, fr, sc, kp, 4, 1e-3, parallel=True)
-    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    # the same arithmetic per rotor; the two entry points are compiled separately, and once in
+    # a full-suite run they differed in the last bits (FMA contraction is allowed), so: 1e-12
+    assert np.max(np.abs(a[0] - b[0])) <= 1e-12 and np.max(np.abs(a[1] - b[1])) <= 1e-10
     # rotor 3 with its own parameters equals a one-rotor call
     c = (q[3:4].copy(), w[3:4].copy())
     rk4_period(*c, u[3:4], T[3:4], I[3:4], fr[3:4], sc[3:4], kp, 4, 1e-3)

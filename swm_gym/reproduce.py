@@ -1,0 +1,438 @@
+"""``swm-gym reproduce --out DIR``: what the model can regenerate of the paper.
+
+Tables 1, 4, 5 and the PD / observer eigenvalues (exact numbers, computed from the geometry and
+the corrected Lagrangian), the torque curve f(phi), Fig. 7 (the OL inclination currents, exact
+push-pull inverse and the fitted Fourier law), Fig. 8 (from rest at alpha = beta = 0,
+gamma = 30 deg to alpha = 5 deg), Fig. 9 (the controllers under T_ext = [0.05, 0, 0] N m at
+187.5 rpm) and Table 8 beside the published values, at the env's 1 ms control period and at
+0.1 ms (the paper simulated in continuous time). Writes DIR/paper.json, DIR/paper.md and PNGs.
+``fast=True`` runs short episodes (for tests; the table and eigenvalue numbers are the same).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from swm_gym import switching
+from swm_gym.controllers import (
+    PD,
+    ControllerContext,
+    OpenLoop,
+    allocate_currents,
+    context_from_env,
+    load_fourier_law,
+    model_torque,
+    push_pull_inclination,
+    spin_row_currents,
+)
+from swm_gym.dynamics import euler_rates, make_state, rk4_step
+from swm_gym.evaluation import evaluate, load_scenario, make_policies
+from swm_gym.geometry import zyz_to_xyz
+from swm_gym.paper_numbers import eigenvalues
+from swm_gym.params import SWMParams, default
+
+__all__ = ["PAPER_EIGENVALUES", "PAPER_TABLE8", "reproduce"]
+
+# "Feedback Control" (printed to two decimals; observer x 100)
+PAPER_EIGENVALUES = {
+    "pd": [
+        [-0.98, -31.52],
+        [-0.98, 31.52],
+        [-0.02, -0.73],
+        [-0.02, 0.73],
+        [-0.50, -4.77],
+        [-0.50, 4.77],
+    ],
+    "observer": [
+        [-134.0, -49.0],
+        [-134.0, 49.0],
+        [-366.0, -18.0],
+        [-366.0, 18.0],
+        [-362.0, 0.0],
+        [-138.0, 0.0],
+    ],
+}
+PAPER_TABLE8 = {
+    "alpha_deg": {"ol": 0.24, "pd": 0.20, "pd_observer": 0.05},
+    "beta_deg": {"ol": 0.19, "pd": 0.07, "pd_observer": 0.04},
+}
+# Table 8 rows: the paper's three, then ours beyond the paper
+TABLE8_POLICIES = {
+    "ol": "ol",
+    "pd": "pd",
+    "pd_observer": "pd-observer",
+    "pd_tuned": "pd-tuned",
+    "pd_tuned_observer": "pd-tuned-observer",
+    "pid": "pid",
+    "pid_observer": "pid-observer",
+}
+FINE_POLICIES = ("ol", "pd", "pd_observer", "pid")
+FINE_PERIOD = 1e-4
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def torque_curve_table(params: SWMParams, n: int = 181) -> dict[str, list[float]]:
+    phi = np.linspace(0.0, 45.0, n)
+    return {
+        "phi_deg": phi.tolist(),
+        "torque_nm_per_a": params.curve.f(np.radians(phi)).tolist(),
+    }
+
+
+def fig7_data(ctx: ControllerContext) -> dict[str, Any]:
+    """u_ab,j over alpha_bar at beta_bar = 2, 6, 10 deg: exact push-pull inverse and the law."""
+    law = load_fourier_law()
+    a_bar = np.radians(np.arange(-180.0, 181.0, 2.0))
+    out: dict[str, Any] = {"alpha_bar_deg": np.degrees(a_bar).tolist(), "beta_bar": {}}
+    for b in (2.0, 6.0, 10.0):
+        bb = np.full_like(a_bar, math.radians(b))
+        target = zyz_to_xyz(np.stack([a_bar, bb, -a_bar], axis=1))[:, :2]
+        out["beta_bar"][f"{b:g}"] = {
+            "exact": push_pull_inclination(ctx, target).T.tolist(),
+            "fourier": law(a_bar, bb).T.tolist(),
+        }
+    return out
+
+
+def _full_obs(q1, q2, target, theta) -> np.ndarray:
+    """The env's full observation layout (docs/envs.md) from Euler angles and rates."""
+    B = q1.shape[0]
+    o = np.zeros((B, 13))
+    o[:, 0:2] = q1[:, :2]
+    o[:, 2:4] = q2[:, :2]
+    o[:, 4] = q2[:, 2]
+    o[:, 5], o[:, 6] = np.sin(q1[:, 2]), np.cos(q1[:, 2])
+    o[:, 7:9] = target
+    o[:, 9:11] = q1[:, :2] - target
+    o[:, 11], o[:, 12] = np.sin(theta), np.cos(theta)
+    return o
+
+
+def fig8_run(params: SWMParams, controller: str, duration: float) -> dict[str, Any]:
+    """From rest at alpha = beta = 0, gamma = 30 deg past the row-1 detent (the paper's
+    gamma = 0) to alpha = 5 deg with the row-1 currents held (no spinning), on the numpy
+    reference dynamics (swm_gym.dynamics) with the currents held over each 1 ms period."""
+    g = params.geometry
+    sym = switching.symmetry(g)
+    dt = params.timing.control_period
+    ctx = ControllerContext(params, 5.0, dt, 0.0, "full", "torque")
+    theta = np.array([switching.row_theta(sym, 0)])
+    gamma0 = switching.row_detent_angles(g)[0]
+    target = np.array([[math.radians(5.0), 0.0]])
+    state = make_state(np.array([[0.0, 0.0, gamma0 + math.radians(30.0)]]), np.zeros((1, 3)))
+    u_spin = spin_row_currents(ctx, theta)
+    pol = (
+        OpenLoop(ctx)
+        if controller == "ol"
+        else PD(ctx, name=controller, predictive=True, **_pid_gains())
+    )
+    pol.reset(1)
+    n = round(duration / dt)
+    rec = {"t": [], "alpha_deg": [], "beta_deg": [], "gamma_deg": [], "T_incl": [], "T_mag": []}
+    for k in range(n):
+        q1, q2 = euler_rates(state)
+        obs = _full_obs(q1, q2, target, theta)
+        a = pol.act(obs)
+        T = np.zeros((1, 3))
+        T[:, :2] = a * ctx.torque_scale
+        u = allocate_currents(ctx, q1, u_spin, T)
+        rec["t"].append(k * dt)
+        rec["alpha_deg"].append(math.degrees(q1[0, 0]))
+        rec["beta_deg"].append(math.degrees(q1[0, 1]))
+        rec["gamma_deg"].append(math.degrees(q1[0, 2] - gamma0))
+        rec["T_incl"].append(T[0].tolist())
+        rec["T_mag"].append(model_torque(ctx, q1, u)[0].tolist())
+        state = rk4_step(state, u, np.zeros((1, 3)), params, n_sub=4, dt=dt)
+    return rec
+
+
+def _pid_gains() -> dict[str, float]:
+    from swm_gym.controllers import PID_GAINS
+
+    return dict(PID_GAINS)
+
+
+def table8_runs(episode_steps: int, control_period: float | None, names: dict[str, str]):
+    """paper_fig9 through the harness for the given policies; returns (rows, traces)."""
+    sc = load_scenario("paper_fig9")
+    kw = dict(sc.env_kwargs)
+    steps = episode_steps
+    if control_period is not None:
+        kw["control_period"] = control_period
+        steps = round(episode_steps * 1e-3 / control_period)
+    sc = dataclasses.replace(
+        sc,
+        env_kwargs=kw,
+        episode_steps=steps,
+        steady_window_s=min(sc.steady_window_s, 0.5 * steps * (control_period or 1e-3)),
+    )
+    pols = make_policies(list(names.values()), sc)
+    res = evaluate(pols, sc, episodes=1, seed=0)
+    rows = {}
+    for key, name in names.items():
+        m = res["policies"][name]
+        rows[key] = {
+            "alpha_deg": m["max_ss_alpha_deg"],
+            "beta_deg": m["max_ss_beta_deg"],
+            "alpha_offset_deg": m["ss_offset_alpha_deg"],
+            "beta_offset_deg": m["ss_offset_beta_deg"],
+            "rms_current_a": m["rms_current_a"],
+            "failed": m["failure_rate"] > 0,
+        }
+    return rows, res["_traces"], sc
+
+
+def reproduce(out: Path, fast: bool = False, plots: bool = True) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    out.mkdir(parents=True, exist_ok=True)
+    p = default()
+    g = p.geometry
+    env = gym.make("SWM-v0", action_mode="current")
+    ctx_cur = context_from_env(env)
+    env.close()
+    _log("tables, eigenvalues, torque curve")
+    res: dict[str, Any] = {
+        "table1": switching.table1(g),
+        "table4": switching.table4(g),
+        "table5": switching.table5(g, 1e-3),
+        "eigenvalues": eigenvalues(p),
+        "eigenvalues_paper": PAPER_EIGENVALUES,
+        "torque_curve": torque_curve_table(p),
+    }
+    _log("Fig. 7: OL inclination currents")
+    res["fig7"] = fig7_data(ctx_cur)
+    _log("Fig. 8: from gamma = 30 deg at rest to alpha = 5 deg")
+    dur8 = 0.05 if fast else 0.4
+    res["fig8"] = {c: fig8_run(p, c, dur8) for c in ("ol", "pid")}
+    steps = 150 if fast else 2000
+    _log(f"Fig. 9 / Table 8 at the 1 ms control period ({steps} steps)")
+    rows, traces, sc = table8_runs(steps, None, TABLE8_POLICIES)
+    res["table8"] = {
+        **rows,
+        "paper": {
+            k: {"alpha_deg": PAPER_TABLE8["alpha_deg"][k], "beta_deg": PAPER_TABLE8["beta_deg"][k]}
+            for k in ("ol", "pd", "pd_observer")
+        },
+    }
+    fine_steps = 100 if fast else 2000
+    _log(f"Table 8 at a {FINE_PERIOD * 1e3:g} ms control period (the continuous-time limit)")
+    fine_names = {k: TABLE8_POLICIES[k] for k in FINE_POLICIES}
+    rows_f, traces_f, sc_f = table8_runs(fine_steps, FINE_PERIOD, fine_names)
+    res["table8_fine"] = {**rows_f, "control_period_s": FINE_PERIOD}
+    res["settings"] = {
+        "scenario": "paper_fig9",
+        "episode_steps": sc.episode_steps,
+        "steady_window_s": sc.steady_window_s,
+        "fine_episode_steps": sc_f.episode_steps,
+        "fast": fast,
+    }
+    figures: list[str] = []
+    if plots:
+        figures = _plots(out, res, traces, traces_f)
+    res["figures"] = figures
+    res["wall_time_s"] = time.perf_counter() - t0
+    (out / "paper.json").write_text(json.dumps(res, indent=1) + "\n")
+    (out / "paper.md").write_text(_markdown(res))
+    _log(
+        f"wrote {out / 'paper.json'}, {out / 'paper.md'} and {len(figures)} figures "
+        f"in {res['wall_time_s']:.0f} s"
+    )
+    return res
+
+
+def _fmt_ev(ev: list[list[float]], scale: float = 1.0) -> str:
+    seen, parts = set(), []
+    for re, im in ev:
+        key = (round(re / scale, 4), round(abs(im) / scale, 4))
+        if key in seen:
+            continue
+        seen.add(key)
+        parts.append(f"{key[0]:.4f}" + (f" ± {key[1]:.4f}j" if key[1] else ""))
+    return "; ".join(parts)
+
+
+def _markdown(res: dict[str, Any]) -> str:
+    L = ["# The paper, reproduced (`swm-gym reproduce`)", ""]
+    L += ["## Table 1 (switching rows, independent pairs 1-5)", ""]
+    L += [
+        "| row | " + " | ".join(str(i + 1) for i in range(len(res["table1"]))) + " |",
+        "|---" * (len(res["table1"]) + 1) + "|",
+        "| N/S | " + " | ".join(res["table1"]) + " |",
+        "",
+    ]
+    L += [
+        "## Table 4 (step orders)",
+        "",
+        "| n | ψ [deg] | sequence | period [deg] |",
+        "|---|---|---|---|",
+    ]
+    L += [
+        f"| {r['n']} | {r['psi_deg']:g} | {' '.join(map(str, r['sequence']))} | "
+        f"{r['period_deg']:g} |"
+        for r in res["table4"]
+    ]
+    L += [
+        "",
+        "## Table 5 (at Δt_s = 1 ms)",
+        "",
+        "| n | ω_s [rad/s] | T [s] | spin [rpm] |",
+        "|---|---|---|---|",
+    ]
+    L += [
+        f"| {r['n']} | {r['omega_s_rad_s']:.1f} | {r['period_s']:.3f} | {r['spin_rpm']:.0f} |"
+        for r in res["table5"]
+    ]
+    ev, evp = res["eigenvalues"], res["eigenvalues_paper"]
+    L += [
+        "",
+        "## Eigenvalues",
+        "",
+        "| | ours | paper |",
+        "|---|---|---|",
+        f"| PD | {_fmt_ev(ev['pd'])} | {_fmt_ev(evp['pd'])} |",
+        f"| observer (×100) | {_fmt_ev(ev['observer'], 100)} | {_fmt_ev(evp['observer'], 100)} |",
+        "",
+    ]
+    for title, key in (
+        ("1 ms control period (the env's)", "table8"),
+        ("0.1 ms control period (continuous-time limit)", "table8_fine"),
+    ):
+        t8 = res[key]
+        L += [
+            f"## Table 8: max steady-state error under T_ext = [0.05, 0, 0] N·m, {title}",
+            "",
+            "| controller | α max [deg] | β max [deg] | α offset [deg] | β offset [deg] | "
+            "paper α | paper β |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for k, r in t8.items():
+            if not isinstance(r, dict) or k == "paper":
+                continue
+            pp = res["table8"]["paper"].get(k)
+            pa = f"{pp['alpha_deg']:.2f}" if pp else "–"
+            pb = f"{pp['beta_deg']:.2f}" if pp else "–"
+            if r["alpha_deg"] is None:
+                L.append(f"| {k} | failed | | | | {pa} | {pb} |")
+                continue
+            L.append(
+                f"| {k} | {r['alpha_deg']:.3f} | {r['beta_deg']:.3f} | "
+                f"{r['alpha_offset_deg']:.4f} | {r['beta_offset_deg']:.4f} | {pa} | {pb} |"
+            )
+        L.append("")
+    f8 = res["fig8"]
+    L += [
+        "## Fig. 8 (from rest, γ = 30° off the detent, to α = 5°)",
+        "",
+        "| controller | final α [deg] | final β [deg] | final γ [deg] |",
+        "|---|---|---|---|",
+    ]
+    for c, r in f8.items():
+        L.append(
+            f"| {c} | {r['alpha_deg'][-1]:.3f} | {r['beta_deg'][-1]:.3f} | "
+            f"{r['gamma_deg'][-1]:.3f} |"
+        )
+    L += [
+        "",
+        "Figures: " + ", ".join(res.get("figures", [])) if res.get("figures") else "",
+        "",
+        f"Wall time: {res.get('wall_time_s', 0):.0f} s.",
+        "",
+    ]
+    return "\n".join(L)
+
+
+def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        _log("matplotlib not installed: no figures")
+        return []
+    files = []
+    # torque curve
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    tc = res["torque_curve"]
+    ax.plot(tc["phi_deg"], tc["torque_nm_per_a"])
+    ax.set_xlabel("φ [deg]")
+    ax.set_ylabel("f(φ) [N·m/A]")
+    ax.set_title("torque curve (default preset, calibrated)")
+    fig.tight_layout()
+    fig.savefig(out / "torque_curve.png", dpi=110)
+    plt.close(fig)
+    files.append("torque_curve.png")
+    # Fig. 7
+    f7 = res["fig7"]
+    fig, axs = plt.subplots(1, 5, figsize=(15, 3.2), sharey=True)
+    for j in range(5):
+        for b, d in f7["beta_bar"].items():
+            (line,) = axs[j].plot(f7["alpha_bar_deg"], d["exact"][j], lw=1, label=f"β̄={b}°")
+            axs[j].plot(f7["alpha_bar_deg"], d["fourier"][j], "--", lw=1, color=line.get_color())
+        axs[j].set_title(f"EM pair {j + 1}")
+        axs[j].set_xlabel("ᾱ [deg]")
+    axs[0].set_ylabel("u_αβ,j (solid exact, dashed Fourier)")
+    axs[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig7_ol_currents.png", dpi=110)
+    plt.close(fig)
+    files.append("fig7_ol_currents.png")
+    # Fig. 8
+    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for c, r in res["fig8"].items():
+        for key in ("alpha_deg", "beta_deg", "gamma_deg"):
+            axs[0].plot(r["t"], r[key], lw=1, label=f"{c}: {key.split('_')[0]}")
+        T = np.asarray(r["T_mag"])
+        for i, ax_name in enumerate("XYZ"):
+            axs[1].plot(r["t"], T[:, i], lw=1, label=f"{c}: T_{ax_name}")
+    axs[0].set_ylabel("angle [deg]")
+    axs[1].set_ylabel("magnetic torque [N·m]")
+    axs[1].set_xlabel("time [s]")
+    axs[0].legend(fontsize=7, ncol=2)
+    axs[1].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "fig8_initialization.png", dpi=110)
+    plt.close(fig)
+    files.append("fig8_initialization.png")
+    # Fig. 9: the whole run and the last 40 ms (the steady state with its stepping ripple)
+    for tag, tr in (("", traces), ("_fine", traces_f)):
+        fig, axs = plt.subplots(
+            2, 2, figsize=(11, 5.5), sharey="row", gridspec_kw={"width_ratios": [2, 1]}
+        )
+        styles = ["-", "--", ":", "-.", "-", "--", ":"]
+        for j, (name, rec) in enumerate(tr.items()):
+            t = np.arange(rec.ang.shape[0]) * rec.dt
+            zoom = t >= t[-1] - 0.04
+            for i in range(2):
+                y = np.degrees(rec.ang[:, 0, i])
+                axs[i, 0].plot(t, y, styles[j % 7], lw=0.8, label=name)
+                axs[i, 1].plot(1e3 * t[zoom], y[zoom], styles[j % 7], lw=0.9, label=name)
+        for c in range(2):
+            axs[0, c].axhline(5.0, color="k", lw=0.6)
+            axs[1, c].axhline(0.0, color="k", lw=0.6)
+        axs[0, 0].set_ylabel("α [deg]")
+        axs[1, 0].set_ylabel("β [deg]")
+        axs[1, 0].set_xlabel("time [s]")
+        axs[1, 1].set_xlabel("time [ms], last 40 ms")
+        axs[0, 0].set_ylim(3.5, 6.5)
+        axs[1, 0].set_ylim(-1.5, 1.5)
+        cp = "0.1 ms" if tag else "1 ms"
+        fig.suptitle(f"Fig. 9: T_ext = [0.05, 0, 0] N·m, 187.5 rpm, control period {cp}")
+        axs[0, 1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        fig.tight_layout()
+        fig.savefig(out / f"fig9_controllers{tag}.png", dpi=110)
+        plt.close(fig)
+        files.append(f"fig9_controllers{tag}.png")
+    return files
