@@ -3,6 +3,7 @@
 swm-gym demo [--level 1] [--switch-interval-ms 8] [--duration 2.5] [--out out/demo]
 swm-gym evaluate --policies ol,pd,pd-observer,pid[,sb3:MODEL.zip] --scenario NAME|PATH --episodes N
                  --seed S --out DIR [--env vector|single]
+swm-gym train --config configs/ppo_swm.yaml --out DIR [--resume CHECKPOINT.zip]
 swm-gym reproduce --out DIR [--fast]
 swm-gym bench --out DIR
 swm-gym paper-numbers
@@ -110,6 +111,27 @@ def _demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace) -> int:
+    try:
+        from baselines.train import train
+    except ImportError as e:
+        print(
+            f"error: swm-gym train needs the train extra (torch, stable-baselines3): {e}",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        res = train(args.config, args.out, resume=args.resume)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(
+        f"trained {res['timesteps']:,} steps in {res['wall_time_s']:.0f} s "
+        f"(env share {res['env_share']:.0%}); wrote {Path(args.out) / 'model.zip'}"
+    )
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from swm_gym.reproduce import reproduce
 
@@ -191,6 +213,11 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument("--steps", type=int, default=5000)
     b.add_argument("--repeat", type=int, default=7)
     b.set_defaults(func=_bench)
+    t = sub.add_parser("train", help="train a PPO agent (configs/ppo_swm*.yaml; train extra)")
+    t.add_argument("--config", required=True, help="YAML, e.g. configs/ppo_swm.yaml")
+    t.add_argument("--out", required=True)
+    t.add_argument("--resume", default=None, help="a checkpoint zip to continue from")
+    t.set_defaults(func=_train)
     r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures (DIR/paper.*)")
     r.add_argument("--out", required=True)
     r.add_argument("--fast", action="store_true", help="short episodes (a quick check)")

@@ -364,6 +364,7 @@ class HighGainObserver:
         self.x2: np.ndarray | None = None  # (B, 3) rates
         self._y_prev: np.ndarray | None = None
         self._pred: tuple[np.ndarray, np.ndarray] | None = None
+        self._fresh: np.ndarray | None = None
 
     @property
     def spectral_radius(self) -> float:
@@ -372,6 +373,15 @@ class HighGainObserver:
 
     def reset(self, num_envs: int) -> None:
         self.x1 = self.x2 = self._y_prev = self._pred = None
+        self._fresh: np.ndarray | None = None
+
+    def restart(self, idx: np.ndarray) -> None:
+        """Start new episodes in the envs ``idx``: re-initialise them at their next
+        measurement (vector envs that autoreset)."""
+        if self.x1 is not None:
+            if self._fresh is None:
+                self._fresh = np.zeros(self.x1.shape[0], dtype=bool)
+            self._fresh[idx] = True
 
     def measurement(self, q: np.ndarray, gamma: np.ndarray) -> np.ndarray:
         """(alpha, beta, gamma unwrapped against the previous measurement), (B, 3)."""
@@ -380,6 +390,8 @@ class HighGainObserver:
         else:
             d = (gamma - self._y_prev[:, 2] + math.pi) % (2 * math.pi) - math.pi
             g = self._y_prev[:, 2] + d
+            if getattr(self, "_fresh", None) is not None:
+                g = np.where(self._fresh, gamma, g)
         return np.concatenate([q, g[:, None]], axis=1)
 
     def model_rhs(self, x1, x2, u_spin, T_inc) -> np.ndarray:
@@ -424,6 +436,12 @@ class HighGainObserver:
             r = y - x1
             self.x1 = x1 + self.L[0] * r
             self.x2 = x2 + self.L[1] * r
+            fresh = getattr(self, "_fresh", None)
+            if fresh is not None and fresh.any():
+                self.x1[fresh] = y[fresh]
+                self.x2[fresh] = 0.0
+                self.x2[fresh, 2] = self.ctx.spin_rate
+                fresh[:] = False
         self._y_prev = y
         self._pred = None
         return self.x1, self.x2
@@ -517,6 +535,13 @@ class PD:
         self._int = np.zeros((num_envs, 2))
         if self.observer is not None:
             self.observer.reset(num_envs)
+
+    def restart(self, idx: np.ndarray) -> None:
+        """New episodes in the envs ``idx`` of a batch (autoreset): clear their state."""
+        if self._int is not None:
+            self._int[idx] = 0.0
+        if self.observer is not None:
+            self.observer.restart(idx)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         ctx = self.ctx

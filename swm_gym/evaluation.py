@@ -50,6 +50,7 @@ __all__ = [
     "load_scenario",
     "make_policies",
     "policy_names",
+    "pretrained_agents",
     "write_results",
 ]
 
@@ -148,7 +149,7 @@ def policy_names() -> list[str]:
     """The names :func:`make_policies` accepts (besides ``sb3:PATH.zip``)."""
     from swm_gym.controllers import CONTROLLERS
 
-    return ["spin-only", *CONTROLLERS]
+    return ["spin-only", *CONTROLLERS, *pretrained_agents()]
 
 
 def make_policies(spec: str | list[str], scenario: Scenario) -> list[Policy]:
@@ -178,11 +179,36 @@ def make_policies(spec: str | list[str], scenario: Scenario) -> list[Policy]:
             env.close()
         elif name.startswith("sb3:"):
             out.append(load_sb3_policy(name[4:]))
+        elif name.startswith("agent:") or name in pretrained_agents():
+            out.append(_load_agent(name.removeprefix("agent:"), scenario))
         else:
             raise ValueError(
-                f"unknown policy {name!r}; available: {', '.join(policy_names())}, sb3:PATH.zip"
+                f"unknown policy {name!r}; available: {', '.join(policy_names())}, "
+                "sb3:PATH.zip, agent:PATH.zip"
             )
     return out
+
+
+def pretrained_agents() -> list[str]:
+    """Names of the shipped RL agents (``baselines/pretrained/NAME.zip`` + ``NAME.json``),
+    found without importing torch."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("baselines")
+    if spec is None or not spec.submodule_search_locations:
+        return []
+    d = Path(next(iter(spec.submodule_search_locations))) / "pretrained"
+    return sorted(p.stem for p in d.glob("*.json") if p.with_suffix(".zip").exists())
+
+
+def _load_agent(name_or_path: str, scenario: Scenario) -> Policy:
+    try:
+        from baselines.agents import load_agent
+    except ImportError as e:
+        raise ValueError(
+            f"agent {name_or_path!r}: RL agents need the train extra (torch, stable-baselines3)"
+        ) from e
+    return load_agent(name_or_path, scenario)
 
 
 def load_sb3_policy(path: str, name: str | None = None) -> SB3Policy:

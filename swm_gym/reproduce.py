@@ -24,9 +24,7 @@ import numpy as np
 
 from swm_gym import switching
 from swm_gym.controllers import (
-    PD,
     ControllerContext,
-    OpenLoop,
     allocate_currents,
     context_from_env,
     load_fourier_law,
@@ -76,6 +74,7 @@ TABLE8_POLICIES = {
     "pid_observer": "pid-observer",
 }
 FINE_POLICIES = ("ol", "pd", "pd_observer", "pid")
+FIG8_POLICIES = ("ol", "pd", "pd-observer", "pd-tuned", "pid", "pid-observer")
 FINE_PERIOD = 1e-4
 
 
@@ -120,30 +119,64 @@ def _full_obs(q1, q2, target, theta) -> np.ndarray:
     return o
 
 
-def fig8_run(params: SWMParams, controller: str, duration: float) -> dict[str, Any]:
-    """From rest at alpha = beta = 0, gamma = 30 deg past the row-1 detent (the paper's
-    gamma = 0) to alpha = 5 deg with the row-1 currents held (no spinning), on the numpy
-    reference dynamics (swm_gym.dynamics) with the currents held over each 1 ms period."""
+def _orientation_obs(q1, target, theta, rng, noise_deg: float) -> np.ndarray:
+    """The env's orientation observation layout (docs/envs.md), with Gaussian angle noise."""
+    B = q1.shape[0]
+    m = q1 + rng.normal(size=q1.shape) * math.radians(noise_deg)
+    o = np.zeros((B, 10))
+    o[:, 0:2] = m[:, :2]
+    o[:, 2], o[:, 3] = np.sin(m[:, 2]), np.cos(m[:, 2])
+    o[:, 4:6] = target
+    o[:, 6:8] = m[:, :2] - target
+    o[:, 8], o[:, 9] = np.sin(theta), np.cos(theta)
+    return o
+
+
+def fig8_run(
+    params: SWMParams, controller: str, t_rest: float, t_total: float, seed: int = 0
+) -> dict[str, Any]:
+    """The paper's Fig. 8 and what follows it: from rest at alpha = beta = 0, gamma = 30 deg
+    past the row-1 detent (the paper's gamma = 0), the controller commands alpha = 5 deg with
+    the row-1 currents held; from ``t_rest`` on, the switching law ramps the spin up to
+    187.5 rpm (the start-up ramp, docs/model.md) while the controller keeps the tilt. Numpy
+    reference dynamics (swm_gym.dynamics), currents held over each 1 ms period and allocated
+    like the env's torque mode; orientation-only controllers get 0.01 deg sensor noise."""
+    from swm_gym.controllers import CONTROLLERS
+
     g = params.geometry
     sym = switching.symmetry(g)
-    dt = params.timing.control_period
-    ctx = ControllerContext(params, 5.0, dt, 0.0, "full", "torque")
-    theta = np.array([switching.row_theta(sym, 0)])
+    tm = params.timing
+    dt = tm.control_period
+    factory, overrides, _ = CONTROLLERS[controller]
+    mode = overrides.get("observation_mode", "full")
+    spin = sym.psi_min / 8e-3  # level 1 at 8 ms: 187.5 rpm
+    ctx = ControllerContext(params, 5.0, dt, spin, mode, "torque")
+    pol = factory(ctx, controller)
+    pol.reset(1)
+    rng = np.random.default_rng(seed)
     gamma0 = switching.row_detent_angles(g)[0]
     target = np.array([[math.radians(5.0), 0.0]])
     state = make_state(np.array([[0.0, 0.0, gamma0 + math.radians(30.0)]]), np.zeros((1, 3)))
-    u_spin = spin_row_currents(ctx, theta)
-    pol = (
-        OpenLoop(ctx)
-        if controller == "ol"
-        else PD(ctx, name=controller, predictive=True, **_pid_gains())
-    )
-    pol.reset(1)
-    n = round(duration / dt)
-    rec = {"t": [], "alpha_deg": [], "beta_deg": [], "gamma_deg": [], "T_incl": [], "T_mag": []}
+    n = round(t_total / dt)
+    rec: dict[str, list] = {"t": [], "alpha_deg": [], "beta_deg": [], "gamma_deg": [],
+                            "spin_rate": [], "T_mag": []}  # fmt: skip
     for k in range(n):
+        t_spin = k * dt - t_rest
+        if t_spin < 0:
+            row = 0
+        else:
+            _, r = switching.spin_currents(
+                np.array([t_spin]), np.array([1]), np.array([8e-3]), tm.ramp_time, g
+            )
+            row = int(r[0])
+        theta = np.array([switching.row_theta(sym, row)])
+        u_spin = spin_row_currents(ctx, theta)
         q1, q2 = euler_rates(state)
-        obs = _full_obs(q1, q2, target, theta)
+        obs = (
+            _full_obs(q1, q2, target, theta)
+            if mode == "full"
+            else _orientation_obs(q1, target, theta, rng, 0.01)
+        )
         a = pol.act(obs)
         T = np.zeros((1, 3))
         T[:, :2] = a * ctx.torque_scale
@@ -152,9 +185,22 @@ def fig8_run(params: SWMParams, controller: str, duration: float) -> dict[str, A
         rec["alpha_deg"].append(math.degrees(q1[0, 0]))
         rec["beta_deg"].append(math.degrees(q1[0, 1]))
         rec["gamma_deg"].append(math.degrees(q1[0, 2] - gamma0))
-        rec["T_incl"].append(T[0].tolist())
+        rec["spin_rate"].append(float(q2[0, 2]))
         rec["T_mag"].append(model_torque(ctx, q1, u)[0].tolist())
         state = rk4_step(state, u, np.zeros((1, 3)), params, n_sub=4, dt=dt)
+    # the steady state: the last 0.5 s (or the last half of a short run)
+    w = min(round(0.5 / dt), n // 2)
+    a = np.asarray(rec["alpha_deg"][-w:]) - 5.0
+    b = np.asarray(rec["beta_deg"][-w:])
+    gam = np.unwrap(np.radians(np.asarray(rec["gamma_deg"][-w:])))
+    rec["steady"] = {
+        "max_alpha_deg": float(np.abs(a).max()),
+        "max_beta_deg": float(np.abs(b).max()),
+        "offset_alpha_deg": float(abs(a.mean())),
+        "offset_beta_deg": float(abs(b.mean())),
+        "mean_spin_rpm": float((gam[-1] - gam[0]) / ((w - 1) * dt) * 30 / math.pi),
+        "window_s": w * dt,
+    }
     return rec
 
 
@@ -213,9 +259,14 @@ def reproduce(out: Path, fast: bool = False, plots: bool = True) -> dict[str, An
     }
     _log("Fig. 7: OL inclination currents")
     res["fig7"] = fig7_data(ctx_cur)
-    _log("Fig. 8: from gamma = 30 deg at rest to alpha = 5 deg")
-    dur8 = 0.05 if fast else 0.4
-    res["fig8"] = {c: fig8_run(p, c, dur8) for c in ("ol", "pid")}
+    _log("Fig. 8: from gamma = 30 deg at rest to alpha = 5 deg, then spun up to 187.5 rpm")
+    t_rest, t_total = (0.05, 0.1) if fast else (0.2, 2.7)
+    res["fig8"] = {c: fig8_run(p, c, t_rest, t_total) for c in FIG8_POLICIES}
+    res["fig8_settings"] = {
+        "t_rest_s": t_rest,
+        "t_total_s": t_total,
+        "ramp_time_s": p.timing.ramp_time,
+    }
     steps = 150 if fast else 2000
     _log(f"Fig. 9 / Table 8 at the 1 ms control period ({steps} steps)")
     rows, traces, sc = table8_runs(steps, None, TABLE8_POLICIES)
@@ -332,16 +383,21 @@ def _markdown(res: dict[str, Any]) -> str:
             )
         L.append("")
     f8 = res["fig8"]
+    st = res["fig8_settings"]
     L += [
-        "## Fig. 8 (from rest, γ = 30° off the detent, to α = 5°)",
+        f"## Fig. 8 and after: from rest (γ = 30° off the detent) to α = 5°, spin-up from "
+        f"{st['t_rest_s']:g} s, steady state over the last {f8['ol']['steady']['window_s']:g} s",
         "",
-        "| controller | final α [deg] | final β [deg] | final γ [deg] |",
-        "|---|---|---|---|",
+        "| controller | max α err [deg] | max β [deg] | α offset [deg] | β offset [deg] | "
+        "spin [rpm] |",
+        "|---|---|---|---|---|---|",
     ]
     for c, r in f8.items():
+        d = r["steady"]
         L.append(
-            f"| {c} | {r['alpha_deg'][-1]:.3f} | {r['beta_deg'][-1]:.3f} | "
-            f"{r['gamma_deg'][-1]:.3f} |"
+            f"| {c} | {d['max_alpha_deg']:.3f} | {d['max_beta_deg']:.3f} | "
+            f"{d['offset_alpha_deg']:.4f} | {d['offset_beta_deg']:.4f} | "
+            f"{d['mean_spin_rpm']:.1f} |"
         )
     L += [
         "",
@@ -389,23 +445,47 @@ def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
     fig.savefig(out / "fig7_ol_currents.png", dpi=110)
     plt.close(fig)
     files.append("fig7_ol_currents.png")
-    # Fig. 8
+    # Fig. 8: the first 60 ms at rest (angles, magnetic torque), ol and pid
     fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
-    for c, r in res["fig8"].items():
+    for c in ("ol", "pid"):
+        r = res["fig8"][c]
+        t = np.asarray(r["t"])
+        m = t <= min(0.06, res["fig8_settings"]["t_rest_s"])
         for key in ("alpha_deg", "beta_deg", "gamma_deg"):
-            axs[0].plot(r["t"], r[key], lw=1, label=f"{c}: {key.split('_')[0]}")
-        T = np.asarray(r["T_mag"])
+            axs[0].plot(t[m], np.asarray(r[key])[m], lw=1, label=f"{c}: {key.split('_')[0]}")
+        T = np.asarray(r["T_mag"])[m]
         for i, ax_name in enumerate("XYZ"):
-            axs[1].plot(r["t"], T[:, i], lw=1, label=f"{c}: T_{ax_name}")
+            axs[1].plot(t[m], T[:, i], lw=1, label=f"{c}: T_{ax_name}")
     axs[0].set_ylabel("angle [deg]")
     axs[1].set_ylabel("magnetic torque [N·m]")
     axs[1].set_xlabel("time [s]")
+    axs[0].set_title("Fig. 8: from rest, γ = 30° off the detent, to α = 5°")
     axs[0].legend(fontsize=7, ncol=2)
     axs[1].legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(out / "fig8_initialization.png", dpi=110)
     plt.close(fig)
     files.append("fig8_initialization.png")
+    # ... then the spin-up to 187.5 rpm with the tilt held
+    fig, axs = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
+    for c, r in res["fig8"].items():
+        t = np.asarray(r["t"])
+        axs[0].plot(t, r["alpha_deg"], lw=0.7, label=c)
+        axs[1].plot(t, r["beta_deg"], lw=0.7, label=c)
+        w = np.convolve(np.asarray(r["spin_rate"]), np.ones(8) / 8, mode="same")
+        axs[2].plot(t, w * 30 / math.pi, lw=0.8, label=c)
+    axs[0].set_ylim(3.0, 7.0)
+    axs[1].set_ylim(-2.0, 2.0)
+    axs[0].set_ylabel("α [deg]")
+    axs[1].set_ylabel("β [deg]")
+    axs[2].set_ylabel("spin [rpm] (8 ms mean)")
+    axs[2].set_xlabel("time [s]")
+    axs[0].set_title("rest → α = 5° → spin-up to 187.5 rpm (clean plant, 1 ms)")
+    axs[0].legend(fontsize=7, ncol=3)
+    fig.tight_layout()
+    fig.savefig(out / "fig8_spin_up.png", dpi=110)
+    plt.close(fig)
+    files.append("fig8_spin_up.png")
     # Fig. 9: the whole run and the last 40 ms (the steady state with its stepping ripple)
     for tag, tr in (("", traces), ("_fine", traces_f)):
         fig, axs = plt.subplots(

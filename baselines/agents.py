@@ -1,0 +1,261 @@
+"""RL agents on SWM-v0: the wrappers they train with and the policies they are evaluated as.
+
+Three kinds (``kind`` in the config and in a model's metadata):
+
+- ``ppo``: SB3 PPO on the full observation, torque actions: the agent is the whole
+  inclination controller.
+- ``residual``: the action is the strongest classical controller's (``residual_base``,
+  default ``pid``) plus ``residual_scale`` x the agent's action, clipped to [-1, 1]; the
+  agent sees the full observation and learns a correction.
+- ``orientation``: the observation the high-gain observer gets (``observation_mode=
+  "orientation"``: measured angles with noise, no rates), the last ``frame_stack``
+  observations stacked (oldest first), so that the MLP can difference them.
+
+The same :class:`Preprocess` (frame stack, residual base controller) runs in training (as an
+SB3 ``VecEnvWrapper``) and in evaluation (inside :class:`RLPolicy`), so a shipped model is
+evaluated exactly as it was trained. Needs the ``train`` extra (torch, stable-baselines3).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+
+from swm_gym.controllers import CONTROLLERS, context_from_env
+
+__all__ = [
+    "KINDS",
+    "PRETRAINED_DIR",
+    "Preprocess",
+    "PreprocessVecEnv",
+    "RLPolicy",
+    "TimedVecEnv",
+    "load_agent",
+    "pretrained_names",
+]
+
+KINDS = ("ppo", "residual", "orientation")
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+
+
+class Preprocess:
+    """Frame stacking and the residual base controller, batched; identical in training and
+    evaluation. ``obs(raw)`` maps env observations to the agent's; ``action(a)`` maps the
+    agent's action to the env's (uses the raw observation of the same step)."""
+
+    def __init__(
+        self,
+        kind: str,
+        ctx,
+        frame_stack: int = 1,
+        residual_base: str | None = None,
+        residual_scale: float = 0.0,
+    ):
+        if kind not in KINDS:
+            raise ValueError(f"kind: unknown {kind!r}; use one of {KINDS}")
+        if frame_stack < 1:
+            raise ValueError("frame_stack: must be >= 1")
+        self.kind = kind
+        self.frame_stack = int(frame_stack)
+        self.base = None
+        self.residual_scale = float(residual_scale)
+        if kind == "residual":
+            if residual_base not in CONTROLLERS:
+                raise ValueError(f"residual_base: unknown controller {residual_base!r}")
+            if not self.residual_scale > 0:
+                raise ValueError("residual_scale: must be > 0 for a residual agent")
+            self.base = CONTROLLERS[residual_base][0](ctx, residual_base)
+        self._stack: np.ndarray | None = None
+        self._raw: np.ndarray | None = None
+
+    def reset(self, raw: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+        """Start episodes (all, or the envs ``idx``) at observation ``raw`` (B, d)."""
+        raw = np.asarray(raw, dtype=np.float64)
+        B = raw.shape[0]
+        if self._stack is None or idx is None or self._stack.shape[0] != B:
+            self._stack = np.repeat(raw[:, None, :], self.frame_stack, axis=1)
+            if self.base is not None:
+                self.base.reset(B)
+        else:
+            self._stack[idx] = raw[idx, None, :]
+            if self.base is not None:
+                self._reset_base(idx)
+        self._raw = raw
+        return self._stack.reshape(B, -1).astype(np.float32)
+
+    def _reset_base(self, idx: np.ndarray) -> None:
+        restart = getattr(self.base, "restart", None)
+        if restart is not None:
+            restart(idx)
+
+    def step(self, raw: np.ndarray) -> np.ndarray:
+        raw = np.asarray(raw, dtype=np.float64)
+        self._stack = np.concatenate([self._stack[:, 1:], raw[:, None, :]], axis=1)
+        self._raw = raw
+        return self._stack.reshape(raw.shape[0], -1).astype(np.float32)
+
+    def action(self, a: np.ndarray) -> np.ndarray:
+        a = np.asarray(a, dtype=np.float64)
+        if self.base is None:
+            return np.clip(a, -1.0, 1.0)
+        return np.clip(self.base.act(self._raw) + self.residual_scale * np.clip(a, -1, 1), -1, 1)
+
+
+class PreprocessVecEnv(VecEnvWrapper):
+    """:class:`Preprocess` as an SB3 VecEnv wrapper (training)."""
+
+    def __init__(self, venv, pre: Preprocess):
+        import gymnasium as gym
+
+        d = venv.observation_space.shape[0] * pre.frame_stack
+        high = np.tile(venv.observation_space.high, pre.frame_stack)
+        obs_space = gym.spaces.Box(-high, high, (d,), np.float32)
+        super().__init__(venv, observation_space=obs_space)
+        self.pre = pre
+
+    def reset(self):
+        return self.pre.reset(self.venv.reset())
+
+    def step_async(self, actions):
+        self.venv.step_async(self.pre.action(actions))
+
+    def step_wait(self):
+        obs, rew, dones, infos = self.venv.step_wait()
+        # SB3 resets finished envs inside step_wait: obs[i] is already the new episode's first
+        # observation; restart the stack (and the base controller) there
+        out = self.pre.step(obs)
+        done_idx = np.flatnonzero(dones)
+        if len(done_idx):
+            for i in done_idx:
+                term = infos[i].get("terminal_observation")
+                if term is not None:
+                    stack = self.pre._stack[i].copy()
+                    stack[-1] = term
+                    infos[i]["terminal_observation"] = stack.reshape(-1).astype(np.float32)
+            out = self.pre.reset(obs, done_idx)
+        return out, rew, dones, infos
+
+
+class TimedVecEnv(VecEnvWrapper):
+    """Measures the wall time spent in the env (step and reset) for the env's share of PPO."""
+
+    def __init__(self, venv):
+        super().__init__(venv)
+        self.env_time = 0.0
+        self.steps = 0
+
+    def reset(self):
+        t = time.perf_counter()
+        out = self.venv.reset()
+        self.env_time += time.perf_counter() - t
+        return out
+
+    def step_async(self, actions):
+        t = time.perf_counter()
+        self.venv.step_async(actions)
+        self.env_time += time.perf_counter() - t
+
+    def step_wait(self):
+        t = time.perf_counter()
+        out = self.venv.step_wait()
+        self.env_time += time.perf_counter() - t
+        self.steps += self.num_envs
+        return out
+
+
+class RLPolicy:
+    """A trained agent as a harness :class:`swm_gym.evaluation.Policy` (deterministic)."""
+
+    def __init__(self, model, meta: dict, ctx, name: str):
+        self.model = model
+        self.meta = meta
+        self.name = name
+        self.ctx = ctx
+        self.env_overrides = {
+            "action_mode": "torque",
+            "observation_mode": "orientation" if meta["kind"] == "orientation" else "full",
+        }
+        self.pre = Preprocess(
+            meta["kind"],
+            ctx,
+            meta.get("frame_stack", 1),
+            meta.get("residual_base"),
+            meta.get("residual_scale", 0.0),
+        )
+        self._started = False
+
+    def reset(self, num_envs: int, seed: int | None = None) -> None:
+        self._started = False
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float64)
+        x = self.pre.step(obs) if self._started else self.pre.reset(obs)
+        self._started = True
+        a, _ = self.model.predict(x, deterministic=True)
+        return self.pre.action(np.asarray(a).reshape(obs.shape[0], -1))
+
+
+def pretrained_names() -> list[str]:
+    return sorted(p.stem for p in PRETRAINED_DIR.glob("*.json"))
+
+
+def _check_meta(meta: Any, where: str) -> dict:
+    if not isinstance(meta, dict) or not {"kind", "observation_dim"} <= set(meta):
+        raise ValueError(f"{where}: metadata must have 'kind' and 'observation_dim'")
+    if meta["kind"] not in KINDS:
+        raise ValueError(f"{where}: unknown agent kind {meta['kind']!r}")
+    return dict(meta)
+
+
+def load_agent(name_or_path: str, scenario=None):
+    """An agent by pretrained name (``baselines/pretrained/NAME.zip`` + ``NAME.json``) or by
+    path to a model zip with its ``.json`` beside it. Clear ValueErrors for a missing,
+    corrupt or mismatched file."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    p = Path(name_or_path)
+    if p.suffix != ".zip":
+        p = PRETRAINED_DIR / f"{name_or_path}.zip"
+    meta_path = p.with_suffix(".json")
+    if not p.is_file():
+        known = ", ".join(pretrained_names()) or "none"
+        raise ValueError(f"agent {name_or_path!r}: no model file {p} (pretrained: {known})")
+    if not meta_path.is_file():
+        raise ValueError(f"agent {name_or_path!r}: no metadata {meta_path} beside the model")
+    try:
+        meta = _check_meta(json.loads(meta_path.read_text()), str(meta_path))
+    except json.JSONDecodeError as e:
+        raise ValueError(f"agent {name_or_path!r}: corrupt metadata {meta_path}: {e}") from e
+    try:
+        model = PPO.load(str(p), device="cpu")
+    except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
+        raise ValueError(f"agent {name_or_path!r}: cannot load {p}: {type(e).__name__}: {e}") from e
+    want = meta["observation_dim"]
+    got = model.observation_space.shape
+    if got != (want,):
+        raise ValueError(
+            f"agent {name_or_path!r}: the model expects observations of shape {got}, its "
+            f"metadata says ({want},): mismatched files"
+        )
+    env_kwargs = {} if scenario is None else dict(scenario.env_kwargs)
+    env_kwargs.pop("horizon_steps", None)
+    if "target_deg" in env_kwargs and env_kwargs["target_deg"] is not None:
+        env_kwargs["target_deg"] = tuple(env_kwargs["target_deg"])
+    env_id = "SWM-v0" if scenario is None else scenario.env_id
+    mode = "orientation" if meta["kind"] == "orientation" else "full"
+    env = gym.make(env_id, **{**env_kwargs, "action_mode": "torque", "observation_mode": mode})
+    obs_dim = env.observation_space.shape[0] * int(meta.get("frame_stack", 1))
+    ctx = context_from_env(env)
+    env.close()
+    if obs_dim != want:
+        raise ValueError(
+            f"agent {name_or_path!r}: trained on {want} observation entries, the scenario's "
+            f"env gives {obs_dim}: mismatched env options"
+        )
+    return RLPolicy(model, meta, ctx, name=p.stem)
