@@ -12,13 +12,14 @@ $(VENV)/.dev: pyproject.toml
 	touch $@
 
 compare: $(VENV)/.dev         ## the main job: the controllers on SWM-v0 under random external torques
-	$(VENV)/bin/swm-gym evaluate --policies spin-only,ol,pd,pd-observer,pd-tuned,pid,pid-observer \
+	$(VENV)/bin/swm-gym evaluate \
+		--policies spin-only,ol,pd,pd-observer,pd-tuned,pid,pid-observer,ppo,ppo-residual,ppo-orientation \
 		--scenario random_torques --episodes 8 --seed 0 --out out/compare
 
 demo: $(VENV)/.dev            ## the open-loop spin demo (187.5 rpm)
 	$(VENV)/bin/swm-gym demo --out out/demo
 
-reproduce: $(VENV)/.dev       ## the paper's tables and figures (out/paper, about 2 min)
+reproduce: $(VENV)/.dev       ## the paper's tables and figures (out/paper, about 4 min)
 	$(VENV)/bin/swm-gym reproduce --out out/paper
 
 test: $(VENV)/.dev            ## the whole test suite (what CI runs)

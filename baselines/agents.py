@@ -40,6 +40,12 @@ __all__ = [
 ]
 
 KINDS = ("ppo", "residual", "orientation")
+# typical magnitudes of the observation entries (docs/envs.md tables) for ``normalize_obs``:
+# angles and errors 0.1 rad, tilt rates 5 rad/s, spin rate 20 rad/s, sin/cos 1
+OBS_SCALE = {
+    "full": np.array([0.1, 0.1, 5, 5, 20, 1, 1, 0.1, 0.1, 0.1, 0.1, 1, 1], dtype=np.float64),
+    "orientation": np.array([0.1, 0.1, 1, 1, 0.1, 0.1, 0.1, 0.1, 1, 1], dtype=np.float64),
+}
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 
 
@@ -55,6 +61,7 @@ class Preprocess:
         frame_stack: int = 1,
         residual_base: str | None = None,
         residual_scale: float = 0.0,
+        normalize_obs: bool = False,
     ):
         if kind not in KINDS:
             raise ValueError(f"kind: unknown {kind!r}; use one of {KINDS}")
@@ -72,17 +79,22 @@ class Preprocess:
             self.base = CONTROLLERS[residual_base][0](ctx, residual_base)
         self._stack: np.ndarray | None = None
         self._raw: np.ndarray | None = None
+        self.scale = OBS_SCALE[ctx.observation_mode] if normalize_obs else None
+
+    def _x(self, raw: np.ndarray) -> np.ndarray:
+        return raw / self.scale if self.scale is not None else raw
 
     def reset(self, raw: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
         """Start episodes (all, or the envs ``idx``) at observation ``raw`` (B, d)."""
         raw = np.asarray(raw, dtype=np.float64)
         B = raw.shape[0]
+        x = self._x(raw)
         if self._stack is None or idx is None or self._stack.shape[0] != B:
-            self._stack = np.repeat(raw[:, None, :], self.frame_stack, axis=1)
+            self._stack = np.repeat(x[:, None, :], self.frame_stack, axis=1)
             if self.base is not None:
                 self.base.reset(B)
         else:
-            self._stack[idx] = raw[idx, None, :]
+            self._stack[idx] = x[idx, None, :]
             if self.base is not None:
                 self._reset_base(idx)
         self._raw = raw
@@ -95,7 +107,7 @@ class Preprocess:
 
     def step(self, raw: np.ndarray) -> np.ndarray:
         raw = np.asarray(raw, dtype=np.float64)
-        self._stack = np.concatenate([self._stack[:, 1:], raw[:, None, :]], axis=1)
+        self._stack = np.concatenate([self._stack[:, 1:], self._x(raw)[:, None, :]], axis=1)
         self._raw = raw
         return self._stack.reshape(raw.shape[0], -1).astype(np.float32)
 
@@ -113,16 +125,23 @@ class PreprocessVecEnv(VecEnvWrapper):
         import gymnasium as gym
 
         d = venv.observation_space.shape[0] * pre.frame_stack
-        high = np.tile(venv.observation_space.high, pre.frame_stack)
+        h = venv.observation_space.high.astype(np.float64)
+        if pre.scale is not None:
+            h = h / pre.scale
+        high = np.tile(h, pre.frame_stack).astype(np.float32)
         obs_space = gym.spaces.Box(-high, high, (d,), np.float32)
         super().__init__(venv, observation_space=obs_space)
         self.pre = pre
+        self.base_time = 0.0  # wall time in the residual base controller [s]
 
     def reset(self):
         return self.pre.reset(self.venv.reset())
 
     def step_async(self, actions):
-        self.venv.step_async(self.pre.action(actions))
+        t = time.perf_counter()
+        a = self.pre.action(actions)
+        self.base_time += time.perf_counter() - t
+        self.venv.step_async(a)
 
     def step_wait(self):
         obs, rew, dones, infos = self.venv.step_wait()
@@ -135,7 +154,7 @@ class PreprocessVecEnv(VecEnvWrapper):
                 term = infos[i].get("terminal_observation")
                 if term is not None:
                     stack = self.pre._stack[i].copy()
-                    stack[-1] = term
+                    stack[-1] = self.pre._x(np.asarray(term, dtype=np.float64))
                     infos[i]["terminal_observation"] = stack.reshape(-1).astype(np.float32)
             out = self.pre.reset(obs, done_idx)
         return out, rew, dones, infos
@@ -186,6 +205,7 @@ class RLPolicy:
             meta.get("frame_stack", 1),
             meta.get("residual_base"),
             meta.get("residual_scale", 0.0),
+            bool(meta.get("normalize_obs", False)),
         )
         self._started = False
 

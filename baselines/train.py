@@ -35,6 +35,8 @@ DEFAULTS: dict[str, Any] = {
     "n_timesteps": 1_000_000,
     "policy": "MlpPolicy",
     "learning_rate": 3e-4,
+    "learning_rate_schedule": "constant",  # constant | linear (to 0 at n_timesteps)
+    "target_kl": None,  # PPO's early stop of an update's epochs (None: off)
     "n_steps": 256,
     "batch_size": 1024,
     "n_epochs": 10,
@@ -47,6 +49,7 @@ DEFAULTS: dict[str, Any] = {
     "policy_kwargs": {"net_arch": [128, 128], "log_std_init": -1.0, "activation_fn": "tanh"},
     "seed": 1,
     "frame_stack": 1,
+    "normalize_obs": False,  # divide observations by fixed typical magnitudes (agents.OBS_SCALE)
     "residual_base": "pid",
     "residual_scale": 0.1,
     "eval_freq": 100_000,
@@ -154,7 +157,12 @@ def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
     timed = TimedVecEnv(base)
     ctx = context_from_env(base.venv)
     pre = Preprocess(
-        cfg["agent"], ctx, cfg["frame_stack"], cfg["residual_base"], cfg["residual_scale"]
+        cfg["agent"],
+        ctx,
+        cfg["frame_stack"],
+        cfg["residual_base"],
+        cfg["residual_scale"],
+        bool(cfg["normalize_obs"]),
     )
     return VecMonitor(PreprocessVecEnv(timed, pre)), timed
 
@@ -165,6 +173,7 @@ def _meta(cfg: dict, obs_dim: int, extra: dict) -> dict:
         "frame_stack": cfg["frame_stack"],
         "residual_base": cfg["residual_base"] if cfg["agent"] == "residual" else None,
         "residual_scale": cfg["residual_scale"] if cfg["agent"] == "residual" else 0.0,
+        "normalize_obs": bool(cfg["normalize_obs"]),
         "observation_dim": obs_dim,
         **extra,
     }
@@ -218,10 +227,14 @@ def train(
         if model.observation_space.shape != (obs_dim,):
             raise ValueError(f"resume: {resume} was trained on another observation shape")
     else:
+        lr0 = float(cfg["learning_rate"])
+        # SB3 calls a schedule with the remaining fraction of this learn() call (1 -> 0)
+        lr = (lambda f: lr0 * f) if cfg["learning_rate_schedule"] == "linear" else lr0
         model = PPO(
             cfg["policy"],
             venv,
-            learning_rate=cfg["learning_rate"],
+            learning_rate=lr,
+            target_kl=cfg["target_kl"],
             n_steps=cfg["n_steps"],
             batch_size=cfg["batch_size"],
             n_epochs=cfg["n_epochs"],
@@ -315,6 +328,8 @@ def train(
         "timesteps": int(model.num_timesteps),
         "wall_time_s": wall,
         "eval_time_s": cb.eval_time,
+        # the residual agents' base controller runs in the preprocessing, outside the env
+        "base_controller_time_s": venv.venv.base_time,
         "env_time_s": timed.env_time,
         # the env's share of PPO's own time (wall time less the periodic evaluations)
         "env_share": timed.env_time / (wall - cb.eval_time) if wall > cb.eval_time else None,

@@ -6,8 +6,10 @@ SWM-v0:
   frame_stack: 4
   env_kwargs: {disturbance: mixed, disturbance_max: 0.05}
   n_envs: 16
-  n_timesteps: 3.0e+6
+  n_timesteps: 4.0e+6
   learning_rate: 3.0e-4
+  learning_rate_schedule: linear   # a constant rate collapsed at 2.25M steps (docs/results.md)
+  target_kl: 0.02
   n_steps: 256
   batch_size: 1024
   n_epochs: 10

@@ -132,6 +132,17 @@ def _orientation_obs(q1, target, theta, rng, noise_deg: float) -> np.ndarray:
     return o
 
 
+def _set_spin_rate(pol, rate: float) -> None:
+    """Give a controller (and its observer) the drive's current spin command."""
+    pol.ctx = dataclasses.replace(pol.ctx, spin_rate=rate)
+    ob = getattr(pol, "observer", None)
+    if ob is not None:
+        ob.ctx = pol.ctx
+    base = getattr(pol, "base", None)
+    if base is not None:
+        _set_spin_rate(base, rate)
+
+
 def fig8_run(
     params: SWMParams, controller: str, t_rest: float, t_total: float, seed: int = 0
 ) -> dict[str, Any]:
@@ -140,7 +151,8 @@ def fig8_run(
     the row-1 currents held; from ``t_rest`` on, the switching law ramps the spin up to
     187.5 rpm (the start-up ramp, docs/model.md) while the controller keeps the tilt. Numpy
     reference dynamics (swm_gym.dynamics), currents held over each 1 ms period and allocated
-    like the env's torque mode; orientation-only controllers get 0.01 deg sensor noise."""
+    like the env's torque mode; orientation-only controllers get 0.01 deg sensor noise. The
+    controllers get the drive's spin command of the moment (0 at rest, then the ramp)."""
     from swm_gym.controllers import CONTROLLERS
 
     g = params.geometry
@@ -171,6 +183,10 @@ def fig8_run(
             row = int(r[0])
         theta = np.array([switching.row_theta(sym, row)])
         u_spin = spin_row_currents(ctx, theta)
+        # the drive's commanded spin rate now (0 at rest, the start-up ramp, then 187.5 rpm):
+        # what the feed-forward's half-period advance uses
+        w_cmd = 0.0 if t_spin < 0 else spin * min(1.0, t_spin / tm.ramp_time)
+        _set_spin_rate(pol, w_cmd)
         q1, q2 = euler_rates(state)
         obs = (
             _full_obs(q1, q2, target, theta)

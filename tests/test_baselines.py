@@ -43,7 +43,7 @@ def _cfg(tmp_path, agent="residual", stack=1, steps=1024):
 
 def test_config_rejects_unknown_keys_and_bad_values(tmp_path):
     env_id, cfg = load_config("configs/ppo_swm.yaml")
-    assert env_id == "SWM-v0" and cfg["agent"] == "ppo" and cfg["n_timesteps"] == 3_000_000
+    assert env_id == "SWM-v0" and cfg["agent"] == "ppo" and cfg["n_timesteps"] == 6_000_000
     bad = tmp_path / "bad.yaml"
     bad.write_text("SWM-v0:\n  agent: ppo\n  learning_rat: 0.1\n")
     with pytest.raises(ValueError, match="unknown key"):
@@ -73,6 +73,10 @@ def test_preprocess_residual_and_frame_stack():
     pid.reset(1)
     pre.reset(obs[None])
     assert np.allclose(pre.action(np.zeros((1, 2))), pid.act(obs[None]))
+    from baselines.agents import OBS_SCALE
+
+    nrm = Preprocess("ppo", ctx, normalize_obs=True)
+    assert np.allclose(nrm.reset(obs[None]), obs[None] / OBS_SCALE["full"], rtol=1e-6)
     st = Preprocess("orientation", ctx, frame_stack=3)
     o1, o2 = np.ones((2, 4)), 2 * np.ones((2, 4))
     assert np.array_equal(st.reset(o1), np.ones((2, 12)))
@@ -112,8 +116,9 @@ def test_pretrained_agents_load_and_evaluate_deterministically(name):
     b = evaluate([pol], SHORT, episodes=2, seed=5)["policies"][pol.name]
     c = evaluate([pol], SHORT, episodes=2, seed=5, vector=False)["policies"][pol.name]
     assert a == b
+    # single env = vector env up to float32 batch-size effects in torch's matmul (B=1 vs B=2)
     for k, v in a.items():
-        assert (v is None and c[k] is None) or v == pytest.approx(c[k], rel=1e-6, abs=1e-8), k
+        assert (v is None and c[k] is None) or v == pytest.approx(c[k], rel=1e-4, abs=1e-6), k
 
 
 def test_bad_model_files_give_clear_errors(tmp_path):
