@@ -18,11 +18,14 @@ XYZ Euler angles, lagrangian.generalized_force):
   T_Y cos(alpha_d) = -Q_spin,beta cancels it (T_Z = 0: the spin is left to the switching law).
 - PD (eq. 15): generalized accelerations v = Kp (q_d - q) - Kd q_dot on alpha and beta, mapped
   with the mass matrix, Q_fb = [M(q) (v, 0)]_{alpha, beta}, added to the feed-forward.
-- PID (beyond the paper): the PD plus integral action with anti-windup.
+- PID (beyond the paper): the PD plus integral action with anti-windup, with the predictive
+  torque (the total moment at mid-period, through the env's allocation) instead of the
+  feed-forward at the target pose.
 - High-gain observer (eqs. 17-20): x1_hat' = x2_hat + (a1/eps)(y - x1_hat),
   x2_hat' = phi0(x_hat, u) + (a2/eps^2)(y - x1_hat) per Euler angle, phi0 the nominal model's
-  acceleration under the commanded torque; discretized exactly for the control period under a
-  zero-order hold of its inputs (y and phi0 held over the period).
+  acceleration under the commanded currents; discretized for the control period as a current
+  estimator (RK4 prediction of the nominal model, correction with the new measurement) whose
+  error poles match the continuous ones, z = exp(s T).
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ import numpy as np
 
 from swm_gym import switching
 from swm_gym.geometry import euler_xyz_to_matrix, xyz_to_zyz
-from swm_gym.lagrangian import body_rate_jacobian, coriolis, generalized_force, mass_matrix
+from swm_gym.lagrangian import generalized_force, lagrangian_accel, mass_matrix
+from swm_gym.paper_numbers import PAPER_GAINS as _PAPER
 from swm_gym.params import SWMParams
 from swm_gym.torque import forward_torque, inverse_torque, torque_matrix
 
@@ -70,8 +74,8 @@ __all__ = [
 DATA_DIR = Path(__file__).resolve().parent / "data"
 
 # "Feedback Control": [Kp] = 23 I, [Kd] = I, acceleration level (the paper's eigenvalues hold
-# with them in A - B[Kp Kd]; tests/test_lagrangian.py).
-PAPER_GAINS = {"kp": 23.0, "kd": 1.0}
+# with them in A - B[Kp Kd]; tests/test_lagrangian.py); one source: paper_numbers.PAPER_GAINS
+PAPER_GAINS = {"kp": _PAPER["kp"], "kd": _PAPER["kd"]}
 # scripts/tune_controllers.py (docs/tuning.json, docs/controllers.md): Kp = w^2, Kd = 2 zeta w
 # over w in 200..1500 rad/s x zeta in {0.5, 0.7, 1} at the 1 ms control period, scored by the
 # worst Table 8 metric over 4 clean-plant episodes with inertia and curve scale +-10 % off the
@@ -81,8 +85,6 @@ TUNED_GAINS = {"kp": 1.44e6, "kd": 1.68e3}
 # torques among the gains within 50 % of the best worst-case Table 8 metric on paper_fig9:
 # w = 1500 rad/s, zeta = 0.5
 PID_GAINS = {"kp": 2.25e6, "kd": 1.5e3, "ki": 3.375e8}
-# the paper's observer: eps = 0.01, alpha_ij = 5 (printed -5; the sign that makes it stable)
-PAPER_OBSERVER = {"a1": 5.0, "a2": 5.0, "eps": 0.01}
 
 
 @dataclass(frozen=True)
@@ -350,9 +352,9 @@ class HighGainObserver:
     def __init__(
         self,
         ctx: ControllerContext,
-        a1: float = 5.0,
-        a2: float = 5.0,
-        eps: float = 0.01,
+        a1: float = _PAPER["observer_alpha"],
+        a2: float = _PAPER["observer_alpha"],
+        eps: float = _PAPER["observer_eps"],
         n_sub: int | None = None,
     ):
         self.ctx = ctx
@@ -397,13 +399,10 @@ class HighGainObserver:
     def model_rhs(self, x1, x2, u_spin, T_inc) -> np.ndarray:
         """phi0 (B, 3): the nominal model's generalized accelerations at (x1, x2) under the
         spin currents u_spin and the inclination torque T_inc (forward torque model, the
-        corrected Lagrangian M, C, viscous friction)."""
+        corrected Lagrangian M, C, viscous friction: lagrangian.lagrangian_accel)."""
         r = self.ctx.params.rotor
         T = model_torque(self.ctx, x1, u_spin) + T_inc
-        J = body_rate_jacobian(x1)
-        Cf = r.friction * np.einsum("bji,bjk,bk->bi", J, J, x2)
-        rhs = generalized_force(x1, T) - coriolis(x1, x2, r.I_a, r.I_t) - Cf
-        return np.linalg.solve(mass_matrix(x1, r.I_a, r.I_t), rhs[..., None])[..., 0]
+        return lagrangian_accel(x1, x2, T, r.I_a, r.I_t, r.friction)
 
     def predict(self, u_spin: np.ndarray, T_inc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The nominal model integrated over one period from the estimate (RK4, ``n_sub``
@@ -470,8 +469,6 @@ def predictive_torque(
     corrected by fixed-point iterations for what the allocation at ang0 delivers at the
     midpoint.
     """
-    from swm_gym.lagrangian import lagrangian_accel
-
     dt = ctx.dt
     r = ctx.params.rotor
     g = ctx.params.geometry

@@ -220,12 +220,6 @@ def fig8_run(
     return rec
 
 
-def _pid_gains() -> dict[str, float]:
-    from swm_gym.controllers import PID_GAINS
-
-    return dict(PID_GAINS)
-
-
 def table8_runs(episode_steps: int, control_period: float | None, names: dict[str, str]):
     """paper_fig9 through the harness for the given policies; returns (rows, traces)."""
     sc = load_scenario("paper_fig9")

@@ -60,8 +60,11 @@ def test_rk4_period_serial_equals_parallel_and_per_rotor_params(params, rng):
     b = (q.copy(), w.copy())
     rk4_period(*a, u, T, I, fr, sc, kp, 4, 1e-3, parallel=False)
     rk4_period(*b, u, T, I, fr, sc, kp, 4, 1e-3, parallel=True)
-    # the same arithmetic per rotor; the two entry points are compiled separately, and once in
-    # a full-suite run they differed in the last bits (FMA contraction is allowed), so: 1e-12
+    # the same arithmetic per rotor, but not bitwise: with FMA contraction allowed (FASTMATH
+    # "contract") LLVM's vectorized loop bodies and their scalar remainders may contract
+    # differently, and which iterations take which path depends on the alignment of the
+    # scratch arrays; once in a full-suite run the two entry points differed in the last bits
+    # (never in isolation, 500 repetitions). 1e-12 is far below anything physical.
     assert np.max(np.abs(a[0] - b[0])) <= 1e-12 and np.max(np.abs(a[1] - b[1])) <= 1e-10
     # rotor 3 with its own parameters equals a one-rotor call
     c = (q[3:4].copy(), w[3:4].copy())
