@@ -144,10 +144,15 @@ def spin_row_currents(ctx: ControllerContext, theta: np.ndarray) -> np.ndarray:
     return ctx.params.coils.u_spin * switching.switching_rows(ctx.params.geometry)[row % sym.n_rows]
 
 
+def nominal_torque_matrix(ctx: ControllerContext, ang: np.ndarray) -> np.ndarray:
+    """The nominal torque matrix K (B, 3, m_s) at XYZ Euler angles ang (B, 3)."""
+    g = ctx.params.geometry
+    return torque_matrix(euler_xyz_to_matrix(ang), g.stator_axes, g.rotor_axes, ctx.params.curve)
+
+
 def model_torque(ctx: ControllerContext, ang: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Nominal torque (B, 3) [N m] of currents u (B, m_s) at XYZ Euler angles ang (B, 3)."""
-    g = ctx.params.geometry
-    K = torque_matrix(euler_xyz_to_matrix(ang), g.stator_axes, g.rotor_axes, ctx.params.curve)
+    K = nominal_torque_matrix(ctx, ang)
     return forward_torque(K, u)
 
 
@@ -157,9 +162,8 @@ def allocate_currents(
     """The coil currents (B, m_s) that the env's torque mode applies for the inclination torque
     T (B, 3) at XYZ angles ang: the redistributed inverse torque model on the increments
     (docs/envs.md), with the nominal model."""
-    g = ctx.params.geometry
     u_sat = ctx.params.coils.u_sat
-    K = torque_matrix(euler_xyz_to_matrix(ang), g.stator_axes, g.rotor_axes, ctx.params.curve)
+    K = nominal_torque_matrix(ctx, ang)
     du = inverse_torque(K, T, -u_sat - u_spin, u_sat - u_spin, method="redistribute").u
     return np.clip(u_spin + du, -u_sat, u_sat)
 
@@ -220,7 +224,7 @@ def push_pull_inclination(ctx: ControllerContext, target: np.ndarray) -> np.ndar
     gamma0 = switching.row_detent_angles(g)[0]
     B = target.shape[0]
     ang = np.stack([target[:, 0], target[:, 1], np.full(B, gamma0)], axis=1)
-    K = torque_matrix(euler_xyz_to_matrix(ang), g.stator_axes, g.rotor_axes, ctx.params.curve)
+    K = nominal_torque_matrix(ctx, ang)
     Q = generalized_force(ang, forward_torque(K, np.broadcast_to(u_g, (B, g.m_s))))
     T_d = torque_for_moments(-Q[:, :2], target[:, 0])
     ind = sym.independent
@@ -471,13 +475,12 @@ def predictive_torque(
     """
     dt = ctx.dt
     r = ctx.params.rotor
-    g = ctx.params.geometry
     u_sat = ctx.params.coils.u_sat
-    K0 = torque_matrix(euler_xyz_to_matrix(ang0), g.stator_axes, g.rotor_axes, ctx.params.curve)
+    K0 = nominal_torque_matrix(ctx, ang0)
     acc = lagrangian_accel(ang0, rates, forward_torque(K0, u_spin), r.I_a, r.I_t, r.friction)
     acc[:, :2] = 0.0
     ang_m = ang0 + 0.5 * dt * rates + 0.125 * dt * dt * acc
-    Km = torque_matrix(euler_xyz_to_matrix(ang_m), g.stator_axes, g.rotor_axes, ctx.params.curve)
+    Km = nominal_torque_matrix(ctx, ang_m)
 
     def moments(du):
         return generalized_force(ang_m, forward_torque(Km, u_spin + du))[:, :2]
