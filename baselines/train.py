@@ -340,6 +340,8 @@ def train(
         "resumed_from": str(resume) if resume else None,
     }
     _save(model, out / "model", cfg, obs_dim, extra)
+    model.logger.close()  # SB3's CSV writer keeps progress.csv open otherwise
+    venv.close()
     _plot_curves(out)
     return extra
 
@@ -362,14 +364,14 @@ def _plot_curves(out: Path) -> None:
     prog = out / "progress.csv"
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
     if prog.exists():
-        rows = list(csv.DictReader(prog.open()))
+        rows = _rows(prog)
         x = [float(r["time/total_timesteps"]) for r in rows if r.get("rollout/ep_rew_mean")]
         y = [float(r["rollout/ep_rew_mean"]) for r in rows if r.get("rollout/ep_rew_mean")]
         ax[0].plot(x, y)
     ax[0].set_xlabel("timesteps")
     ax[0].set_ylabel("training episode return")
     if ev.exists():
-        rows = list(csv.DictReader(ev.open()))
+        rows = _rows(ev)
         x = [int(r["timesteps"]) for r in rows]
         ax[1].plot(x, [float(r["rms_error_deg"] or np.nan) for r in rows], "o-", label="RMS")
         ax[1].plot(x, [float(r["max_ss_error_deg"] or np.nan) for r in rows], "s-", label="max ss")
@@ -380,3 +382,8 @@ def _plot_curves(out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "learning_curve.png", dpi=110)
     plt.close(fig)
+
+
+def _rows(path: Path) -> list[dict]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))

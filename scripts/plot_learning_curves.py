@@ -24,8 +24,13 @@ import matplotlib.pyplot as plt
 PRE = Path(__file__).resolve().parents[1] / "baselines" / "pretrained"
 
 
+def _rows(path: Path) -> list[dict]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
 def _read(p: Path) -> list[dict]:
-    return list(csv.DictReader(p.open())) if p.exists() else []
+    return _rows(p) if p.exists() else []
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -76,8 +76,8 @@ def test_numpy_observation_layouts_match_the_env():
     for mode in ("full", "orientation"):
         env = gym.make("SWM-v0", observation_mode=mode, sensor_noise_deg=0.0)
         obs, _ = env.reset(seed=3)
-        for _ in range(5):
-            obs, *_ = env.step(env.action_space.sample())
+        for _ in range(5):  # zero actions: no entry at its clipping bound (docs/envs.md)
+            obs, *_ = env.step(np.zeros(env.action_space.shape))
         es = env.unwrapped._task.es[:1]
         target = env.unwrapped._task.targets(env.unwrapped._task.k * env.unwrapped._task.dt)
         theta = np.arctan2(obs[-2], obs[-1])[None]
