@@ -1,0 +1,152 @@
+"""Record seeded rollouts, harness metrics and paper numbers as a regression reference.
+
+Run once on a release to freeze its behaviour (``tests/data/regression_v0_1.json`` was written
+by this script on the 0.1.0 layout, before the architecture change of issue 9);
+``tests/test_regression.py`` recomputes the same quantities and compares. Only public entry
+points are used (``gym.make``/``make_vec``, the harness, reproduce), so the script itself
+survives a re-layout of the package (it imports the harness from wherever it lives).
+
+    python scripts/record_regression.py --out tests/data/regression_v0_1.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import tempfile
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import swm_gym  # noqa: F401  (registers the ids)
+
+# (env id, kwargs) of the single-env rollouts: every action / observation mode, the moving
+# target, randomization, another spin level and control period
+SINGLE_CASES = {
+    "default": ("SWM-v0", {}),
+    "current": ("SWM-v0", {"action_mode": "current"}),
+    "orientation": ("SWM-v0", {"observation_mode": "orientation"}),
+    "track": ("SWMTrack-v0", {}),
+    "randomized": ("SWM-v0", {"randomize": True, "observation_mode": "orientation"}),
+    "level2_cp025": ("SWM-v0", {"spin_level": 2, "control_period": 2.5e-4}),
+    "fixed_target_no_dist": ("SWM-v0", {"target_deg": (5.0, 0.0), "disturbance": None}),
+}
+STEPS = 300
+POLICIES = [
+    "spin-only",
+    "ol",
+    "ol-fourier",
+    "pd",
+    "pd-observer",
+    "pd-tuned",
+    "pid",
+    "pid-observer",
+    "ppo",
+    "ppo-residual",
+    "ppo-orientation",
+]
+
+
+def _harness():
+    for mod in ("swm_gym.experiments.harness", "swm_gym.evaluation"):
+        try:
+            return importlib.import_module(mod)
+        except ImportError:
+            continue
+    raise ImportError("no evaluation harness found")
+
+
+def single_rollouts() -> dict:
+    out = {}
+    for name, (env_id, kw) in SINGLE_CASES.items():
+        env = gym.make(env_id, **kw)
+        obs, _ = env.reset(seed=123)
+        rng = np.random.default_rng(7)
+        traj, rew, infos = [obs.astype(float).tolist()], [], []
+        for _ in range(STEPS):
+            obs, r, te, tr, info = env.step(rng.uniform(-1, 1, env.action_space.shape) * 0.3)
+            traj.append(obs.astype(float).tolist())
+            rew.append(float(r))
+            infos.append(
+                [
+                    float(info["tilt_error_deg"]),
+                    float(info["spin_rate"]),
+                    float(info["sync_lag"]),
+                    float(info["saturated_fraction"]),
+                    *map(float, info["currents"]),
+                ]
+            )
+            if te or tr:
+                break
+        env.close()
+        out[name] = {"obs": traj, "reward": rew, "info": infos}
+    return out
+
+
+def vector_rollout() -> dict:
+    venv = gym.make_vec("SWM-v0", num_envs=4, max_episode_steps=120)
+    obs, _ = venv.reset(seed=11)
+    rng = np.random.default_rng(3)
+    traj, rew, done = [obs.astype(float).tolist()], [], []
+    for _ in range(STEPS):
+        obs, r, te, tr, _ = venv.step(rng.uniform(-1, 1, venv.action_space.shape) * 0.3)
+        traj.append(obs.astype(float).tolist())
+        rew.append(r.astype(float).tolist())
+        done.append((te | tr).astype(int).tolist())
+    venv.close()
+    return {"obs": traj, "reward": rew, "done": done}
+
+
+def harness_metrics() -> dict:
+    h = _harness()
+    out = {}
+    for sc_name, eps in (("random_torques", 3), ("paper_fig9", 1)):
+        sc = h.load_scenario(sc_name)
+        import dataclasses
+
+        sc = dataclasses.replace(sc, episode_steps=STEPS, steady_window_s=0.1)
+        pols = h.make_policies(POLICIES, sc)
+        res = h.evaluate(pols, sc, episodes=eps, seed=2_000_000)
+        out[sc_name] = res["policies"]
+    return out
+
+
+def paper_numbers() -> dict:
+    try:
+        rep = importlib.import_module("swm_gym.experiments.reproduce")
+    except ImportError:
+        rep = importlib.import_module("swm_gym.reproduce")
+    with tempfile.TemporaryDirectory() as d:
+        res = rep.reproduce(Path(d), fast=True, plots=False)
+    keep = ("table1", "table4", "table5", "eigenvalues", "torque_curve", "fig7", "table8")
+    out = {k: res[k] for k in keep}
+    out["table8_fine"] = res["table8_fine"]
+    out["fig8_steady"] = {c: r["steady"] for c, r in res["fig8"].items()}
+    out["fig8_alpha_deg"] = {c: r["alpha_deg"] for c, r in res["fig8"].items()}
+    return out
+
+
+def record() -> dict:
+    return {
+        "version": swm_gym.__version__,
+        "steps": STEPS,
+        "single": single_rollouts(),
+        "vector": vector_rollout(),
+        "harness": harness_metrics(),
+        "paper": paper_numbers(),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", required=True)
+    args = ap.parse_args()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(record()) + "\n")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
