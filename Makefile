@@ -25,11 +25,11 @@ reproduce: $(VENV)/.dev       ## the paper's tables and figures (out/paper, abou
 test: $(VENV)/.dev            ## the whole test suite (what CI runs)
 	$(PY) -m pytest -q
 
-test-fast: $(VENV)/.dev       ## everything but the slow physics runs
+test-fast: $(VENV)/.dev       ## everything but the slow physics runs and end-to-end jobs
 	$(PY) -m pytest -q -m "not slow"
 
-lint: $(VENV)/.dev
-	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check .
+lint: $(VENV)/.dev           ## ruff (lint + format) and mypy on the library
+	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/mypy
 
 bench: $(VENV)/.dev
 	$(VENV)/bin/swm-gym bench --out out/bench

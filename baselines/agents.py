@@ -21,17 +21,20 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
-from swm_gym.controllers import CONTROLLERS, context_from_env
+from swm_baselines.registry import PRETRAINED, pretrained_names
+from swm_gym.control.context import context_from_env
+from swm_gym.control.registry import CONTROLLERS
+from swm_gym.envs.layout import layout
 
 __all__ = [
     "KINDS",
-    "PRETRAINED_DIR",
     "Preprocess",
+    "PreprocessState",
     "PreprocessVecEnv",
     "RLPolicy",
     "TimedVecEnv",
@@ -40,19 +43,22 @@ __all__ = [
 ]
 
 KINDS = ("ppo", "residual", "orientation")
-# typical magnitudes of the observation entries (docs/envs.md tables) for ``normalize_obs``:
-# angles and errors 0.1 rad, tilt rates 5 rad/s, spin rate 20 rad/s, sin/cos 1
-OBS_SCALE = {
-    "full": np.array([0.1, 0.1, 5, 5, 20, 1, 1, 0.1, 0.1, 0.1, 0.1, 1, 1], dtype=np.float64),
-    "orientation": np.array([0.1, 0.1, 1, 1, 0.1, 0.1, 0.1, 0.1, 1, 1], dtype=np.float64),
-}
-PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+
+
+class PreprocessState(NamedTuple):
+    """The preprocessing's memory for a batch: the frame stack, the raw observation of the
+    step, and the residual base controller's state."""
+
+    stack: np.ndarray  # (B, frame_stack, obs_dim) scaled observations, oldest first
+    raw: np.ndarray  # (B, obs_dim) the env's observation of this step
+    base: Any  # the base controller's state (None without one)
 
 
 class Preprocess:
     """Frame stacking and the residual base controller, batched; identical in training and
-    evaluation. ``obs(raw)`` maps env observations to the agent's; ``action(a)`` maps the
-    agent's action to the env's (uses the raw observation of the same step)."""
+    evaluation. Immutable, with its state passed in and returned: ``reset(raw, state, idx)``
+    and ``step(raw, state)`` map env observations to the agent's, ``action(a, state)`` maps
+    the agent's action to the env's (uses the raw observation of the same step)."""
 
     def __init__(
         self,
@@ -76,46 +82,44 @@ class Preprocess:
                 raise ValueError(f"residual_base: unknown controller {residual_base!r}")
             if not self.residual_scale > 0:
                 raise ValueError("residual_scale: must be > 0 for a residual agent")
-            self.base = CONTROLLERS[residual_base][0](ctx, residual_base)
-        self._stack: np.ndarray | None = None
-        self._raw: np.ndarray | None = None
-        self.scale = OBS_SCALE[ctx.observation_mode] if normalize_obs else None
+            self.base = CONTROLLERS[residual_base].factory(ctx, residual_base)
+        # fixed observation scaling: the typical magnitudes declared in swm_gym.envs.layout
+        self.scale = layout(ctx.observation_mode).scale if normalize_obs else None
 
-    def _x(self, raw: np.ndarray) -> np.ndarray:
+    def scaled(self, raw: np.ndarray) -> np.ndarray:
         return raw / self.scale if self.scale is not None else raw
 
-    def reset(self, raw: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
-        """Start episodes (all, or the envs ``idx``) at observation ``raw`` (B, d)."""
+    def reset(
+        self, raw: np.ndarray, state: PreprocessState | None = None, idx: np.ndarray | None = None
+    ) -> tuple[np.ndarray, PreprocessState]:
+        """Start episodes (all, or the envs ``idx`` of ``state``) at observation raw (B, d)."""
         raw = np.asarray(raw, dtype=np.float64)
         B = raw.shape[0]
-        x = self._x(raw)
-        if self._stack is None or idx is None or self._stack.shape[0] != B:
-            self._stack = np.repeat(x[:, None, :], self.frame_stack, axis=1)
-            if self.base is not None:
-                self.base.reset(B)
+        x = self.scaled(raw)
+        if state is None or idx is None or state.stack.shape[0] != B:
+            stack = np.repeat(x[:, None, :], self.frame_stack, axis=1)
+            base = self.base.init_state(B) if self.base is not None else None
         else:
-            self._stack[idx] = x[idx, None, :]
+            stack = state.stack.copy()
+            stack[idx] = x[idx, None, :]
+            base = state.base
             if self.base is not None:
-                self._reset_base(idx)
-        self._raw = raw
-        return self._stack.reshape(B, -1).astype(np.float32)
+                base = self.base.restart(base, idx)
+        return stack.reshape(B, -1).astype(np.float32), PreprocessState(stack, raw, base)
 
-    def _reset_base(self, idx: np.ndarray) -> None:
-        restart = getattr(self.base, "restart", None)
-        if restart is not None:
-            restart(idx)
-
-    def step(self, raw: np.ndarray) -> np.ndarray:
+    def step(self, raw: np.ndarray, state: PreprocessState) -> tuple[np.ndarray, PreprocessState]:
         raw = np.asarray(raw, dtype=np.float64)
-        self._stack = np.concatenate([self._stack[:, 1:], self._x(raw)[:, None, :]], axis=1)
-        self._raw = raw
-        return self._stack.reshape(raw.shape[0], -1).astype(np.float32)
+        stack = np.concatenate([state.stack[:, 1:], self.scaled(raw)[:, None, :]], axis=1)
+        out = stack.reshape(raw.shape[0], -1).astype(np.float32)
+        return out, PreprocessState(stack, raw, state.base)
 
-    def action(self, a: np.ndarray) -> np.ndarray:
+    def action(self, a: np.ndarray, state: PreprocessState) -> tuple[np.ndarray, PreprocessState]:
         a = np.asarray(a, dtype=np.float64)
         if self.base is None:
-            return np.clip(a, -1.0, 1.0)
-        return np.clip(self.base.act(self._raw) + self.residual_scale * np.clip(a, -1, 1), -1, 1)
+            return np.clip(a, -1.0, 1.0), state
+        base_a, base_state = self.base.act(state.raw, state.base)
+        out = np.clip(base_a + self.residual_scale * np.clip(a, -1, 1), -1, 1)
+        return out, state._replace(base=base_state)
 
 
 class PreprocessVecEnv(VecEnvWrapper):
@@ -132,14 +136,16 @@ class PreprocessVecEnv(VecEnvWrapper):
         obs_space = gym.spaces.Box(-high, high, (d,), np.float32)
         super().__init__(venv, observation_space=obs_space)
         self.pre = pre
+        self.state: PreprocessState | None = None  # the wrapper holds the preprocessing state
         self.base_time = 0.0  # wall time in the residual base controller [s]
 
     def reset(self):
-        return self.pre.reset(self.venv.reset())
+        out, self.state = self.pre.reset(self.venv.reset())
+        return out
 
     def step_async(self, actions):
         t = time.perf_counter()
-        a = self.pre.action(actions)
+        a, self.state = self.pre.action(actions, self.state)
         self.base_time += time.perf_counter() - t
         self.venv.step_async(a)
 
@@ -147,16 +153,16 @@ class PreprocessVecEnv(VecEnvWrapper):
         obs, rew, dones, infos = self.venv.step_wait()
         # SB3 resets finished envs inside step_wait: obs[i] is already the new episode's first
         # observation; restart the stack (and the base controller) there
-        out = self.pre.step(obs)
+        out, self.state = self.pre.step(obs, self.state)
         done_idx = np.flatnonzero(dones)
         if len(done_idx):
             for i in done_idx:
                 term = infos[i].get("terminal_observation")
                 if term is not None:
-                    stack = self.pre._stack[i].copy()
-                    stack[-1] = self.pre._x(np.asarray(term, dtype=np.float64))
+                    stack = self.state.stack[i].copy()
+                    stack[-1] = self.pre.scaled(np.asarray(term, dtype=np.float64))
                     infos[i]["terminal_observation"] = stack.reshape(-1).astype(np.float32)
-            out = self.pre.reset(obs, done_idx)
+            out, self.state = self.pre.reset(obs, self.state, done_idx)
         return out, rew, dones, infos
 
 
@@ -207,21 +213,15 @@ class RLPolicy:
             meta.get("residual_scale", 0.0),
             bool(meta.get("normalize_obs", False)),
         )
-        self._started = False
 
-    def reset(self, num_envs: int, seed: int | None = None) -> None:
-        self._started = False
+    def init_state(self, num_envs: int) -> PreprocessState | None:
+        return None  # the preprocessing starts at the first observation
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def act(self, obs: np.ndarray, state: PreprocessState | None):
         obs = np.asarray(obs, dtype=np.float64)
-        x = self.pre.step(obs) if self._started else self.pre.reset(obs)
-        self._started = True
+        x, state = self.pre.step(obs, state) if state is not None else self.pre.reset(obs)
         a, _ = self.model.predict(x, deterministic=True)
-        return self.pre.action(np.asarray(a).reshape(obs.shape[0], -1))
-
-
-def pretrained_names() -> list[str]:
-    return sorted(p.stem for p in PRETRAINED_DIR.glob("*.json"))
+        return self.pre.action(np.asarray(a).reshape(obs.shape[0], -1), state)
 
 
 def _check_meta(meta: Any, where: str) -> dict:
@@ -241,7 +241,7 @@ def load_agent(name_or_path: str, scenario=None):
 
     p = Path(name_or_path)
     if p.suffix != ".zip":
-        p = PRETRAINED_DIR / f"{name_or_path}.zip"
+        p = PRETRAINED / f"{name_or_path}.zip"
     meta_path = p.with_suffix(".json")
     if not p.is_file():
         known = ", ".join(pretrained_names()) or "none"

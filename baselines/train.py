@@ -117,7 +117,7 @@ def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
         v = out[k]
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise ValueError(f"{p}: {k} must be a finite number >= 0, got {v!r}")
-    from baselines.agents import KINDS
+    from swm_baselines.agents import KINDS
 
     if out["agent"] not in KINDS:
         raise ValueError(f"{p}: agent must be one of {KINDS}, got {out['agent']!r}")
@@ -144,9 +144,9 @@ def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from baselines.agents import Preprocess, PreprocessVecEnv, TimedVecEnv
-    from swm_gym.controllers import context_from_env
-    from swm_gym.sb3 import SWMSB3VecEnv
+    from swm_baselines.agents import Preprocess, PreprocessVecEnv, TimedVecEnv
+    from swm_gym.control.context import context_from_env
+    from swm_gym.envs.sb3 import SWMSB3VecEnv
 
     kw = _env_kwargs(cfg)
     max_steps = gym.spec(env_id).max_episode_steps or 2000
@@ -199,9 +199,9 @@ def train(
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import configure
 
-    from baselines.agents import RLPolicy
-    from swm_gym.controllers import context_from_env
-    from swm_gym.evaluation import evaluate, load_scenario
+    from swm_baselines.agents import RLPolicy
+    from swm_gym.control.context import context_from_env
+    from swm_gym.experiments.harness import evaluate, load_scenario
 
     env_id, cfg = load_config(config)
     out = Path(out)

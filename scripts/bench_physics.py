@@ -17,11 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-import swm_gym.params as P
-from swm_gym.dynamics import make_state, rk4_step
-from swm_gym.geometry import euler_xyz_to_matrix
-from swm_gym.switching import row_detent_angles, spin_currents
-from swm_gym.torque import torque_matrix
+import swm_gym.physics.params as P
+from swm_gym.physics.dynamics import make_state, rk4_step
+from swm_gym.physics.geometry import euler_xyz_to_matrix
+from swm_gym.physics.switching import row_detent_angles, spin_currents
+from swm_gym.physics.torque import torque_matrix
 
 
 def _best(fn, repeat: int) -> float:

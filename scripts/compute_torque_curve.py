@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swm_gym.magnetics import MagnetAssumptions, pole_pair_torque
+from swm_gym.physics.magnetics import MagnetAssumptions, pole_pair_torque
 
 WIDTHS_DEG = np.geomspace(1.5, 40.0, 12)
 

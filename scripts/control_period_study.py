@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-from swm_gym.evaluation import evaluate, load_scenario, make_policies
+from swm_gym.experiments.harness import evaluate, load_scenario, make_policies
 
 PERIODS = (1e-3, 5e-4, 2.5e-4, 1e-4)
 POLICIES = ("ol", "pd", "pd-tuned", "pid")

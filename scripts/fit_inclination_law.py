@@ -22,9 +22,11 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from swm_gym.controllers import ControllerContext, FourierLaw, push_pull_inclination
-from swm_gym.geometry import zyz_to_xyz
-from swm_gym.params import default, load_yaml
+from swm_gym.control.context import ControllerContext
+from swm_gym.control.open_loop import FourierLaw, push_pull_inclination
+from swm_gym.physics.geometry import zyz_to_xyz
+from swm_gym.physics.loader import load_yaml
+from swm_gym.physics.params import default
 
 BETA_MAX_DEG = 10.0
 

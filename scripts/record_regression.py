@@ -7,6 +7,11 @@ points are used (``gym.make``/``make_vec``, the harness, reproduce), so the scri
 survives a re-layout of the package (it imports the harness from wherever it lives).
 
     python scripts/record_regression.py --out tests/data/regression_v0_1.json
+
+``tests/data/regression_v0_1_fig8_noiseless.json`` holds the 0.1.0 numpy Fig. 8 loop (deleted
+since: Fig. 8 runs through the env) for every Fig. 8 controller with the sensor noise set to 0,
+t_rest = 0.05 s, t_total = 0.4 s; it was written from a worktree of commit cb5a733 by calling
+``swm_gym.reproduce.fig8_run`` with ``_orientation_obs`` wrapped to zero noise.
 """
 
 from __future__ import annotations
@@ -20,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-import swm_gym  # noqa: F401  (registers the ids)
+import swm_gym
 
 # (env id, kwargs) of the single-env rollouts: every action / observation mode, the moving
 # target, randomization, another spin level and control period

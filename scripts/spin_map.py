@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-import swm_gym.params as P
-from swm_gym.spin import max_spin_torque, run_open_loop_spin
-from swm_gym.switching import symmetry
+import swm_gym.physics.params as P
+from swm_gym.physics.spin import max_spin_torque, run_open_loop_spin
+from swm_gym.physics.switching import symmetry
 
 
 def main() -> None:

@@ -27,8 +27,9 @@ from pathlib import Path
 
 import gymnasium as gym
 
-from swm_gym.controllers import PD, context_from_env
-from swm_gym.evaluation import evaluate, load_scenario
+from swm_gym.control.context import context_from_env
+from swm_gym.control.feedback import PD
+from swm_gym.experiments.harness import evaluate, load_scenario
 
 GRID = list(itertools.product([200, 300, 400, 600, 800, 1000, 1200, 1500], [0.5, 0.7, 1.0]))
 ROBUST = {"inertia": 0.1, "curve_scale": 0.1, "friction": 0.0, "sensor_noise": 0.0}

@@ -20,11 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
+import swm_gym.physics.params as P
+from swm_gym.experiments.bench import run_bench
+from swm_gym.experiments.harness import evaluate, load_scenario, make_policies, write_results
+from swm_gym.experiments.reproduce import reproduce
+from swm_gym.physics.paper_numbers import paper_numbers
+from swm_gym.physics.spin import run_open_loop_spin
+from swm_gym.physics.switching import symmetry
+
 
 def _demo(args: argparse.Namespace) -> int:
-    import swm_gym.params as P
-    from swm_gym.spin import run_open_loop_spin
-    from swm_gym.switching import symmetry
 
     params = getattr(P, args.preset)()
     sym = symmetry(params.geometry)
@@ -113,7 +118,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     try:
-        from baselines.train import train
+        from swm_baselines.train import train
     except ImportError as e:
         print(
             f"error: swm-gym train needs the train extra (torch, stable-baselines3): {e}",
@@ -133,7 +138,6 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    from swm_gym.reproduce import reproduce
 
     res = reproduce(Path(args.out), fast=args.fast)
     print((Path(args.out) / "paper.md").read_text())
@@ -142,14 +146,12 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _paper_numbers(_args: argparse.Namespace) -> int:
-    from swm_gym.paper_numbers import paper_numbers
 
     print(json.dumps(paper_numbers(), indent=1))
     return 0
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from swm_gym.bench import run_bench
 
     res = run_bench(Path(args.out), steps=args.steps, repeat=args.repeat)
     print(f"SWM-v0 single env   : {res['swm_single_steps_per_s']:>12,.0f} steps/s")
@@ -170,7 +172,6 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from swm_gym.evaluation import evaluate, load_scenario, make_policies, write_results
 
     try:
         sc = load_scenario(args.scenario)

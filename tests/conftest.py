@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-import swm_gym.params as P
+import swm_gym.physics.params as P
 
 
 @pytest.fixture(scope="session")

@@ -9,10 +9,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.agents import Preprocess, load_agent, pretrained_names
-from baselines.train import load_config, train
-from swm_gym.controllers import context_from_env, make_controller
-from swm_gym.evaluation import Scenario, evaluate, make_policies
+from swm_baselines.agents import Preprocess, load_agent, pretrained_names
+from swm_baselines.train import load_config, train
+from swm_gym.control.context import context_from_env
+from swm_gym.control.registry import make_controller
+from swm_gym.experiments.harness import Scenario, evaluate, make_policies
 
 TINY = """
 SWM-v0:
@@ -70,19 +71,24 @@ def test_preprocess_residual_and_frame_stack():
     obs, _ = env.reset(seed=0)
     pre = Preprocess("residual", ctx, 1, "pid", 0.1)
     pid = make_controller("pid", ctx)
-    pid.reset(1)
-    pre.reset(obs[None])
-    assert np.allclose(pre.action(np.zeros((1, 2))), pid.act(obs[None]))
-    from baselines.agents import OBS_SCALE
+    _, s = pre.reset(obs[None])
+    a_pre, s = pre.action(np.zeros((1, 2)), s)
+    assert np.allclose(a_pre, pid.act(obs[None], pid.init_state(1))[0])
+    from swm_gym.envs.layout import layout
 
     nrm = Preprocess("ppo", ctx, normalize_obs=True)
-    assert np.allclose(nrm.reset(obs[None]), obs[None] / OBS_SCALE["full"], rtol=1e-6)
+    x, _ = nrm.reset(obs[None])
+    assert np.allclose(x, obs[None] / layout("full").scale, rtol=1e-6)
+    assert np.allclose(  # the layout's scales are the ones the shipped agents trained with
+        layout("full").scale, [0.1, 0.1, 5, 5, 20, 1, 1, 0.1, 0.1, 0.1, 0.1, 1, 1]
+    )
     st = Preprocess("orientation", ctx, frame_stack=3)
     o1, o2 = np.ones((2, 4)), 2 * np.ones((2, 4))
-    assert np.array_equal(st.reset(o1), np.ones((2, 12)))
-    x = st.step(o2)
+    x, s = st.reset(o1)
+    assert np.array_equal(x, np.ones((2, 12)))
+    x, s = st.step(o2, s)
     assert np.array_equal(x[:, :8], np.ones((2, 8))) and np.array_equal(x[:, 8:], o2)
-    x = st.reset(3 * np.ones((2, 4)), np.array([1]))  # env 1 restarts, env 0 keeps its frames
+    x, s = st.reset(3 * np.ones((2, 4)), s, np.array([1]))  # env 1 restarts, env 0 keeps its
     assert np.array_equal(x[1], 3 * np.ones(12)) and np.array_equal(x[0, 8:], o2[0])
 
 

@@ -6,22 +6,19 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from swm_gym.controllers import (
-    CONTROLLERS,
-    PD,
-    FourierLaw,
-    HighGainObserver,
+from swm_gym.control.context import (
     allocate_currents,
     context_from_env,
-    load_fourier_law,
-    make_controller,
-    observer_discrete_gains,
-    observer_gains,
-    push_pull_inclination,
     spin_row_currents,
     unpack_obs,
 )
-from swm_gym.evaluation import Scenario, evaluate, make_policies
+from swm_gym.control.feedback import PD
+from swm_gym.control.observer import HighGainObserver, observer_discrete_gains, observer_gains
+from swm_gym.control.open_loop import FourierLaw, load_fourier_law, push_pull_inclination
+from swm_gym.control.registry import CONTROLLERS, make_controller
+from swm_gym.envs import true_state
+from swm_gym.envs.config import torque_from_action
+from swm_gym.experiments.harness import Scenario, evaluate, make_policies
 
 CLEAN = {"disturbance": None, "init_tilt_deg": 0.0, "target_deg": (5.0, 0.0)}
 
@@ -52,15 +49,16 @@ def test_observer_error_converges_on_a_known_trajectory():
     dt = ctx.dt
     x1 = np.zeros((1, 3))
     x2 = np.array([[1.0, -2.0, 20.0]])
-    ob.x1, ob.x2 = x1 + 0.1, x2 + 5.0
+    st = ob.init_state(1)
+    st = st._replace(x1=x1 + 0.1, x2=x2 + 5.0, fresh=np.zeros(1, bool))
     errs = []
     for k in range(150):
         a = np.array([[np.sin(30 * k * dt), 300.0 * np.cos(7 * k * dt), 0.0]])
-        ob._pred = (ob.x1 + dt * ob.x2 + 0.5 * dt * dt * a, ob.x2 + dt * a)
+        st = st._replace(pred_x1=st.x1 + dt * st.x2 + 0.5 * dt * dt * a, pred_x2=st.x2 + dt * a)
         x1 = x1 + dt * x2 + 0.5 * dt * dt * a
         x2 = x2 + dt * a
-        ob.update(x1)
-        errs.append(np.abs(ob.x2 - x2).max())
+        st = ob.update(st, x1)
+        errs.append(np.abs(st.x2 - x2).max())
     # slowest discrete pole exp(-138.2 dt) = 0.871: 5 rad/s * 0.871^150 ~ 5e-9
     assert errs[-1] < 1e-6 and errs[-1] < errs[100] < errs[50] < errs[5]
 
@@ -71,16 +69,15 @@ def test_observer_tracks_the_rates_of_the_spinning_rotor():
     env = _env(observation_mode="orientation")
     pol = make_controller("pd-tuned-observer", context_from_env(env))
     obs, _ = env.reset(seed=0)
-    pol.reset(1)
-    task = env.unwrapped._task
+    state = pol.init_state(1)
     err, true = [], []
     for k in range(300):
-        es = task.es[0].copy()
-        a = pol.act(obs[None])[0]
+        rates = true_state(env).rates[0]
+        a, state = pol.act(obs[None], state)
         if k >= 50:
-            err.append(pol.observer.x2[0] - es[3:])
-            true.append(es[3:])
-        obs, *_ = env.step(a)
+            err.append(state.observer.x2[0] - rates)
+            true.append(rates)
+        obs, *_ = env.step(a[0])
     rms_err = np.sqrt(np.mean(np.square(err), axis=0))
     rms_true = np.sqrt(np.mean(np.square(true), axis=0))
     assert np.all(rms_err < 0.05 * rms_true), (rms_err, rms_true)
@@ -94,15 +91,15 @@ def test_nominal_model_prediction_matches_the_env_kernel():
     pol = make_controller("pd-tuned", ctx)
     ob = HighGainObserver(ctx)
     obs, _ = env.reset(seed=0)
-    pol.reset(1)
-    task = env.unwrapped._task
+    state = pol.init_state(1)
     worst = 0.0
     for _ in range(40):
-        es0 = task.es[0].copy()
-        obs, _, _, _, info = env.step(pol.act(obs[None])[0])
-        ob.x1, ob.x2 = es0[None, :3].copy(), es0[None, 3:].copy()
-        x1, x2 = ob.predict(info["currents"][None], np.zeros((1, 3)))
-        es1 = task.es[0]
+        s0 = true_state(env)
+        a, state = pol.act(obs[None], state)
+        obs, _, _, _, info = env.step(a[0])
+        x1, x2 = ob.predict(s0.euler, s0.rates, info["currents"][None], np.zeros((1, 3)))
+        s1 = true_state(env)
+        es1 = np.concatenate([s1.euler[0], s1.rates[0]])
         dg = (x1[0, 2] - es1[2] + np.pi) % (2 * np.pi) - np.pi
         worst = max(worst, np.abs(x1[0, :2] - es1[:2]).max(), abs(dg))
         assert np.abs(x2[0] - es1[3:]).max() < 1e-4 * max(1.0, np.abs(es1[3:]).max())
@@ -114,13 +111,13 @@ def test_controller_allocation_is_the_envs():
     ctx = context_from_env(env)
     pol = make_controller("ol", ctx)
     obs, _ = env.reset(seed=1)
+    state = pol.init_state(1)
     for _ in range(20):
-        q, _, g, _, th = unpack_obs(obs[None], "full")
-        a = pol.act(obs[None])
-        T = np.zeros((1, 3))
-        T[:, :2] = a * ctx.torque_scale
+        o = unpack_obs(obs[None], "full")
+        a, state = pol.act(obs[None], state)
+        T = torque_from_action(a, ctx.torque_scale)
         u = allocate_currents(
-            ctx, np.concatenate([q, g[:, None]], 1), spin_row_currents(ctx, th), T
+            ctx, np.concatenate([o.angles, o.gamma[:, None]], 1), spin_row_currents(ctx, o.theta), T
         )
         obs, _, _, _, info = env.step(a[0])
         assert np.allclose(u[0], info["currents"], atol=1e-6)
@@ -166,9 +163,8 @@ def test_pd_gains_are_validated_and_modes_checked():
     with pytest.raises(ValueError, match="action_mode='current'"):
         make_controller("ol-fourier", ctx)
     pol = make_controller("pd", ctx)
-    pol.reset(1)
     with pytest.raises(ValueError, match="13 entries"):
-        pol.act(np.zeros((1, 10)))
+        pol.act(np.zeros((1, 10)), pol.init_state(1))
 
 
 def test_fourier_law_shipped_data_is_what_the_script_fits(tmp_path):
@@ -195,7 +191,7 @@ def test_fourier_law_shipped_data_is_what_the_script_fits(tmp_path):
     law = load_fourier_law()
     ctx = context_from_env(_env(action_mode="current"))
     t = np.radians([[3.0, 0.0], [0.0, -4.0], [2.0, 2.0]])
-    from swm_gym.geometry import xyz_to_zyz
+    from swm_gym.physics.geometry import xyz_to_zyz
 
     zyz = xyz_to_zyz(np.concatenate([t, np.zeros((3, 1))], 1))
     exact = push_pull_inclination(ctx, t)
@@ -224,3 +220,30 @@ def test_every_controller_is_deterministic_and_single_equals_vector():
         for k, v in a["policies"][n].items():
             w = c["policies"][n][k]
             assert (v is None and w is None) or v == pytest.approx(w, rel=1e-7, abs=1e-9), (n, k)
+
+
+@pytest.mark.parametrize("name", ["pid", "pid-observer", "ol"])
+def test_controllers_keep_no_hidden_state(name):
+    """State goes in and comes out: the same (obs, state) gives the same action however often
+    it is asked, a controller object serves two batches at once, and restart clears only the
+    envs it names."""
+    env = gym.make_vec("SWM-v0", num_envs=2, **CLEAN)
+    spec = CONTROLLERS[name]
+    env = gym.make_vec("SWM-v0", num_envs=2, **{**CLEAN, **spec.env_overrides})
+    pol = make_controller(name, context_from_env(env))
+    obs, _ = env.reset(seed=5)
+    s = pol.init_state(2)
+    for _ in range(5):
+        a, s = pol.act(obs, s)
+        obs, *_ = env.step(a)
+    a1, s1 = pol.act(obs, s)
+    a2, _ = pol.act(obs, s)  # same input state -> same output
+    assert np.array_equal(a1, a2)
+    other = pol.init_state(2)
+    pol.act(obs, other)  # another batch in between changes nothing of the first
+    a3, _ = pol.act(obs, s)
+    assert np.array_equal(a1, a3)
+    if name != "ol":
+        r = pol.restart(s1, np.array([1]))
+        assert np.array_equal(r.integral[0], s1.integral[0]) and not r.integral[1].any()
+        assert np.any(s1.integral[1])

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from swm_gym.dynamics import (
+from swm_gym.physics.dynamics import (
     RotorState,
     angular_momentum_stator,
     derivatives,
@@ -14,9 +14,9 @@ from swm_gym.dynamics import (
     make_state,
     rk4_step,
 )
-from swm_gym.geometry import quat_from_euler_xyz, quat_to_euler_xyz
-from swm_gym.lagrangian import lagrangian_accel
-from swm_gym.switching import row_detent_angles, spin_currents, symmetry
+from swm_gym.physics.geometry import quat_from_euler_xyz, quat_to_euler_xyz
+from swm_gym.physics.lagrangian import lagrangian_accel
+from swm_gym.physics.switching import row_detent_angles, spin_currents, symmetry
 
 
 def _frictionless(params):

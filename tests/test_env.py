@@ -11,7 +11,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import swm_gym
+import swm_gym.physics.params
 from swm_gym.envs import SWMEnv, SWMVectorEnv, nominal_params
+from swm_gym.envs.layout import TERMINATION_NAMES
 
 IDS = ["SWM-v0", "SWMTrack-v0"]
 MODES = [(a, o) for a in ("torque", "current") for o in ("full", "orientation")]
@@ -26,6 +28,7 @@ INFO_KEYS = {
     "saturated_fraction",
     "privileged_external_torque",
     "termination",
+    "spin_rate_cmd",
 }
 
 
@@ -200,7 +203,7 @@ def test_zero_action_spins_at_commanded_rate_inside_workspace(env_id):
         _, _, te, tr, info = venv.step(np.zeros((16, 2)))
         assert not te.any(), info["termination"]
         lag.append(info["sync_lag"])
-        tilt.append(np.abs(venv.unwrapped._task.es[:, :2]).max(axis=1))
+        tilt.append(np.abs(venv.unwrapped.true_state().euler[:, :2]).max(axis=1))
     assert tr.all()
     lag = np.array(lag)
     # mean spin over the episode = commanded + (lag_end - lag_start)/T: within 1 %
@@ -265,7 +268,7 @@ def test_disturbances_bounded_seeded_and_overridable():
 def test_domain_randomization_keeps_nominal_params_public():
     env = gym.make("SWM-v0", randomize={})
     nominal = nominal_params(env)
-    assert nominal == swm_gym.params.default()
+    assert nominal == swm_gym.physics.params.default()
     plants = []
     for s in range(3):
         env.reset(seed=s)
@@ -285,11 +288,12 @@ def test_termination_reasons():
         _, r, te, _, info = env.step(np.zeros(2))
         if te:
             break
-    assert te and info["termination"] in ("left_workspace", "lost_sync") and r == -1.0
+    assert te and TERMINATION_NAMES[info["termination"]] in ("left_workspace", "lost_sync")
+    assert r == -1.0 and isinstance(info["termination"], int)
     env.reset(seed=0)
-    env.unwrapped._task.omega[:] = np.nan
+    env.unwrapped._task.state.omega[:] = np.nan
     _, r, te, _, info = env.step(np.zeros(2))
-    assert te and info["termination"] == "non_finite"
+    assert te and TERMINATION_NAMES[info["termination"]] == "non_finite"
 
 
 def test_render_rgb_array_and_none():
@@ -311,7 +315,7 @@ def test_sb3_adapter_and_a_short_ppo_run(tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from swm_gym.sb3 import SWMSB3VecEnv
+    from swm_gym.envs.sb3 import SWMSB3VecEnv
 
     venv = SWMSB3VecEnv(num_envs=4, max_episode_steps=64)
     venv.seed(5)

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from swm_gym.evaluation import Scenario, SpinOnly, evaluate, load_scenario, write_results
+from swm_gym.experiments.harness import Scenario, SpinOnly, evaluate, load_scenario, write_results
 
 KEYS = {
     "rms_error_deg",
@@ -66,11 +66,11 @@ def test_failures_are_counted():
     class Push:
         name = "push"
 
-        def reset(self, num_envs, seed=None):
-            return None
+        def init_state(self, num_envs):
+            return ()
 
-        def act(self, obs):
-            return np.ones((obs.shape[0], 2))
+        def act(self, obs, state):
+            return np.ones((obs.shape[0], 2)), state
 
     sc = Scenario(
         name="push",
@@ -162,7 +162,7 @@ def test_sb3_model_through_the_harness_and_a_corrupt_file(tmp_path):
 
 
 def test_make_policies_names_and_errors(tmp_path):
-    from swm_gym.evaluation import make_policies, policy_names
+    from swm_gym.experiments.harness import make_policies, policy_names
 
     sc = load_scenario("paper_fig9")
     pols = make_policies("ol, pid-observer", sc)

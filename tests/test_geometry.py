@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from swm_gym import geometry as G
+from swm_gym.physics import geometry as G
 
 
 def _random_quats(rng, n):

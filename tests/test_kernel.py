@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from swm_gym import switching
-from swm_gym.dynamics import RotorState, euler_rates, rk4_step
-from swm_gym.geometry import quat_from_euler_xyz, quat_to_euler_xyz, quat_to_matrix
-from swm_gym.kernel import euler_state, g_table, kernel_params, rk4_period
-from swm_gym.torque import inverse_torque, torque_matrix
-from swm_gym.torque_curve import calibrated_curve, load_curve
+from swm_gym.physics import switching
+from swm_gym.physics.dynamics import RotorState, euler_rates, rk4_step
+from swm_gym.physics.geometry import quat_from_euler_xyz, quat_to_euler_xyz, quat_to_matrix
+from swm_gym.physics.kernel import euler_state, g_table, kernel_params, rk4_period
+from swm_gym.physics.torque import inverse_torque, torque_matrix
+from swm_gym.physics.torque_curve import calibrated_curve, load_curve
 
 
 def _table_eval(tb, c):
@@ -93,10 +93,10 @@ def test_env_currents_follow_switching_and_inverse_model():
     rows = switching.switching_rows(p.geometry)
     seen = []
     for k in range(80):
-        q_before = task.quat.copy()
+        q_before = task.state.quat.copy()
         a = np.array([0.3 * np.sin(k / 7), -0.2])
         info = env.step(a)[4]
-        row = (task.row0[0] + (k // task.sps)) % 10
+        row = (task.state.row0[0] + (k // task.consts.sps)) % 10
         seen.append(row)
         g = p.geometry
         K = torque_matrix(quat_to_matrix(q_before), g.stator_axes, g.rotor_axes, p.curve)
@@ -109,7 +109,7 @@ def test_env_currents_follow_switching_and_inverse_model():
         # the observed switching field is the row the next period applies
         obs = env.unwrapped._task.observe()[0]
         theta = np.arctan2(obs[11], obs[12])
-        nxt = (task.row0[0] + ((k + 1) // task.sps)) % 10
+        nxt = (task.state.row0[0] + ((k + 1) // task.consts.sps)) % 10
         assert abs(np.angle(np.exp(1j * (theta - switching.row_theta(task.sym, nxt))))) < 1e-6
     # one row per 8 ms switching interval, advancing by one (level 1)
     steps = np.diff(seen) % 10

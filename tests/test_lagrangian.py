@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from swm_gym.lagrangian import (
+from swm_gym.physics.lagrangian import (
     body_rate_jacobian,
     coriolis,
     generalized_force,
@@ -11,7 +11,7 @@ from swm_gym.lagrangian import (
     mass_matrix,
     state_form_f,
 )
-from swm_gym.paper_numbers import eigenvalues, paper_numbers
+from swm_gym.physics.paper_numbers import eigenvalues, paper_numbers
 
 IA, IT = 6.0576e-5, 3.8628e-5
 
@@ -71,7 +71,7 @@ def test_coriolis_from_energy_derivatives(rng):
 
 def test_generalized_force_is_power_consistent(rng):
     """Q . q1_dot = T_stator . omega_stator for any rates."""
-    from swm_gym.geometry import euler_xyz_to_matrix
+    from swm_gym.physics.geometry import euler_xyz_to_matrix
 
     q1 = rng.uniform(-0.3, 0.3, size=(20, 3))
     q2 = rng.normal(size=(20, 3))
@@ -96,7 +96,7 @@ def test_linearization_only_depends_on_inertia_ratio():
     e1 = np.array(eigenvalues()["pd"])
     import dataclasses
 
-    from swm_gym import params as P
+    from swm_gym.physics import params as P
 
     p = P.default()
     p2 = dataclasses.replace(p, rotor=dataclasses.replace(p.rotor, I_a=14 * IA, I_t=14 * IT))

@@ -3,7 +3,8 @@ import math
 
 import pytest
 
-import swm_gym.params as P
+import swm_gym.physics.loader as L
+import swm_gym.physics.params as P
 
 
 def test_paper_preset_has_table3_values():
@@ -51,17 +52,17 @@ def test_bad_parameters_name_the_parameter(factory, kwargs, name):
 
 
 def test_from_dict_rejects_unknown_keys_and_applies_known_ones():
-    p = P.from_dict({"rotor": {"friction": 1e-2}, "geometry": {"phi_s_deg": 25.0}})
+    p = L.from_dict({"rotor": {"friction": 1e-2}, "geometry": {"phi_s_deg": 25.0}})
     assert p.rotor.friction == 1e-2
     assert math.degrees(p.geometry.phi_s) == pytest.approx(25.0)
     with pytest.raises(ValueError, match="unknown key rotor.frcition"):
-        P.from_dict({"rotor": {"frcition": 1e-2}})
+        L.from_dict({"rotor": {"frcition": 1e-2}})
     with pytest.raises(ValueError, match="unknown parameter section"):
-        P.from_dict({"rotr": {}})
+        L.from_dict({"rotr": {}})
     with pytest.raises(ValueError, match="curve.kind"):
-        P.from_dict({"curve": {"kind": "nope"}})
+        L.from_dict({"curve": {"kind": "nope"}})
     with pytest.raises(ValueError, match="unknown key"):
-        P.from_dict({"curve": {"kind": "shipped", "name": "air_core", "width": 3}})
+        L.from_dict({"curve": {"kind": "shipped", "name": "air_core", "width": 3}})
 
 
 def test_params_are_frozen():
@@ -86,12 +87,12 @@ def test_yaml_presets_load(tmp_path):
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1] / "configs" / "presets"
-    d = P.load_yaml(str(root / "default.yaml"))
+    d = L.load_yaml(str(root / "default.yaml"))
     assert d.rotor == P.default().rotor and d.geometry == P.default().geometry
     assert d.timing == P.default().timing and d.curve == P.default().curve
-    iron = P.load_yaml(str(root / "iron_core.yaml"))
+    iron = L.load_yaml(str(root / "iron_core.yaml"))
     assert iron.curve.source == "magpylib:iron_core"
     bad = tmp_path / "bad.yaml"
     bad.write_text("preset: default\ntiming: {control_periood: 1.0e-3}\n")
     with pytest.raises(ValueError, match="control_periood"):
-        P.load_yaml(str(bad))
+        L.load_yaml(str(bad))

@@ -64,26 +64,3 @@ def test_exact_numbers(paper):
     assert f.max() == pytest.approx(1.557, abs=2e-3)
     # Fig. 8: OL from gamma = 30 deg at rest moves toward alpha = 5 deg even in the short run
     assert res["fig8"]["ol"]["alpha_deg"][-1] == pytest.approx(5.0, abs=0.5)
-
-
-def test_numpy_observation_layouts_match_the_env():
-    """reproduce's Fig. 8 run builds observations itself (numpy dynamics, not the env): its
-    layouts must be the env's (docs/envs.md)."""
-    import gymnasium as gym
-
-    from swm_gym.reproduce import _full_obs, _orientation_obs
-
-    for mode in ("full", "orientation"):
-        env = gym.make("SWM-v0", observation_mode=mode, sensor_noise_deg=0.0)
-        obs, _ = env.reset(seed=3)
-        for _ in range(5):  # zero actions: no entry at its clipping bound (docs/envs.md)
-            obs, *_ = env.step(np.zeros(env.action_space.shape))
-        es = env.unwrapped._task.es[:1]
-        target = env.unwrapped._task.targets(env.unwrapped._task.k * env.unwrapped._task.dt)
-        theta = np.arctan2(obs[-2], obs[-1])[None]
-        mine = (
-            _full_obs(es[:, :3], es[:, 3:], target, theta)
-            if mode == "full"
-            else _orientation_obs(es[:, :3], target, theta, np.random.default_rng(0), 0.0)
-        )
-        assert np.allclose(mine[0], obs, atol=1e-5), mode

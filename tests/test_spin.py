@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from swm_gym.spin import max_spin_torque, run_open_loop_spin
+from swm_gym.physics.spin import max_spin_torque, run_open_loop_spin
 
 
 @pytest.fixture(scope="module")

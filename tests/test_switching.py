@@ -3,8 +3,8 @@ import math
 import numpy as np
 import pytest
 
-from swm_gym import switching as S
-from swm_gym.params import Geometry
+from swm_gym.physics import switching as S
+from swm_gym.physics.params import Geometry
 
 PAPER = Geometry()
 OTHER = Geometry(m_r=6, m_s=8, phi_r=math.radians(15), phi_s=math.radians(22))

@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
-from swm_gym import geometry as G
-from swm_gym.switching import row_detent_angles, switching_rows
-from swm_gym.torque import (
+from swm_gym.physics import geometry as G
+from swm_gym.physics.switching import row_detent_angles, switching_rows
+from swm_gym.physics.torque import (
     find_equilibrium,
     forward_torque,
     inverse_torque,
@@ -13,7 +13,7 @@ from swm_gym.torque import (
     static_deflection_over_rows,
     torque_matrix,
 )
-from swm_gym.torque_curve import (
+from swm_gym.physics.torque_curve import (
     calibrated_curve,
     gaussian_derivative,
     load_curve,
@@ -218,7 +218,7 @@ def test_shipped_curves_tables_and_fits():
 
 def test_magpylib_recomputation_matches_shipped_table():
     pytest.importorskip("magpylib")
-    from swm_gym.magnetics import pole_pair_torque
+    from swm_gym.physics.magnetics import pole_pair_torque
 
     for name in ("air_core", "iron_core"):
         phi, f = load_curve_table(name)

@@ -15,10 +15,14 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from swm_gym.params import SWMParams
-from swm_gym.task import OBS_HIGH, TERMINATION_CODES, SWMBatch, TaskConfig
+from swm_gym.envs.config import TaskConfig
+from swm_gym.envs.layout import INFO_FIELDS, markdown_table
+from swm_gym.envs.render import render_frame
+from swm_gym.envs.task import SWMBatch, TrueState
+from swm_gym.physics.geometry import quat_to_matrix
+from swm_gym.physics.params import SWMParams
 
-__all__ = ["SWMEnv", "SWMVectorEnv", "nominal_params"]
+__all__ = ["SWMEnv", "SWMVectorEnv", "TrueState", "nominal_params", "true_state"]
 
 _TASK_KEYS = {f for f in TaskConfig.__dataclass_fields__}
 
@@ -35,7 +39,7 @@ def _config(kwargs: dict[str, Any]) -> TaskConfig:
 
 def _spaces(cfg: TaskConfig) -> tuple[spaces.Box, spaces.Box]:
     act = spaces.Box(-1.0, 1.0, shape=(cfg.action_dim,), dtype=np.float32)
-    h = OBS_HIGH[cfg.observation_mode].astype(np.float32)
+    h = cfg.layout.high.astype(np.float32)
     obs = spaces.Box(-h, h, dtype=np.float32)
     return obs, act
 
@@ -75,27 +79,17 @@ class SWMEnv(gym.Env):
     or one of the wrong shape raises ValueError.
 
     ## Observation Space
-    ``observation_mode="full"`` (default), Box float32 (13,):
-
-    | i | name | unit | bound |
-    |---|---|---|---|
-    | 0, 1 | alpha, beta | rad | +-pi, +-pi/2 |
-    | 2, 3 | alpha_dot, beta_dot | rad/s | +-100 (clipped) |
-    | 4 | spin rate gamma_dot | rad/s | +-1000 |
-    | 5, 6 | sin gamma, cos gamma | - | +-1 |
-    | 7, 8 | target alpha_d, beta_d | rad | +-pi/2 |
-    | 9, 10 | alpha - alpha_d, beta - beta_d | rad | +-2 pi |
-    | 11, 12 | sin theta, cos theta of the switching field | - | +-1 |
+    ``observation_mode="full"`` (default), Box float32 (13,), and
+    ``observation_mode="orientation"``, Box float32 (10,): measured angles only (the paper's
+    Hall-sensor assembly), each with Gaussian noise of ``sensor_noise_deg`` (0.01 deg). The
+    tables below are generated from the declared layout (swm_gym.envs.layout).
 
     theta is the electrical angle of the switching row the next period applies (the row's
     detent is at gamma = theta/p): the controller's own spin command, which a model-based
-    inclination law needs (switching.row_theta).
+    inclination law needs (switching.row_theta). The current driver of the torque mode uses
+    the rotor's orientation.
 
-    ``observation_mode="orientation"``, Box float32 (10,): measured angles only (the paper's
-    Hall-sensor assembly), each with Gaussian noise of ``sensor_noise_deg`` (0.01 deg):
-    alpha_m, beta_m, sin gamma_m, cos gamma_m, alpha_d, beta_d, alpha_m - alpha_d,
-    beta_m - beta_d, sin theta, cos theta. The current driver of the torque mode uses the
-    rotor's orientation.
+    {OBS_TABLES}
 
     ## Rewards
     r = 1/(1 + (e/0.5 deg)^2) - 0.05 mean(a^2), e the inclination error (norm of the alpha, beta
@@ -106,13 +100,19 @@ class SWMEnv(gym.Env):
     Spinning at the commanded rate at zero tilt (a cached spun-up state of the switching
     controller, docs/envs.md), tilted by a uniform random +-``init_tilt_deg`` (0.2 deg) about X
     and Y. Target alpha_d, beta_d uniform in +-``target_max_deg`` (5 deg).
+    ``reset(options=...)``: ``spin_start_s`` starts at rest in row 1's detent instead, the
+    switching law holding row 1 until then and ramping up to the commanded level (the
+    start-up ramp; the paper's Fig. 8); ``euler_deg`` = (alpha, beta, gamma) [deg] sets the
+    initial pose (gamma relative to the detent, only with ``spin_start_s``). Unknown keys
+    raise ValueError. Reset info: ``disturbance_kind``, ``spin_rate_cmd``.
 
     ## Episode End
     Terminated when |alpha| or |beta| exceeds ``workspace_deg`` (20 deg, the paper's workspace),
     when the rotor loses synchronism (|spin angle - commanded angle| > pi/p = 45 deg, half an
-    electrical period), or when the state is not finite (``info["termination"]``: 0 none,
-    1 left_workspace, 2 lost_sync, 3 non_finite). Truncated after 2000 steps (2 s) by the
-    registration's ``max_episode_steps``.
+    electrical period), or when the state is not finite (``info["termination"]``, an int in
+    the single env and an int array in the vector env: 0 none, 1 left_workspace, 2 lost_sync,
+    3 non_finite; names in ``swm_gym.envs.layout.TERMINATION_NAMES``). Truncated after 2000
+    steps (2 s) by the registration's ``max_episode_steps``.
 
     ## Disturbances
     ``disturbance`` in step (the paper's case), multistep, sinusoid, ou, impulse, mixed
@@ -140,7 +140,9 @@ class SWMEnv(gym.Env):
     - v0: initial release.
     """
 
-    metadata: ClassVar[dict] = {"render_modes": ["rgb_array", "human"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}  # noqa: RUF012
+    # the keys of ``info`` (swm_gym.envs.layout.INFO_FIELDS)
+    info_keys: ClassVar[tuple[str, ...]] = tuple(f.key for f in INFO_FIELDS)
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -166,60 +168,55 @@ class SWMEnv(gym.Env):
         t = np.asarray(torque, dtype=float)
         if t.shape != (3,) or not np.all(np.isfinite(t)):
             raise ValueError(f"external torque must be a finite (3,) array, got {t!r}")
-        self._task.external = t[None].copy()
+        self._task.external = t[None]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is None and not hasattr(self, "_seeded"):
             seed = int(self.np_random.integers(2**63 - 1))
         self._seeded = True
-        self._task.reset(np.array([0]), [seed])
-        self._trace = [self._task.es[0, :2].copy()]
+        self._task.reset(np.array([0]), [seed], options)
+        self._trace = [self._task.state.euler[0, :2].copy()]
         obs = self._task.observe()[0]
-        return obs, {"disturbance_kind": self._task.dist_kind[0]}
+        return obs, {
+            "disturbance_kind": self._task.dist_kind[0],
+            "spin_rate_cmd": float(self._task.out.spin_rate_cmd[0]),
+        }
 
     def step(self, action):
         a = _check_actions(action, self.action_space.shape)
         t = self._task
-        t.step(a[None])
-        n = self.cfg.obs_dim
-        f = t.fout[0]
-        v = f[n : n + 9].tolist()
-        code = int(t.iout[0, 0])
-        info = {
-            "tilt_error_deg": v[1],
-            "spin_rate": float(t.es[0, 5]),
-            "sync_lag": v[2],
-            "reward_tracking": v[3],
-            "reward_effort": v[4],
-            "action_clipped": int(t.iout[0, 1]),
-            "currents": f[n + 9 :].copy(),
-            "saturated_fraction": v[5],
-            "privileged_external_torque": f[n + 6 : n + 9].copy(),
-            "termination": TERMINATION_CODES[code],
-        }
+        out = t.step(a[None])
+        info: dict[str, Any] = {}
+        for f in INFO_FIELDS:
+            v = t.info_value(f.key)[0]
+            info[f.key] = (
+                v.copy() if f.shape != "scalar" else (int(v) if f.dtype == "int" else float(v))
+            )
+        code = info["termination"]
         if self.render_mode is not None:
-            self._trace.append(t.es[0, :2].copy())
+            self._trace.append(t.state.euler[0, :2].copy())
             self._trace = self._trace[-1000:]
         if self.render_mode == "human":
             self.render()
-        return f[:n].astype(np.float32), v[0], code > 0, False, info
+        return out.obs[0].astype(np.float32), float(out.reward[0]), code > 0, False, info
+
+    def true_state(self) -> TrueState:
+        """The true state (batch of 1; privileged: for analysis and metrics, not policies)."""
+        return self._task.true_state()
 
     def render(self):
         if self.render_mode is None:
             return None
-        from swm_gym.geometry import quat_to_matrix
-        from swm_gym.render import render_frame
-
         g = self.cfg.params.geometry
         t = self._task
         frame = render_frame(
-            quat_to_matrix(t.quat[0]),
+            quat_to_matrix(t.state.quat[0]),
             g.stator_axes,
             g.rotor_axes,
             t.last_currents[0],
             np.array(self._trace),
-            t.targets(t.k * t.dt)[0],
+            t.targets(t.state.k * t.dt)[0],
         )
         if self.render_mode == "rgb_array":
             return frame
@@ -253,7 +250,7 @@ class SWMVectorEnv(VectorEnv):
     VecEnv API (docs/envs.md) or use ``make_vec_env(lambda: gym.make("SWM-v0"), n_envs)``.
     """
 
-    metadata: ClassVar[dict] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
 
     def __init__(
         self,
@@ -290,13 +287,17 @@ class SWMVectorEnv(VectorEnv):
         t = np.asarray(torque, dtype=float)
         if t.shape != (self.num_envs, 3) or not np.all(np.isfinite(t)):
             raise ValueError(f"external torque must be a finite ({self.num_envs}, 3) array")
-        self._task.external = t.copy()
+        self._task.external = t
+
+    def true_state(self) -> TrueState:
+        """The true state of every sub-env (privileged: for analysis and metrics)."""
+        return self._task.true_state()
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs
             if not hasattr(self, "_seeded"):
-                base = np.random.SeedSequence().entropy % (2**62)
+                base = int(np.random.SeedSequence().entropy) % (2**62)  # type: ignore[arg-type]
                 seeds = [int(base) + i for i in range(self.num_envs)]
         elif isinstance(seed, int):
             seeds = [seed + i for i in range(self.num_envs)]
@@ -305,10 +306,10 @@ class SWMVectorEnv(VectorEnv):
                 raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
             seeds = list(seed)
         self._seeded = True
-        self._task.reset(np.arange(self.num_envs), seeds)
+        self._task.reset(np.arange(self.num_envs), seeds, options)
         self._autoreset[:] = False
         self._elapsed[:] = 0
-        return self._task.observe(), {}
+        return self._task.observe(), {"spin_rate_cmd": self._task.out.spin_rate_cmd.copy()}
 
     def step(self, actions):
         a = _check_actions(actions, (self.num_envs, self.single_action_space.shape[0]))
@@ -318,11 +319,10 @@ class SWMVectorEnv(VectorEnv):
             self._elapsed[done_idx] = 0
         active = ~self._autoreset
         t = self._task
-        t.step(a, active=active)
-        n = self.cfg.obs_dim
-        obs = t.fout[:, :n].astype(np.float32)
-        reward = t.fout[:, n].copy()
-        terminated = t.iout[:, 0] > 0
+        out = t.step(a, active=active)
+        obs = out.obs.astype(np.float32)
+        reward = out.reward.copy()
+        terminated = out.termination > 0
         info = t.info()
         self._elapsed[active] += 1
         truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
@@ -335,4 +335,19 @@ class SWMVectorEnv(VectorEnv):
 
 def nominal_params(env: gym.Env | VectorEnv) -> SWMParams:
     """Nominal parameters of an SWM env (wrappers allowed): the model controllers may use."""
-    return env.unwrapped.nominal_params if hasattr(env, "unwrapped") else env.nominal_params
+    base: Any = env.unwrapped if hasattr(env, "unwrapped") else env
+    return base.nominal_params
+
+
+def true_state(env: gym.Env | VectorEnv) -> TrueState:
+    """The true state of an SWM env (single or vector, wrappers allowed), batch-first:
+    Euler angles (B, 3), rates (B, 3), target (B, 2), time (B,). Privileged: the harness
+    computes its metrics from it; policies get observations only."""
+    base: Any = env.unwrapped if hasattr(env, "unwrapped") else env
+    return base.true_state()
+
+
+SWMEnv.__doc__ = (SWMEnv.__doc__ or "").replace(
+    "{OBS_TABLES}",
+    "\n\n    ".join(markdown_table(m).replace("\n", "\n    ") for m in ("full", "orientation")),
+)

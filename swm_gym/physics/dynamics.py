@@ -15,9 +15,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from swm_gym.geometry import quat_multiply, quat_to_euler_xyz, quat_to_matrix
-from swm_gym.params import SWMParams
-from swm_gym.torque import forward_torque, torque_matrix
+from swm_gym.physics.geometry import (
+    quat_from_euler_xyz,
+    quat_multiply,
+    quat_to_euler_xyz,
+    quat_to_matrix,
+)
+from swm_gym.physics.lagrangian import body_rate_jacobian
+from swm_gym.physics.params import SWMParams
+from swm_gym.physics.torque import forward_torque, torque_matrix
 
 __all__ = [
     "RotorState",
@@ -45,8 +51,6 @@ class RotorState(NamedTuple):
 
 def make_state(euler_xyz: np.ndarray, euler_rates_xyz: np.ndarray) -> RotorState:
     """State from XYZ Euler angles (B, 3) [rad] and their rates (B, 3) [rad/s]."""
-    from swm_gym.geometry import quat_from_euler_xyz
-    from swm_gym.lagrangian import body_rate_jacobian
 
     q1 = np.atleast_2d(np.asarray(euler_xyz, dtype=float))
     q2 = np.atleast_2d(np.asarray(euler_rates_xyz, dtype=float))
@@ -56,7 +60,6 @@ def make_state(euler_xyz: np.ndarray, euler_rates_xyz: np.ndarray) -> RotorState
 
 def euler_rates(state: RotorState) -> tuple[np.ndarray, np.ndarray]:
     """XYZ Euler angles (B, 3) and their rates (B, 3) of a state (rates: J(q)^-1 omega)."""
-    from swm_gym.lagrangian import body_rate_jacobian
 
     q1 = quat_to_euler_xyz(state.quat)
     q2 = np.linalg.solve(body_rate_jacobian(q1), state.omega_body[..., None])[..., 0]

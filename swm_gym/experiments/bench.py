@@ -19,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import swm_gym  # noqa: F401  (registers the ids)
+from swm_gym.envs.task_kernel import task_step
 
 
 def _best(fn, repeat: int) -> float:
@@ -33,7 +34,8 @@ def _best(fn, repeat: int) -> float:
 def _single_runner(env_id: str, steps: int):
     env = gym.make(env_id)
     env.reset(seed=0)
-    acts = np.random.default_rng(0).uniform(-1, 1, (steps, *env.action_space.shape))
+    shape = env.action_space.shape or ()
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, *shape))
     acts = acts.astype(env.action_space.dtype)
 
     def run():
@@ -72,40 +74,15 @@ def _vector_rate(num_envs: int, steps: int, repeat: int) -> float:
 
 def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     """Microseconds per single-env step: whole step vs the compiled task kernel alone."""
-    from swm_gym.task_kernel import task_step
-
     env = gym.make("SWM-v0")
     env.reset(seed=0)
-    t = env.unwrapped._task
+    t = env.unwrapped._task  # type: ignore[attr-defined]  # the bench times the kernel call alone: it reaches inside
     a = np.zeros((1, 2))
-    args = (
-        a,
-        t._all,
-        t.icfg,
-        t.fcfg,
-        t.expand,
-        t.rows,
-        t.kp.stator_axes,
-        t.kp.rotor_axes,
-        t.kp.table,
-        t.istate,
-        t.quat,
-        t.omega,
-        t.gstate,
-        t.plant,
-        t.targ,
-        t.dist_block,
-        t._no_external,
-        t.noise_block,
-        t.high,
-        t.es,
-        t.fout,
-        t.iout,
-    )
+    args = (a, t._all, t.consts, t.state, t.plant, t.target, t.drive, t.out)
 
     def kernel_only():
         for _ in range(steps):
-            t.istate[0, 0] = 0
+            t.state.k[0] = 0
             task_step(*args)
 
     zero = np.zeros(2, dtype=np.float32)
@@ -113,7 +90,7 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     def whole():
         for _ in range(steps):
             env.step(zero)
-            if env.unwrapped._task.k[0] >= 1990:
+            if env.unwrapped._task.state.k[0] >= 1990:
                 env.reset()
 
     kernel_only()

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from swm_gym import switching
-from swm_gym.lagrangian import closed_loop_pd, linearize, observer_error_matrix
-from swm_gym.params import SWMParams, default
+from swm_gym.physics import switching
+from swm_gym.physics.lagrangian import closed_loop_pd, linearize, observer_error_matrix
+from swm_gym.physics.params import SWMParams, default
 
 __all__ = ["PAPER_GAINS", "PAPER_OPERATING_POINT", "eigenvalues", "paper_numbers"]
 
@@ -23,8 +23,8 @@ PAPER_OPERATING_POINT = {"alpha": math.radians(5.0), "beta": 0.0, "spin_rate": 1
 
 
 def _sorted(ev: np.ndarray) -> list[list[float]]:
-    ev = sorted(ev, key=lambda z: (round(z.real, 9), z.imag))
-    return [[float(z.real), float(z.imag)] for z in ev]
+    evs = sorted(ev, key=lambda z: (round(z.real, 9), z.imag))
+    return [[float(z.real), float(z.imag)] for z in evs]
 
 
 def eigenvalues(

@@ -48,18 +48,21 @@ class SWMSB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
+        a = np.asarray(actions, dtype=np.float64)
+        want = (self.num_envs, self.venv.cfg.action_dim)
+        if a.size != want[0] * want[1]:
+            raise ValueError(f"actions have shape {a.shape}, expected {want}")
+        self._actions = a.reshape(want)
 
     def step_wait(self):
         task = self.venv._task
         a = self._actions
         if not np.isfinite(a).all():
             raise ValueError("actions contain non-finite values")
-        task.step(a)
-        n = task.cfg.obs_dim
-        obs = task.fout[:, :n].astype(np.float32)
-        rewards = task.fout[:, n].astype(np.float32)
-        terminated = task.iout[:, 0] > 0
+        out = task.step(a)
+        obs = out.obs.astype(np.float32)
+        rewards = out.reward.astype(np.float32)
+        terminated = out.termination > 0
         self._elapsed += 1
         truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         dones = terminated | truncated

@@ -12,11 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swm_gym.dynamics import make_state
-from swm_gym.geometry import quat_to_euler_xyz
-from swm_gym.kernel import kernel_params, rk4_period
-from swm_gym.params import SWMParams
-from swm_gym.switching import row_detent_angles, spin_currents, symmetry
+from swm_gym.physics.dynamics import make_state
+from swm_gym.physics.geometry import quat_to_euler_xyz, rot_z
+from swm_gym.physics.kernel import kernel_params, rk4_period
+from swm_gym.physics.params import SWMParams
+from swm_gym.physics.switching import row_detent_angles, spin_currents, symmetry
+from swm_gym.physics.torque import torque_matrix
 
 __all__ = ["SpinRun", "max_spin_torque", "run_open_loop_spin"]
 
@@ -128,8 +129,6 @@ def max_spin_torque(params: SWMParams, samples: int = 721) -> float:
     """Largest spin torque |T_Z| [N m] any currents within +-u_sat can produce at zero tilt,
     maximized over the spin angle: max_gamma sum_j |K_Zj(Rz(gamma))| u_sat. A steady spin
     whose viscous drag c |omega| exceeds it cannot be held by any current law."""
-    from swm_gym.geometry import rot_z
-    from swm_gym.torque import torque_matrix
 
     g = params.geometry
     gam = np.linspace(0.0, g.delta_r * 2, samples)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swm_gym.params import Geometry
+from swm_gym.physics.params import Geometry
 
 __all__ = [
     "SwitchingSymmetry",
@@ -133,7 +133,7 @@ def table1(geometry: Geometry) -> list[str]:
     return ["".join("N" if v > 0 else "S" for v in row) for row in rows]
 
 
-def row_index(step: np.ndarray, level: np.ndarray, n_rows: int) -> np.ndarray:
+def row_index(step: np.ndarray, level: np.ndarray | int, n_rows: int) -> np.ndarray:
     """0-based row after ``step`` switching steps at level n (Table 4: S_N = n k - (n-1))."""
     return (np.asarray(level) * np.asarray(step)) % n_rows
 

@@ -3,19 +3,18 @@
 Sources are the paper (Son & Lee, IMECE2007-42347, Tables 2-3) and ``docs/parameters.md``,
 which records every departure from the paper and its reason. Derived quantities are
 properties, never stored fields. Presets are functions: :func:`paper` and :func:`default`;
-variations use :func:`dataclasses.replace`.
+variations use :func:`dataclasses.replace`; dicts and YAML go through
+:mod:`swm_gym.physics.loader`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from swm_gym.torque_curve import TorqueCurve, calibrated_curve
+from swm_gym.physics.torque_curve import TorqueCurve, calibrated_curve
 
 __all__ = [
     "CoilParams",
@@ -24,8 +23,6 @@ __all__ = [
     "SWMParams",
     "Timing",
     "default",
-    "from_dict",
-    "load_yaml",
     "paper",
 ]
 
@@ -259,71 +256,3 @@ def paper() -> SWMParams:
     not publish f(phi), so this preset uses the calibrated curve too.
     """
     return SWMParams(rotor=RotorParams(friction=3.0e-4), name="paper")
-
-
-_SECTIONS: dict[str, type] = {
-    "geometry": Geometry,
-    "rotor": RotorParams,
-    "coils": CoilParams,
-    "timing": Timing,
-}
-
-
-def from_dict(data: dict[str, Any], base: SWMParams | None = None) -> SWMParams:
-    """Build parameters from a nested dict (e.g. YAML), rejecting unknown keys.
-
-    Angles under ``geometry`` may be given in degrees as ``phi_r_deg`` / ``phi_s_deg``.
-    ``curve`` takes the keys of :func:`swm_gym.torque_curve.curve_from_dict`.
-
-    Raises:
-        ValueError: on an unknown section or key, or an impossible value.
-    """
-    from swm_gym.torque_curve import curve_from_dict
-
-    base = base or default()
-    if not isinstance(data, dict):
-        raise ValueError(f"parameters must be a mapping, got {type(data).__name__}")
-    changes: dict[str, Any] = {}
-    for key, value in data.items():
-        if key == "name":
-            changes["name"] = str(value)
-        elif key == "preset":
-            continue
-        elif key == "curve":
-            changes["curve"] = curve_from_dict(value)
-        elif key in _SECTIONS:
-            if not isinstance(value, dict):
-                raise ValueError(f"{key}: must be a mapping")
-            cls = _SECTIONS[key]
-            names = {f.name for f in dataclasses.fields(cls)}
-            kw: dict[str, Any] = {}
-            for k, v in value.items():
-                if key == "geometry" and k.endswith("_deg") and k[:-4] in names:
-                    kw[k[:-4]] = math.radians(float(v))
-                elif k in names:
-                    kw[k] = v
-                else:
-                    raise ValueError(f"unknown key {key}.{k}; allowed: {sorted(names)}")
-            changes[key] = dataclasses.replace(getattr(base, key), **kw)
-        else:
-            raise ValueError(
-                f"unknown parameter section {key!r}; allowed: "
-                f"{sorted([*_SECTIONS, 'curve', 'name', 'preset'])}"
-            )
-    return dataclasses.replace(base, **changes)
-
-
-def load_yaml(path: str) -> SWMParams:
-    """Parameters from a YAML file: an optional ``preset: default|paper`` plus overrides in the
-    sections of :func:`from_dict`. Unknown keys raise ValueError."""
-    import yaml
-
-    with open(path) as fh:
-        data = yaml.safe_load(fh) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: must be a mapping")
-    presets = {"default": default, "paper": paper}
-    name = data.get("preset", "default")
-    if name not in presets:
-        raise ValueError(f"preset: unknown {name!r}; allowed: {sorted(presets)}")
-    return from_dict(data, base=presets[name]())

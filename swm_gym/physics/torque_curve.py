@@ -12,8 +12,8 @@ Every curve here has the form (a smooth fit, cheap to evaluate, exact at phi -> 
 and the torque model uses g(c) = f(arccos c) / sqrt(1 - c^2) (c = s.r), which is even in c
 and finite at |c| = 1, so that K_j = -s_j x sum_k g(c_jk) r_k (DESIGN.md, numerical note).
 
-Curves: :func:`calibrated_curve` (the default; a single derivative-of-Gaussian term peaking
-at 10 deg, scaled to the paper's open-loop Table 8 deflection) and the first-principles
+Curves: :func:`calibrated_curve` (the default, shipped as data; one derivative-of-Gaussian
+term peaking at 10 deg, scaled to the paper's open-loop Table 8 deflection) and the first-principles
 magpylib curves shipped in ``swm_gym/data/torque_curves.json`` (:func:`load_curve`),
 computed by ``scripts/compute_torque_curve.py``.
 """
@@ -32,7 +32,6 @@ import numpy as np
 __all__ = [
     "TorqueCurve",
     "calibrated_curve",
-    "curve_from_dict",
     "gaussian_derivative",
     "load_curve",
     "load_curve_table",
@@ -133,31 +132,22 @@ CALIBRATION_DEFLECTION_DEG = 0.24
 CALIBRATION_TORQUE_NM = 0.05
 
 
-@functools.lru_cache(maxsize=8)
-def calibrated_curve(
-    peak_deg: float = CALIBRATION_PEAK_DEG,
-    deflection_deg: float = CALIBRATION_DEFLECTION_DEG,
-    ext_torque: float = CALIBRATION_TORQUE_NM,
-) -> TorqueCurve:
+@functools.lru_cache(maxsize=1)
+def calibrated_curve() -> TorqueCurve:
     """The default curve, calibrated to what the paper reports (labelled "calibrated").
 
-    Shape: one derivative-of-Gaussian term peaking at ``peak_deg`` (a peak at >= 8.5 deg makes
-    every zero-tilt detent of the switching rows stable, docs/model.md). Scale: chosen so that
-    the largest static alpha deflection over the Table 1 rows (spin currents at |u_m| = 1 A,
-    paper geometry) under an external torque ``ext_torque`` about X equals ``deflection_deg``.
-    Because the torque is linear in f, the deflection is inversely proportional to the scale,
-    so one evaluation at unit peak fixes it.
+    Shipped as data (``swm_gym/data/calibrated_curve.json``): one derivative-of-Gaussian term
+    peaking at CALIBRATION_PEAK_DEG (a peak at >= 8.5 deg makes every zero-tilt detent of the
+    switching rows stable, docs/model.md), scaled so that the largest static alpha deflection
+    over the Table 1 rows under CALIBRATION_TORQUE_NM about X equals
+    CALIBRATION_DEFLECTION_DEG. The derivation is a build step
+    (:func:`swm_gym.physics.calibration.derive_calibrated_curve`,
+    ``scripts/calibrate_curve.py``); a test re-derives the shipped values.
     """
-    from swm_gym.params import CoilParams, Geometry
-    from swm_gym.torque import static_deflection_over_rows
-
-    unit = gaussian_derivative(peak_deg, 1.0, source="calibrated")
-    defl = static_deflection_over_rows(
-        Geometry(), unit, CoilParams(), np.array([ext_torque, 0.0, 0.0])
+    d = json.loads(resources.files("swm_gym").joinpath("data/calibrated_curve.json").read_text())
+    return TorqueCurve(
+        widths=tuple(d["widths_rad"]), weights=tuple(d["weights"]), source="calibrated"
     )
-    max_alpha = float(np.max(np.abs(defl[:, 0])))
-    peak_value = max_alpha / math.radians(deflection_deg)
-    return gaussian_derivative(peak_deg, peak_value, source="calibrated")
 
 
 def _data() -> dict[str, Any]:
@@ -191,36 +181,3 @@ def load_curve_table(name: str) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"curve: unknown shipped curve {name!r}; available: {sorted(curves)}")
     t = curves[name]["table"]
     return np.radians(np.asarray(t["phi_deg"])), np.asarray(t["torque_nm_per_a"])
-
-
-def curve_from_dict(data: Any) -> TorqueCurve:
-    """Curve from config: ``{"kind": "calibrated"|"gaussian"|"shipped", ...}``.
-
-    kinds and keys: calibrated (peak_deg, deflection_deg, scale); gaussian (peak_deg,
-    peak_value, scale); shipped (name, scale). Unknown keys raise ValueError.
-    """
-    if not isinstance(data, dict):
-        raise ValueError("curve: must be a mapping with a 'kind' key")
-    data = dict(data)
-    kind = data.pop("kind", "calibrated")
-    allowed = {
-        "calibrated": {"peak_deg", "deflection_deg", "scale"},
-        "gaussian": {"peak_deg", "peak_value", "scale"},
-        "shipped": {"name", "scale"},
-    }
-    if kind not in allowed:
-        raise ValueError(f"curve.kind: unknown {kind!r}; allowed: {sorted(allowed)}")
-    unknown = set(data) - allowed[kind]
-    if unknown:
-        raise ValueError(f"unknown key(s) curve.{sorted(unknown)} for kind {kind!r}")
-    scale = float(data.get("scale", 1.0))
-    if kind == "calibrated":
-        c = calibrated_curve(
-            float(data.get("peak_deg", CALIBRATION_PEAK_DEG)),
-            float(data.get("deflection_deg", CALIBRATION_DEFLECTION_DEG)),
-        )
-    elif kind == "gaussian":
-        c = gaussian_derivative(float(data["peak_deg"]), float(data["peak_value"]))
-    else:
-        return load_curve(str(data["name"]), scale)
-    return c.scaled(scale)

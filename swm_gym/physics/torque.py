@@ -18,7 +18,16 @@ from typing import Literal
 
 import numpy as np
 
-from swm_gym.torque_curve import TorqueCurve
+from swm_gym.physics.geometry import (
+    matrix_to_quat,
+    quat_multiply,
+    quat_to_matrix,
+    rot_x,
+    rot_y,
+    rot_z,
+)
+from swm_gym.physics.switching import row_detent_angles, switching_rows
+from swm_gym.physics.torque_curve import TorqueCurve
 
 __all__ = [
     "InverseResult",
@@ -79,6 +88,12 @@ class InverseResult:
     saturated: np.ndarray
 
 
+# damped least squares of the inverse torque model: damping starts below SIGMA_MIN and reaches
+# DAMPING at a singular K [N m/A]; the compiled allocation (envs.task_kernel) is given these
+SIGMA_MIN = 1e-3
+DAMPING = 1e-3
+
+
 def inverse_torque(
     K: np.ndarray,
     T_d: np.ndarray,
@@ -86,8 +101,8 @@ def inverse_torque(
     upper: np.ndarray | float | None = None,
     *,
     method: Literal["clip", "redistribute", "bounded"] = "clip",
-    sigma_min: float = 1e-3,
-    damping: float = 1e-3,
+    sigma_min: float = SIGMA_MIN,
+    damping: float = DAMPING,
     tol: float = 1e-9,
 ) -> InverseResult:
     """Inverse torque model (eq. 12b) with regularization and explicit saturation.
@@ -187,7 +202,6 @@ def _redistribute(K, T_d, lo, hi, sigma_min, damping):
 
 def _small_rotations(h: float) -> np.ndarray:
     """+-h rotations about X, Y, Z (stator frame): (6, 3, 3), order +x, -x, +y, -y, +z, -z."""
-    from swm_gym.geometry import rot_x, rot_y, rot_z
 
     out = []
     for rot in (rot_x, rot_y, rot_z):
@@ -242,7 +256,6 @@ def find_equilibrium(
     Returns:
         (R, S): equilibrium rotations (B, 3, 3) and their stiffness (B, 3, 3).
     """
-    from swm_gym.geometry import matrix_to_quat, quat_multiply, quat_to_matrix
 
     R = np.array(R0, dtype=float)
     T_ext = np.zeros((R.shape[0], 3)) if T_ext is None else np.asarray(T_ext, dtype=float)
@@ -267,8 +280,6 @@ def static_deflection_over_rows(geometry, curve: TorqueCurve, coils, T_ext: np.n
     Returns (rows, 3): the linear deflection of each row's detent under T_ext. Used for the
     calibration of the default torque curve (torque_curve.calibrated_curve).
     """
-    from swm_gym.geometry import rot_z
-    from swm_gym.switching import row_detent_angles, switching_rows
 
     rows = switching_rows(geometry)  # (n_rows, m_s)
     gam = row_detent_angles(geometry)  # (n_rows,)

@@ -22,21 +22,19 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from swm_gym import switching
-from swm_gym.controllers import (
+from swm_gym.control.context import (
     ControllerContext,
-    allocate_currents,
     context_from_env,
-    load_fourier_law,
     model_torque,
-    push_pull_inclination,
-    spin_row_currents,
 )
-from swm_gym.dynamics import euler_rates, make_state, rk4_step
-from swm_gym.evaluation import evaluate, load_scenario, make_policies
-from swm_gym.geometry import zyz_to_xyz
-from swm_gym.paper_numbers import eigenvalues
-from swm_gym.params import SWMParams, default
+from swm_gym.control.open_loop import load_fourier_law, push_pull_inclination
+from swm_gym.control.registry import CONTROLLERS
+from swm_gym.envs import true_state
+from swm_gym.experiments.harness import evaluate, load_scenario, make_policies
+from swm_gym.physics import switching
+from swm_gym.physics.geometry import zyz_to_xyz
+from swm_gym.physics.paper_numbers import eigenvalues
+from swm_gym.physics.params import SWMParams, default
 
 __all__ = ["PAPER_EIGENVALUES", "PAPER_TABLE8", "reproduce"]
 
@@ -105,111 +103,65 @@ def fig7_data(ctx: ControllerContext) -> dict[str, Any]:
     return out
 
 
-def _full_obs(q1, q2, target, theta) -> np.ndarray:
-    """The env's full observation layout (docs/envs.md) from Euler angles and rates."""
-    B = q1.shape[0]
-    o = np.zeros((B, 13))
-    o[:, 0:2] = q1[:, :2]
-    o[:, 2:4] = q2[:, :2]
-    o[:, 4] = q2[:, 2]
-    o[:, 5], o[:, 6] = np.sin(q1[:, 2]), np.cos(q1[:, 2])
-    o[:, 7:9] = target
-    o[:, 9:11] = q1[:, :2] - target
-    o[:, 11], o[:, 12] = np.sin(theta), np.cos(theta)
-    return o
-
-
-def _orientation_obs(q1, target, theta, rng, noise_deg: float) -> np.ndarray:
-    """The env's orientation observation layout (docs/envs.md), with Gaussian angle noise."""
-    B = q1.shape[0]
-    m = q1 + rng.normal(size=q1.shape) * math.radians(noise_deg)
-    o = np.zeros((B, 10))
-    o[:, 0:2] = m[:, :2]
-    o[:, 2], o[:, 3] = np.sin(m[:, 2]), np.cos(m[:, 2])
-    o[:, 4:6] = target
-    o[:, 6:8] = m[:, :2] - target
-    o[:, 8], o[:, 9] = np.sin(theta), np.cos(theta)
-    return o
-
-
-def _set_spin_rate(pol, rate: float) -> None:
-    """Give a controller (and its observer) the drive's current spin command."""
-    pol.ctx = dataclasses.replace(pol.ctx, spin_rate=rate)
-    ob = getattr(pol, "observer", None)
-    if ob is not None:
-        ob.ctx = pol.ctx
-    base = getattr(pol, "base", None)
-    if base is not None:
-        _set_spin_rate(base, rate)
-
-
 def fig8_run(
-    params: SWMParams, controller: str, t_rest: float, t_total: float, seed: int = 0
+    params: SWMParams,
+    controller: str,
+    t_rest: float,
+    t_total: float,
+    seed: int = 0,
+    sensor_noise_deg: float = 0.01,
 ) -> dict[str, Any]:
-    """The paper's Fig. 8 and what follows it: from rest at alpha = beta = 0, gamma = 30 deg
-    past the row-1 detent (the paper's gamma = 0), the controller commands alpha = 5 deg with
-    the row-1 currents held; from ``t_rest`` on, the switching law ramps the spin up to
-    187.5 rpm (the start-up ramp, docs/model.md) while the controller keeps the tilt. Numpy
-    reference dynamics (swm_gym.dynamics), currents held over each 1 ms period and allocated
-    like the env's torque mode; orientation-only controllers get 0.01 deg sensor noise. The
-    controllers get the drive's spin command of the moment (0 at rest, then the ramp)."""
-    from swm_gym.controllers import CONTROLLERS
-
-    g = params.geometry
-    sym = switching.symmetry(g)
-    tm = params.timing
-    dt = tm.control_period
-    factory, overrides, _ = CONTROLLERS[controller]
-    mode = overrides.get("observation_mode", "full")
-    spin = sym.psi_min / 8e-3  # level 1 at 8 ms: 187.5 rpm
-    ctx = ControllerContext(params, 5.0, dt, spin, mode, "torque")
-    pol = factory(ctx, controller)
-    pol.reset(1)
-    rng = np.random.default_rng(seed)
-    gamma0 = switching.row_detent_angles(g)[0]
-    target = np.array([[math.radians(5.0), 0.0]])
-    state = make_state(np.array([[0.0, 0.0, gamma0 + math.radians(30.0)]]), np.zeros((1, 3)))
-    n = round(t_total / dt)
+    """The paper's Fig. 8 and what follows it, through the env: from rest at alpha = beta = 0,
+    gamma = 30 deg past the row-1 detent (the paper's gamma = 0; reset option ``euler_deg``),
+    the controller commands alpha = 5 deg with the row-1 currents held; from ``t_rest`` on
+    (reset option ``spin_start_s``) the switching law ramps the spin up to 187.5 rpm (the
+    start-up ramp, docs/model.md) while the controller keeps the tilt. Clean plant, the env's
+    torque allocation; orientation-only controllers get the env's 0.01 deg sensor noise. The
+    controllers are given the drive's spin command of the moment (``info["spin_rate_cmd"]``:
+    0 at rest, then the ramp), which the feed-forward's half-period advance uses."""
+    spec = CONTROLLERS[controller]
+    n = round(t_total / params.timing.control_period)
+    env = gym.make(
+        "SWM-v0",
+        params=params,
+        target_deg=(5.0, 0.0),
+        disturbance=None,
+        init_tilt_deg=0.0,
+        sensor_noise_deg=sensor_noise_deg,
+        horizon_steps=n,
+        max_episode_steps=n,
+        **spec.env_overrides,
+    )
+    obs, info = env.reset(seed=seed, options={"spin_start_s": t_rest, "euler_deg": (0, 0, 30)})
+    ctx = context_from_env(env)
+    pol = spec.factory(ctx, controller)
+    state = pol.init_state(1)
+    gamma0 = switching.row_detent_angles(params.geometry)[0]
+    dt = ctx.dt
+    spin_cmd = info["spin_rate_cmd"]
     rec: dict[str, list] = {"t": [], "alpha_deg": [], "beta_deg": [], "gamma_deg": [],
                             "spin_rate": [], "T_mag": []}  # fmt: skip
     for k in range(n):
-        t_spin = k * dt - t_rest
-        if t_spin < 0:
-            row = 0
-        else:
-            _, r = switching.spin_currents(
-                np.array([t_spin]), np.array([1]), np.array([8e-3]), tm.ramp_time, g
-            )
-            row = int(r[0])
-        theta = np.array([switching.row_theta(sym, row)])
-        u_spin = spin_row_currents(ctx, theta)
-        # the drive's commanded spin rate now (0 at rest, the start-up ramp, then 187.5 rpm):
-        # what the feed-forward's half-period advance uses
-        w_cmd = 0.0 if t_spin < 0 else spin * min(1.0, t_spin / tm.ramp_time)
-        _set_spin_rate(pol, w_cmd)
-        q1, q2 = euler_rates(state)
-        obs = (
-            _full_obs(q1, q2, target, theta)
-            if mode == "full"
-            else _orientation_obs(q1, target, theta, rng, 0.01)
-        )
-        a = pol.act(obs)
-        T = np.zeros((1, 3))
-        T[:, :2] = a * ctx.torque_scale
-        u = allocate_currents(ctx, q1, u_spin, T)
+        ts = true_state(env)
+        now = pol.with_context(dataclasses.replace(ctx, spin_rate=float(spin_cmd)))
+        a, state = now.act(obs[None], state)
+        obs, _, terminated, _, info = env.step(a[0])
         rec["t"].append(k * dt)
-        rec["alpha_deg"].append(math.degrees(q1[0, 0]))
-        rec["beta_deg"].append(math.degrees(q1[0, 1]))
-        rec["gamma_deg"].append(math.degrees(q1[0, 2] - gamma0))
-        rec["spin_rate"].append(float(q2[0, 2]))
-        rec["T_mag"].append(model_torque(ctx, q1, u)[0].tolist())
-        state = rk4_step(state, u, np.zeros((1, 3)), params, n_sub=4, dt=dt)
+        rec["alpha_deg"].append(math.degrees(ts.euler[0, 0]))
+        rec["beta_deg"].append(math.degrees(ts.euler[0, 1]))
+        rec["gamma_deg"].append(math.degrees(ts.euler[0, 2] - gamma0))
+        rec["spin_rate"].append(float(ts.rates[0, 2]))
+        rec["T_mag"].append(model_torque(ctx, ts.euler, info["currents"][None])[0].tolist())
+        spin_cmd = info["spin_rate_cmd"]
+        if terminated:
+            raise RuntimeError(f"Fig. 8 with {controller}: {info['termination']} at step {k}")
+    env.close()
     # the steady state: the last 0.5 s (or the last half of a short run)
     w = min(round(0.5 / dt), n // 2)
     a = np.asarray(rec["alpha_deg"][-w:]) - 5.0
     b = np.asarray(rec["beta_deg"][-w:])
     gam = np.unwrap(np.radians(np.asarray(rec["gamma_deg"][-w:])))
-    rec["steady"] = {
+    rec["steady"] = {  # type: ignore[assignment]
         "max_alpha_deg": float(np.abs(a).max()),
         "max_beta_deg": float(np.abs(b).max()),
         "offset_alpha_deg": float(abs(a.mean())),
@@ -503,15 +455,15 @@ def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
         )
         styles = ["-", "--", ":", "-.", "-", "--", ":"]
         for j, (name, rec) in enumerate(tr.items()):
-            t = np.arange(rec.ang.shape[0]) * rec.dt
-            zoom = t >= t[-1] - 0.04
+            tt = np.arange(rec.ang.shape[0]) * rec.dt
+            zoom = tt >= tt[-1] - 0.04
             for i in range(2):
                 y = np.degrees(rec.ang[:, 0, i])
-                axs[i, 0].plot(t, y, styles[j % 7], lw=0.8, label=name)
-                axs[i, 1].plot(1e3 * t[zoom], y[zoom], styles[j % 7], lw=0.9, label=name)
-        for c in range(2):
-            axs[0, c].axhline(5.0, color="k", lw=0.6)
-            axs[1, c].axhline(0.0, color="k", lw=0.6)
+                axs[i, 0].plot(tt, y, styles[j % 7], lw=0.8, label=name)
+                axs[i, 1].plot(1e3 * tt[zoom], y[zoom], styles[j % 7], lw=0.9, label=name)
+        for col in range(2):
+            axs[0, col].axhline(5.0, color="k", lw=0.6)
+            axs[1, col].axhline(0.0, color="k", lw=0.6)
         axs[0, 0].set_ylabel("α [deg]")
         axs[1, 0].set_ylabel("β [deg]")
         axs[1, 0].set_xlabel("time [s]")

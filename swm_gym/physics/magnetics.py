@@ -83,7 +83,7 @@ def _em(axis: np.ndarray, sign: float, model: str, a: MagnetAssumptions):
         obj = magpy.Collection(*loops)
     elif model == "iron_core":
         J = sign * a.mu_app * MU0 * a.turns / a.coil_length
-        obj = magpy.magnet.Cylinder(
+        obj = magpy.magnet.Cylinder(  # type: ignore[assignment]
             polarization=(0, 0, J),
             dimension=(a.coil_od, a.coil_length),
             position=(0, 0, z0 + a.coil_length / 2),

@@ -1,0 +1,193 @@
+"""Feedback on top of the OL structure: PD (eq. 15), optionally with integral action, the
+high-gain observer's rates (orientation-only observations) and the predictive torque.
+
+v = Kp (q_d - q) - Kd q_dot [+ Ki int (q_d - q) dt] on alpha, beta (acceleration level, the
+paper's reading: its eigenvalues hold with these gains, tests/test_lagrangian.py);
+Q_fb = [M(q) (v, 0)]_{alpha, beta}. Paper structure (``predictive=False``): T = feed-forward at
+the target pose + torque_for_moments(Q_fb, alpha). Predictive (beyond the paper): the total
+moments at mid-period, spin currents included, are made equal to Q_fb
+(:func:`predictive_torque`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from swm_gym.control.context import (
+    ControllerContext,
+    allocate_currents,
+    feedforward_torque,
+    nominal_torque_matrix,
+    require_modes,
+    spin_row_currents,
+    to_action,
+    torque_for_moments,
+    unpack_obs,
+)
+from swm_gym.control.observer import HighGainObserver, ObserverState
+from swm_gym.envs.config import torque_from_action
+from swm_gym.physics.lagrangian import generalized_force, lagrangian_accel, mass_matrix
+from swm_gym.physics.paper_numbers import PAPER_GAINS as _PAPER
+from swm_gym.physics.torque import forward_torque, inverse_torque
+
+__all__ = ["PAPER_GAINS", "PD", "PID_GAINS", "TUNED_GAINS", "PDState", "predictive_torque"]
+
+PAPER_GAINS = {"kp": _PAPER["kp"], "kd": _PAPER["kd"]}
+# scripts/tune_controllers.py (docs/tuning.json, docs/controllers.md): Kp = w^2, Kd = 2 zeta w
+# over w in 200..1500 rad/s x zeta in {0.5, 0.7, 1} at the 1 ms control period, scored by the
+# worst Table 8 metric over 4 clean-plant episodes with inertia and curve scale +-10 % off the
+# nominal model: w = 1200 rad/s, zeta = 0.7 (Kd >= 1900 1/s rings: Kd T near 2).
+TUNED_GAINS = {"kp": 1.44e6, "kd": 1.68e3}
+# the stronger controller (predictive PID, Ki = Kp w / 10): the lowest RMS error under random
+# torques among the gains within 50 % of the best worst-case Table 8 metric on paper_fig9:
+# w = 1500 rad/s, zeta = 0.5
+PID_GAINS = {"kp": 2.25e6, "kd": 1.5e3, "ki": 3.375e8}
+
+
+def predictive_torque(
+    ctx: ControllerContext,
+    ang0: np.ndarray,
+    rates: np.ndarray,
+    u_spin: np.ndarray,
+    Q_d: np.ndarray,
+    iterations: int = 3,
+) -> np.ndarray:
+    """Inclination torque (B, 3) whose total moments at mid-period equal Q_d (B, 2).
+
+    The currents are held over the control period while the rotor turns; this evaluates the
+    total moment (spin currents plus the increments the env will allocate) at the pose
+    predicted for mid-period (the midpoint rule of the period average): from the measured
+    angles ang0 (B, 3) and rates (B, 3), with the spin acceleration of the nominal model
+    (the tilt acceleration is left to the feedback). The increments are those of the env's
+    redistributed inverse at ang0 (:func:`allocate_currents`), so the torque request is
+    corrected by fixed-point iterations for what the allocation at ang0 delivers at the
+    midpoint.
+    """
+    dt = ctx.dt
+    r = ctx.params.rotor
+    u_sat = ctx.params.coils.u_sat
+    K0 = nominal_torque_matrix(ctx, ang0)
+    acc = lagrangian_accel(ang0, rates, forward_torque(K0, u_spin), r.I_a, r.I_t, r.friction)
+    acc[:, :2] = 0.0
+    ang_m = ang0 + 0.5 * dt * rates + 0.125 * dt * dt * acc
+    Km = nominal_torque_matrix(ctx, ang_m)
+
+    def moments(du):
+        return generalized_force(ang_m, forward_torque(Km, u_spin + du))[:, :2]
+
+    T = torque_for_moments(Q_d - moments(np.zeros_like(u_spin)), ang0[:, 0])
+    for _ in range(iterations):
+        du = inverse_torque(K0, T, -u_sat - u_spin, u_sat - u_spin, method="redistribute").u
+        T = T + torque_for_moments(Q_d - moments(du), ang0[:, 0])
+    return T
+
+
+class PDState(NamedTuple):
+    """PD / PID memory for a batch of B envs."""
+
+    integral: np.ndarray  # (B, 2) int (q_d - q) dt [rad s]
+    observer: ObserverState | None
+
+
+class PD:
+    """PD (eq. 15) on top of the OL feed-forward; optional integral action (``ki`` > 0),
+    rates from the high-gain observer (``observer=True``, orientation-only observations) and
+    the predictive torque of :func:`predictive_torque` (``predictive=True``). Immutable:
+    ``act(obs, state) -> (actions, state)``."""
+
+    def __init__(
+        self,
+        ctx: ControllerContext,
+        kp: float = PAPER_GAINS["kp"],
+        kd: float = PAPER_GAINS["kd"],
+        ki: float = 0.0,
+        observer: bool = False,
+        predictive: bool = False,
+        integral_limit: float = 0.05,
+        name: str = "pd",
+        observer_params: dict | None = None,
+    ):
+        for key, v in (("kp", kp), ("kd", kd), ("ki", ki), ("integral_limit", integral_limit)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{key}: must be a finite number >= 0, got {v!r}")
+        require_modes(ctx, "torque", "orientation" if observer else "full")
+        self.ctx = ctx
+        self.kp, self.kd, self.ki = float(kp), float(kd), float(ki)
+        self.integral_limit = float(integral_limit)  # |int e dt| bound [rad s] (anti-windup)
+        self.predictive = predictive
+        self.observer_params = observer_params
+        self.observer = HighGainObserver(ctx, **(observer_params or {})) if observer else None
+        self.name = name
+        self.env_overrides = {
+            "action_mode": "torque",
+            "observation_mode": "orientation" if observer else "full",
+        }
+
+    def with_context(self, ctx: ControllerContext) -> PD:
+        """The same controller with another context (e.g. the drive's spin command now)."""
+        return PD(
+            ctx,
+            self.kp,
+            self.kd,
+            self.ki,
+            self.observer is not None,
+            self.predictive,
+            self.integral_limit,
+            self.name,
+            self.observer_params,
+        )
+
+    def init_state(self, num_envs: int) -> PDState:
+        ob = self.observer.init_state(num_envs) if self.observer is not None else None
+        return PDState(np.zeros((num_envs, 2)), ob)
+
+    def restart(self, state: PDState, idx: np.ndarray) -> PDState:
+        """New episodes in the envs ``idx`` of a batch (autoreset): clear their memory."""
+        integral = state.integral.copy()
+        integral[idx] = 0.0
+        ob = state.observer
+        if self.observer is not None and ob is not None:
+            ob = self.observer.restart(ob, idx)
+        return PDState(integral, ob)
+
+    def act(self, obs: np.ndarray, state: PDState) -> tuple[np.ndarray, PDState]:
+        ctx = self.ctx
+        o = unpack_obs(obs, ctx.observation_mode)
+        q, gamma, target, theta = o.angles, o.gamma, o.target, o.theta
+        B = q.shape[0]
+        if state.integral.shape[0] != B:
+            raise ValueError(f"state: for {state.integral.shape[0]} envs, obs has {B}")
+        y = np.concatenate([q, gamma[:, None]], axis=1)
+        ob = state.observer
+        if self.observer is not None:
+            assert ob is not None
+            y = self.observer.measurement(ob, q, gamma)
+            ob = self.observer.update(ob, y)
+            rates3 = ob.x2
+        else:
+            assert o.rates is not None and o.spin_rate is not None
+            rates3 = np.concatenate([o.rates, o.spin_rate[:, None]], axis=1)
+        e = target - q
+        integral = state.integral
+        if self.ki > 0:
+            integral = np.clip(integral + e * ctx.dt, -self.integral_limit, self.integral_limit)
+        v = self.kp * e - self.kd * rates3[:, :2] + self.ki * integral
+        r = ctx.params.rotor
+        v3 = np.concatenate([v, np.zeros((B, 1))], axis=1)
+        Q_fb = np.einsum("bij,bj->bi", mass_matrix(y, r.I_a, r.I_t), v3)[:, :2]
+        u_spin = spin_row_currents(ctx, theta)
+        if self.predictive:
+            T = predictive_torque(ctx, y, rates3, u_spin, Q_fb)
+        else:
+            T = feedforward_torque(ctx, target, gamma, theta) + torque_for_moments(Q_fb, q[:, 0])
+        a = to_action(ctx, T)
+        if self.observer is not None:
+            assert ob is not None
+            T_inc = torque_from_action(a, ctx.torque_scale)
+            ob = self.observer.propagate(
+                ob, allocate_currents(ctx, y, u_spin, T_inc), np.zeros((B, 3))
+            )
+        return a, PDState(integral, ob)

@@ -1,0 +1,161 @@
+"""The high-gain observer of the XYZ Euler angles and rates from measured orientation only
+(eqs. 17-20), discretized for the control period, with its state passed in and returned.
+
+Continuous form per angle: x1_hat' = x2_hat + h1 (y - x1_hat), x2_hat' = phi0 + h2 (y - x1_hat),
+(h1, h2) = (a1/eps, a2/eps^2) (the paper's eps = 0.01, a = 5: poles -138.2 and -361.8 rad/s),
+phi0 the nominal model's acceleration under the torque the controller commanded, with the
+forward torque model at the *measured* orientation (the paper's Hall sensors; the magnetic
+torque is an input, so the error dynamics are the linear ones of eq. 19).
+
+Discretized as a current estimator with pole matching (:func:`observer_discrete_gains`): the
+prediction integrates the nominal model over the period (RK4), the correction uses the
+measurement of the same instant, and the error poles are exp(s_i dt) (0.871, 0.696 at 1 ms).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from swm_gym.control.context import ControllerContext, model_torque
+from swm_gym.physics.lagrangian import lagrangian_accel
+from swm_gym.physics.paper_numbers import PAPER_GAINS
+
+__all__ = [
+    "HighGainObserver",
+    "ObserverState",
+    "observer_discrete_gains",
+    "observer_gains",
+]
+
+
+def observer_gains(a1: float, a2: float, eps: float) -> tuple[float, float]:
+    """Output-injection gains (h1, h2) = (a1/eps, a2/eps^2) of the continuous high-gain
+    observer x1' = x2 + h1 (y - x1), x2' = phi0 + h2 (y - x1)."""
+    return a1 / eps, a2 / eps**2
+
+
+def observer_discrete_gains(h1: float, h2: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete gains L = (l1, l2) of the current-estimator form, by pole matching.
+
+    Predict x_bar = Phi0 x_hat + G0 a (exact for a held acceleration a: Phi0 = [[1, dt],
+    [0, 1]], G0 = [dt^2/2, dt]), correct x_hat = x_bar + L (y - x_bar_1). The estimation error
+    then obeys e_k = (I - L C) Phi0 e_{k-1}, whose eigenvalues are placed at z_i = exp(s_i dt),
+    s_i the roots of the continuous observer's s^2 + h1 s + h2 (the paper's eq. 20):
+    l1 = 1 - z1 z2, l2 = (1 - z1)(1 - z2) / dt. Returns (L (2,), error matrix (2, 2))."""
+    s = np.roots([1.0, h1, h2]).astype(complex)
+    z = np.exp(s * dt)
+    l1 = float(np.real(1.0 - z[0] * z[1]))
+    l2 = float(np.real((1.0 - z[0]) * (1.0 - z[1]))) / dt
+    L = np.array([l1, l2])
+    Phi0 = np.array([[1.0, dt], [0.0, 1.0]])
+    E = (np.eye(2) - np.outer(L, [1.0, 0.0])) @ Phi0
+    return L, E
+
+
+class ObserverState(NamedTuple):
+    """The observer's memory for a batch of B envs."""
+
+    x1: np.ndarray  # (B, 3) estimated angles (gamma unwrapped) [rad]
+    x2: np.ndarray  # (B, 3) estimated rates [rad/s]
+    y_prev: np.ndarray  # (B, 3) last measurement (gamma unwrapped)
+    pred_x1: np.ndarray  # (B, 3) prediction for the next period
+    pred_x2: np.ndarray  # (B, 3)
+    fresh: np.ndarray  # (B,) bool: (re)initialise at the next measurement
+
+
+class HighGainObserver:
+    """The paper's high-gain observer (immutable: gains from the context; state explicit)."""
+
+    def __init__(
+        self,
+        ctx: ControllerContext,
+        a1: float = PAPER_GAINS["observer_alpha"],
+        a2: float = PAPER_GAINS["observer_alpha"],
+        eps: float = PAPER_GAINS["observer_eps"],
+        n_sub: int | None = None,
+    ):
+        self.ctx = ctx
+        self.a1, self.a2, self.eps = a1, a2, eps
+        self.h1, self.h2 = observer_gains(a1, a2, eps)
+        self.L, self.error_matrix = observer_discrete_gains(self.h1, self.h2, ctx.dt)
+        # RK4 substeps of the prediction: the env's rule, <= the preset's substep each
+        self.n_sub_given = n_sub
+        self.n_sub = (
+            n_sub
+            if n_sub is not None
+            else max(1, math.ceil(ctx.dt / ctx.params.timing.substep - 1e-9))
+        )
+
+    def with_context(self, ctx: ControllerContext) -> HighGainObserver:
+        return HighGainObserver(ctx, self.a1, self.a2, self.eps, self.n_sub_given)
+
+    @property
+    def spectral_radius(self) -> float:
+        """Largest |eigenvalue| of the discrete estimation-error matrix (< 1: stable)."""
+        return float(np.max(np.abs(np.linalg.eigvals(self.error_matrix))))
+
+    def init_state(self, num_envs: int) -> ObserverState:
+        z = np.zeros((num_envs, 3))
+        return ObserverState(z, z.copy(), z.copy(), z.copy(), z.copy(), np.ones(num_envs, bool))
+
+    def restart(self, state: ObserverState, idx: np.ndarray) -> ObserverState:
+        """Start new episodes in the envs ``idx``: re-initialise them at their next
+        measurement (vector envs that autoreset)."""
+        fresh = state.fresh.copy()
+        fresh[idx] = True
+        return state._replace(fresh=fresh)
+
+    def measurement(self, state: ObserverState, q: np.ndarray, gamma: np.ndarray) -> np.ndarray:
+        """(alpha, beta, gamma unwrapped against the previous measurement), (B, 3)."""
+        d = (gamma - state.y_prev[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        g = np.where(state.fresh, gamma, state.y_prev[:, 2] + d)
+        return np.concatenate([q, g[:, None]], axis=1)
+
+    def model_rhs(self, x1, x2, u_spin, T_inc) -> np.ndarray:
+        """phi0 (B, 3): the nominal model's generalized accelerations at (x1, x2) under the
+        spin currents u_spin and the inclination torque T_inc (forward torque model, the
+        corrected Lagrangian M, C, viscous friction: lagrangian.lagrangian_accel)."""
+        r = self.ctx.params.rotor
+        T = model_torque(self.ctx, x1, u_spin) + T_inc
+        return lagrangian_accel(x1, x2, T, r.I_a, r.I_t, r.friction)
+
+    def predict(self, x1, x2, u_spin: np.ndarray, T_inc: np.ndarray):
+        """The nominal model integrated over one period from (x1, x2) (RK4, ``n_sub``
+        substeps) under the currents commanded for it."""
+        h = self.ctx.dt / self.n_sub
+        for _ in range(self.n_sub):
+            k1v = self.model_rhs(x1, x2, u_spin, T_inc)
+            k1x = x2
+            k2x = x2 + 0.5 * h * k1v
+            k2v = self.model_rhs(x1 + 0.5 * h * k1x, k2x, u_spin, T_inc)
+            k3x = x2 + 0.5 * h * k2v
+            k3v = self.model_rhs(x1 + 0.5 * h * k2x, k3x, u_spin, T_inc)
+            k4x = x2 + h * k3v
+            k4v = self.model_rhs(x1 + h * k3x, k4x, u_spin, T_inc)
+            x1 = x1 + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
+            x2 = x2 + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        return x1, x2
+
+    def update(self, state: ObserverState, y: np.ndarray) -> ObserverState:
+        """Correct the prediction made at the last period (:meth:`propagate`) with the
+        measurement y (B, 3) of now; the estimate is ``(state.x1, state.x2)``. Fresh envs
+        start at the measurement, zero tilt rates and the commanded spin rate."""
+        r = y - state.pred_x1
+        x1 = state.pred_x1 + self.L[0] * r
+        x2 = state.pred_x2 + self.L[1] * r
+        f = state.fresh
+        if f.any():
+            x1[f] = y[f]
+            x2[f] = 0.0
+            x2[f, 2] = self.ctx.spin_rate
+        return state._replace(x1=x1, x2=x2, y_prev=y, fresh=np.zeros_like(f))
+
+    def propagate(
+        self, state: ObserverState, u_spin: np.ndarray, T_inc: np.ndarray
+    ) -> ObserverState:
+        """Store the prediction for the next period under the currents commanded now."""
+        p1, p2 = self.predict(state.x1, state.x2, u_spin, T_inc)
+        return state._replace(pred_x1=p1, pred_x2=p2)

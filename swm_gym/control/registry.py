@@ -1,0 +1,74 @@
+"""Controllers by name (the names ``swm-gym evaluate --policies`` accepts).
+
+Each entry: a factory ``(ctx, name) -> controller``, the env options the controller needs
+(``action_mode``, ``observation_mode``; the harness applies them) and a one-line description.
+A new controller is one entry here (and its module).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+from swm_gym.control.context import ControllerContext
+from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
+from swm_gym.control.open_loop import OpenLoop, OpenLoopFourier
+
+__all__ = ["CONTROLLERS", "ControllerSpec", "make_controller"]
+
+
+class ControllerSpec(NamedTuple):
+    factory: Callable[[ControllerContext, str], Any]
+    env_overrides: dict
+    description: str
+
+
+_FULL = {"action_mode": "torque", "observation_mode": "full"}
+_ORIENT = {"action_mode": "torque", "observation_mode": "orientation"}
+
+
+def _pd(**kw: Any) -> Callable[[ControllerContext, str], PD]:
+    return lambda ctx, name: PD(ctx, name=name, **kw)
+
+
+CONTROLLERS: dict[str, ControllerSpec] = {
+    "ol": ControllerSpec(
+        lambda ctx, name: OpenLoop(ctx, name),
+        OpenLoop.env_overrides,
+        "open loop, exact inverse torque model at the target pose (eqs. 10-12)",
+    ),
+    "ol-fourier": ControllerSpec(
+        lambda ctx, name: OpenLoopFourier(ctx, name=name),
+        OpenLoopFourier.env_overrides,
+        "open loop, the paper's fitted Fourier-series law (eqs. 13-14)",
+    ),
+    "pd": ControllerSpec(_pd(), _FULL, "OL + PD with the paper's gains Kp = 23, Kd = 1 (eq. 15)"),
+    "pd-observer": ControllerSpec(
+        _pd(observer=True),
+        _ORIENT,
+        "OL + PD (paper's gains) on the high-gain observer's rates (eqs. 17-20)",
+    ),
+    "pd-tuned": ControllerSpec(
+        _pd(**TUNED_GAINS), _FULL, "OL + PD with tuned gains Kp = 1.44e6, Kd = 1680"
+    ),
+    "pd-tuned-observer": ControllerSpec(
+        _pd(observer=True, **TUNED_GAINS),
+        _ORIENT,
+        "OL + tuned PD on the high-gain observer's rates",
+    ),
+    "pid": ControllerSpec(
+        _pd(predictive=True, **PID_GAINS), _FULL, "tuned PID, predictive torque (beyond the paper)"
+    ),
+    "pid-observer": ControllerSpec(
+        _pd(observer=True, predictive=True, **PID_GAINS),
+        _ORIENT,
+        "tuned PID, predictive torque, on the high-gain observer (orientation only)",
+    ),
+}
+
+
+def make_controller(name: str, ctx: ControllerContext) -> Any:
+    """A controller by name (see :data:`CONTROLLERS`)."""
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
+    return CONTROLLERS[name].factory(ctx, name)

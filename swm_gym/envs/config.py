@@ -1,0 +1,211 @@
+"""The env options: :class:`TaskConfig`, validated once (the env kwargs; documented in
+SWMEnv's docstring), and the action <-> torque mapping of the torque mode."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swm_gym.envs.disturbances import KINDS
+from swm_gym.envs.layout import ObsLayout, layout
+from swm_gym.physics import switching
+from swm_gym.physics.params import SWMParams, default
+
+__all__ = ["RANDOMIZE_DEFAULTS", "TaskConfig", "action_from_torque", "torque_from_action"]
+
+RANDOMIZE_DEFAULTS = {"inertia": 0.1, "friction": 0.3, "curve_scale": 0.1, "sensor_noise": 0.5}
+
+
+def torque_from_action(actions: np.ndarray, torque_scale: float) -> np.ndarray:
+    """The inclination torque request (B, 3) [N m] of torque-mode actions (B, 2):
+    T_d = torque_scale * (a0, a1, 0), actions clipped to [-1, 1] as the env does."""
+    a = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0)
+    T = np.zeros((a.shape[0], 3))
+    T[:, :2] = torque_scale * a
+    return T
+
+
+def action_from_torque(T: np.ndarray, torque_scale: float) -> np.ndarray:
+    """The torque-mode actions (B, 2) that request the inclination torque T (B, 3) [N m]
+    (its X, Y parts; clipped to [-1, 1], so a request beyond +-torque_scale saturates)."""
+    return np.clip(np.asarray(T, dtype=float)[:, :2] / torque_scale, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Validated task options (the env kwargs; documented in SWMEnv's docstring)."""
+
+    params: SWMParams = field(default_factory=default)
+    action_mode: str = "torque"
+    observation_mode: str = "full"
+    spin_level: int = 1
+    switch_interval: float = 8e-3
+    horizon_steps: int = 2000
+    target_max_deg: float = 5.0
+    target_mode: str = "fixed"
+    disturbance: str | None = "mixed"
+    disturbance_max: float = 0.05
+    disturbance_axes: str = "xy"
+    randomize: dict | bool | None = None
+    sensor_noise_deg: float = 0.01
+    torque_scale: float = 5.0
+    error_scale_deg: float = 0.5
+    effort_weight: float = 0.05
+    init_tilt_deg: float = 0.2
+    workspace_deg: float = 20.0
+    control_period: float | None = None
+    target_deg: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.control_period is not None:
+            # fold the override into params (validated there: the substep must divide it);
+            # a control period shorter than the substep becomes the substep
+            try:
+                cp = float(self.control_period)
+                sub = self.params.timing.substep
+                timing = dataclasses.replace(
+                    self.params.timing,
+                    control_period=cp,
+                    substep=cp if 0 < cp < sub else sub,
+                )
+            except ValueError as e:
+                raise ValueError(f"control_period: {e}") from None
+            object.__setattr__(self, "params", dataclasses.replace(self.params, timing=timing))
+        # the effective period, read back as it is used (None above means the preset's)
+        object.__setattr__(self, "control_period", self.params.timing.control_period)
+
+        def req(ok: bool, name: str, msg: str) -> None:
+            if not ok:
+                raise ValueError(f"{name}: {msg}")
+
+        req(
+            self.action_mode in ("torque", "current"),
+            "action_mode",
+            f"must be 'torque' or 'current', got {self.action_mode!r}",
+        )
+        req(
+            self.observation_mode in ("full", "orientation"),
+            "observation_mode",
+            f"must be 'full' or 'orientation', got {self.observation_mode!r}",
+        )
+        sym = switching.symmetry(self.params.geometry)
+        req(
+            isinstance(self.spin_level, int) and 1 <= self.spin_level <= sym.n_max,
+            "spin_level",
+            f"must be an int in 1..{sym.n_max}, got {self.spin_level!r}",
+        )
+        try:
+            dataclasses.replace(self.params.timing, switch_interval=self.switch_interval)
+        except ValueError as e:
+            raise ValueError(f"switch_interval: {e}") from None
+        req(
+            isinstance(self.horizon_steps, int) and self.horizon_steps >= 1,
+            "horizon_steps",
+            "must be a positive int",
+        )
+        req(
+            0 <= self.target_max_deg < self.workspace_deg,
+            "target_max_deg",
+            f"must be in [0, workspace_deg={self.workspace_deg})",
+        )
+        req(self.target_mode in ("fixed", "moving"), "target_mode", "must be 'fixed' or 'moving'")
+        if self.target_deg is not None:
+            t = tuple(float(v) for v in self.target_deg)
+            req(
+                len(t) == 2 and all(math.isfinite(v) and abs(v) < self.workspace_deg for v in t),
+                "target_deg",
+                f"must be two finite angles inside +-{self.workspace_deg} deg",
+            )
+            req(self.target_mode == "fixed", "target_deg", "needs target_mode='fixed'")
+            object.__setattr__(self, "target_deg", t)
+        req(
+            self.disturbance is None or self.disturbance in (*KINDS, "mixed"),
+            "disturbance",
+            f"must be None or one of {[*KINDS, 'mixed']}, got {self.disturbance!r}",
+        )
+        req(
+            math.isfinite(self.disturbance_max) and self.disturbance_max >= 0,
+            "disturbance_max",
+            "must be finite and >= 0",
+        )
+        req(self.disturbance_axes in ("xy", "xyz"), "disturbance_axes", "must be 'xy' or 'xyz'")
+        if self.randomize is True:
+            object.__setattr__(self, "randomize", {})
+        if self.randomize is False:
+            object.__setattr__(self, "randomize", None)
+        if self.randomize is not None:
+            req(isinstance(self.randomize, dict), "randomize", "must be a dict, bool or None")
+            assert isinstance(self.randomize, dict)
+            unknown = set(self.randomize) - set(RANDOMIZE_DEFAULTS)
+            req(
+                not unknown,
+                "randomize",
+                f"unknown key(s) {sorted(unknown)}; allowed: {sorted(RANDOMIZE_DEFAULTS)}",
+            )
+            for k, v in self.randomize.items():
+                req(
+                    isinstance(v, int | float) and 0 <= v < 1,
+                    f"randomize.{k}",
+                    f"relative range must be in [0, 1), got {v!r}",
+                )
+        for name in (
+            "sensor_noise_deg",
+            "torque_scale",
+            "error_scale_deg",
+            "effort_weight",
+            "init_tilt_deg",
+        ):
+            v = getattr(self, name)
+            req(
+                isinstance(v, int | float) and math.isfinite(v) and v >= 0,
+                name,
+                f"must be finite and >= 0, got {v!r}",
+            )
+        req(
+            self.torque_scale > 0 and self.error_scale_deg > 0,
+            "torque_scale/error_scale_deg",
+            "must be > 0",
+        )
+        req(0 < self.workspace_deg < 90, "workspace_deg", "must be in (0, 90)")
+        if self.action_mode == "current":
+            req(
+                sym.n_sym <= 2,
+                "action_mode",
+                "'current' needs n_sym <= 2 (push-pull pairing); use 'torque'",
+            )
+
+    @property
+    def randomized(self) -> dict[str, float] | None:
+        """Effective relative ranges: RANDOMIZE_DEFAULTS overridden by ``randomize``."""
+        if not isinstance(self.randomize, dict):
+            return None
+        return {**RANDOMIZE_DEFAULTS, **self.randomize}
+
+    @property
+    def action_dim(self) -> int:
+        return (
+            2
+            if self.action_mode == "torque"
+            else switching.symmetry(self.params.geometry).independent
+        )
+
+    @property
+    def layout(self) -> ObsLayout:
+        """The declared observation layout of this config's mode."""
+        return layout(self.observation_mode)
+
+    @property
+    def obs_dim(self) -> int:
+        return self.layout.dim
+
+    @property
+    def spin_rate_cmd(self) -> float:
+        """The commanded steady spin rate n psi_min / dt_s [rad/s]."""
+        return (
+            self.spin_level
+            * switching.symmetry(self.params.geometry).psi_min
+            / (self.switch_interval)
+        )

@@ -1,0 +1,431 @@
+"""The SWM-v0 task on a batch of B motors: one implementation behind the single env and the
+native vector env (docs/envs.md). The physics is the compiled kernel (envs.task_kernel); this
+module owns the Python side of the task: resets (warm or from rest), random draws (targets,
+disturbances, domain randomization, sensor noise) and the kernel's named inputs and outputs.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from swm_gym.envs.config import TaskConfig
+from swm_gym.envs.disturbances import DisturbanceParams, draw_disturbance, evaluate_disturbance
+from swm_gym.envs.layout import INFO_FIELDS
+from swm_gym.envs.task_kernel import (
+    Drive,
+    Plant,
+    StepOut,
+    Target,
+    TaskConsts,
+    TaskState,
+    task_observe,
+    task_step,
+)
+from swm_gym.physics import switching
+from swm_gym.physics.dynamics import make_state
+from swm_gym.physics.geometry import quat_from_euler_xyz, quat_multiply
+from swm_gym.physics.kernel import kernel_params, rk4_period
+from swm_gym.physics.params import SWMParams
+from swm_gym.physics.torque import DAMPING, SIGMA_MIN
+
+__all__ = ["BLOCK", "RESET_OPTIONS", "SWMBatch", "TrueState", "warm_state"]
+
+BLOCK = 256  # disturbance / sensor-noise samples evaluated per refill
+# reset(options=...) keys (docs/envs.md, "Starting state")
+RESET_OPTIONS = ("spin_start_s", "euler_deg")
+
+
+class TrueState(NamedTuple):
+    """The true state of a batch (privileged: for analysis and the harness's metrics; a
+    policy sees the observation only)."""
+
+    euler: np.ndarray  # (B, 3) alpha, beta, gamma [rad]
+    rates: np.ndarray  # (B, 3) their time derivatives [rad/s]
+    target: np.ndarray  # (B, 2) alpha_d, beta_d of now [rad]
+    t: np.ndarray  # (B,) episode time [s]
+
+
+def _steady_tick(params: SWMParams, switch_interval: float) -> tuple[float, int]:
+    """(t*, ticks) of the first steady step after the start-up ramp
+    (switching.spin_currents: t* = T_r/2 + ceil(T_r/(2 dt_s)) dt_s)."""
+    T_r = params.timing.ramp_time
+    t_star = T_r / 2 + math.ceil(T_r / (2 * switch_interval) - 1e-9) * switch_interval
+    return t_star, round(t_star / params.timing.control_period)
+
+
+@functools.lru_cache(maxsize=16)
+def ramp_rows(params: SWMParams, level: int, switch_interval: float) -> tuple[np.ndarray, int]:
+    """The switching row at each tick of the start-up ramp, (n_ramp,) int64, and the row at
+    its end (tick n_ramp = t*/dt, where steady stepping starts): switching.spin_currents."""
+    g = params.geometry
+    dt = params.timing.control_period
+    _, n = _steady_tick(params, switch_interval)
+    t = np.arange(n + 1) * dt
+    _, rows = switching.spin_currents(
+        t, np.full(n + 1, level), np.full(n + 1, switch_interval), params.timing.ramp_time, g
+    )
+    return np.ascontiguousarray(rows[:n], dtype=np.int64), int(rows[n])
+
+
+@functools.lru_cache(maxsize=16)
+def warm_state(params: SWMParams, level: int, switch_interval: float):
+    """Spun-up rotor at zero tilt, at a steady step time: (quat (4,), omega (3,), row0).
+
+    Runs the switching controller alone from rest through the preset's start-up ramp
+    (switching.spin_currents, fine start) and 32 steady steps, on the compiled kernel."""
+    g = params.geometry
+    sym = switching.symmetry(g)
+    dt = params.timing.control_period
+    T_r = params.timing.ramp_time
+    t_star, _ = _steady_tick(params, switch_interval)
+    t_w = t_star + 32 * switch_interval
+    n_steps = round(t_w / dt)
+    w = level * sym.psi_min / switch_interval
+    n_sub = params.timing.substeps(w)
+    kp = kernel_params(params)
+    st = make_state(np.array([[0.0, 0.0, switching.row_detent_angles(g)[0]]]), np.zeros((1, 3)))
+    q, om = st.quat.copy(), st.omega_body.copy()
+    one = np.ones(1)
+    inertia = params.rotor.inertia[None].copy()
+    fr = np.full(1, params.rotor.friction)
+    zero = np.zeros((1, 3))
+    for k in range(n_steps):
+        u, _ = switching.spin_currents(
+            np.array([k * dt]),
+            np.array([level]),
+            np.array([switch_interval]),
+            T_r,
+            g,
+            params.coils.u_spin,
+        )
+        rk4_period(q, om, u, zero, inertia, fr, one, kp, n_sub, dt, parallel=False)
+    _, row = switching.spin_currents(
+        np.array([n_steps * dt]), np.array([level]), np.array([switch_interval]), T_r, g
+    )
+    return q[0].copy(), om[0].copy(), int(row[0])
+
+
+def _small_tilt_quat(da: float, db: float) -> np.ndarray:
+    """q of Rx(da) Ry(db) (stator-frame tilt applied on the left)."""
+    qa = np.array([math.cos(da / 2), math.sin(da / 2), 0.0, 0.0])
+    qb = np.array([math.cos(db / 2), 0.0, math.sin(db / 2), 0.0])
+    return quat_multiply(qa, qb)
+
+
+def check_reset_options(options: dict | None, horizon: float) -> dict:
+    """Validated reset options (see RESET_OPTIONS); ValueError naming the bad key."""
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise ValueError(f"reset options: must be a dict, got {type(options).__name__}")
+    unknown = set(options) - set(RESET_OPTIONS)
+    if unknown:
+        raise ValueError(
+            f"reset options: unknown key(s) {sorted(unknown)}; allowed: {list(RESET_OPTIONS)}"
+        )
+    out: dict[str, Any] = {}
+    if options.get("spin_start_s") is not None:
+        s = options["spin_start_s"]
+        if not (isinstance(s, int | float) and math.isfinite(s) and 0 <= s <= horizon):
+            raise ValueError(f"reset options: spin_start_s must be in [0, {horizon}] s, got {s!r}")
+        out["spin_start_s"] = float(s)
+    if options.get("euler_deg") is not None:
+        e = np.asarray(options["euler_deg"], dtype=float)
+        if e.shape != (3,) or not np.all(np.isfinite(e)) or np.any(np.abs(e[:2]) >= 90):
+            raise ValueError(
+                "reset options: euler_deg must be three finite angles (alpha, beta, gamma) in "
+                f"deg with |alpha|, |beta| < 90, got {options['euler_deg']!r}"
+            )
+        if "spin_start_s" not in out and e[2] != 0.0:
+            raise ValueError(
+                "reset options: a gamma offset in euler_deg needs spin_start_s (a spinning "
+                "start is at the drive's own spin angle)"
+            )
+        out["euler_deg"] = e
+    return out
+
+
+class SWMBatch:
+    """B motors running the task. ``reset(idx, seeds, options)`` and ``step(actions)``; the
+    last step's results are ``self.out`` (:class:`~swm_gym.envs.task_kernel.StepOut`)."""
+
+    def __init__(self, config: TaskConfig, num_envs: int):
+        self.cfg = c = config
+        self.B = B = num_envs
+        p = c.params
+        g = p.geometry
+        self.sym = sym = switching.symmetry(g)
+        self.dt = p.timing.control_period
+        self.layout = lay = c.layout
+        kp = kernel_params(p)
+        # current-mode expansion: independent pairs -> all pairs (push-pull, docs/envs.md)
+        ind = sym.independent
+        expand = np.zeros((ind, g.m_s))
+        for grp in range(sym.n_sym):
+            sign = 1.0 if grp == 0 else -float(sym.group_sign)
+            expand[np.arange(ind), grp * ind + np.arange(ind)] = sign
+        ramp, self._ramp_end_row = ramp_rows(p, c.spin_level, c.switch_interval)
+        self.consts = TaskConsts(
+            torque_mode=c.action_mode == "torque",
+            level=int(c.spin_level),
+            sps=round(c.switch_interval / self.dt),
+            n_sub=p.timing.substeps(c.spin_rate_cmd),
+            torque_scale=float(c.torque_scale),
+            dt=float(self.dt),
+            u_sat=float(p.coils.u_sat),
+            spin_cmd=float(c.spin_rate_cmd),
+            half_period=math.pi / sym.p,
+            error_scale_deg=float(c.error_scale_deg),
+            effort_weight=float(c.effort_weight),
+            workspace=math.radians(c.workspace_deg),
+            theta1=switching.row_theta(sym, 0),
+            estep=float(sym.electrical_step),
+            ramp_time=float(p.timing.ramp_time),
+            sigma_min=SIGMA_MIN,
+            damping=DAMPING,
+            obs_src=lay.sources,
+            obs_high=lay.high,
+            expand=expand,
+            rows=p.coils.u_spin * switching.switching_rows(g),
+            ramp_rows=ramp,
+            stator_axes=kp.stator_axes,
+            rotor_axes=kp.rotor_axes,
+            table=kp.table,
+        )
+        i64 = np.int64
+        quat = np.zeros((B, 4))
+        quat[:, 0] = 1.0
+        self.state = TaskState(
+            quat=quat,
+            omega=np.zeros((B, 3)),
+            k=np.zeros(B, dtype=i64),
+            row0=np.zeros(B, dtype=i64),
+            block_start=np.zeros(B, dtype=i64),
+            k_spin=np.zeros(B, dtype=i64),
+            k_steady=np.zeros(B, dtype=i64),
+            gamma_prev=np.zeros(B),
+            gamma_unw=np.zeros(B),
+            gamma_start=np.zeros(B),
+            euler=np.zeros((B, 6)),
+        )
+        self.plant = Plant(
+            inertia=np.tile(p.rotor.inertia, (B, 1)),
+            friction=np.full(B, p.rotor.friction),
+            curve_scale=np.ones(B),
+            noise_sd=np.full(B, math.radians(c.sensor_noise_deg)),
+        )
+        self.target = Target(np.zeros((B, 2)), np.zeros((B, 2)), np.zeros((B, 2)))
+        self.drive = Drive(
+            dist_block=np.zeros((B, BLOCK, 3)),
+            external=np.zeros((B, 3)),
+            use_external=np.zeros(1, dtype=i64),
+            noise_block=np.zeros((B, BLOCK, 3)),
+        )
+        self.out = StepOut(
+            obs=np.zeros((B, lay.dim)),
+            reward=np.zeros(B),
+            tilt_error_deg=np.zeros(B),
+            sync_lag=np.zeros(B),
+            reward_tracking=np.zeros(B),
+            reward_effort=np.zeros(B),
+            saturated_fraction=np.zeros(B),
+            spin_rate_cmd=np.zeros(B),
+            currents=np.zeros((B, g.m_s)),
+            external_torque=np.zeros((B, 3)),
+            termination=np.zeros(B, dtype=i64),
+            action_clipped=np.zeros(B, dtype=i64),
+        )
+        self.horizon = c.horizon_steps * self.dt
+        self.dist = DisturbanceParams.zeros(B, self.horizon)
+        self.dist_kind: list[str | None] = [None] * B
+        self.rngs = [np.random.default_rng() for _ in range(B)]
+        self._all = np.ones(B, dtype=np.bool_)
+        self._budget = 0
+
+    # -- external torque override ------------------------------------------------------------
+    @property
+    def external(self) -> np.ndarray | None:
+        """The constant external torques (B, 3) [N m] that replace the drawn disturbances,
+        or None (the draws)."""
+        return self.drive.external.copy() if self.drive.use_external[0] else None
+
+    @external.setter
+    def external(self, torque: np.ndarray | None) -> None:
+        if torque is None:
+            self.drive.use_external[0] = 0
+            return
+        self.drive.external[:] = torque
+        self.drive.use_external[0] = 1
+
+    # -- reset ------------------------------------------------------------------------------
+    def reset(self, idx: np.ndarray, seeds: list[int | None], options: dict | None = None) -> None:
+        """Start new episodes in the envs ``idx`` (seeded where a seed is given).
+
+        ``options`` (the same for every env of ``idx``; docs/envs.md): ``spin_start_s`` starts
+        the rotor at rest in row 1's detent, the switching law holding row 1 until then and
+        ramping the step rate up to the commanded level over ``params.timing.ramp_time``
+        (the start-up ramp); ``euler_deg`` = (alpha, beta, gamma) sets the initial pose
+        instead of the random tilt (gamma relative to the detent; only with spin_start_s)."""
+        c = self.cfg
+        p = c.params
+        opts = check_reset_options(options, self.horizon)
+        q_w, w_w, row_w = warm_state(p, c.spin_level, c.switch_interval)
+        tmax = math.radians(c.target_max_deg)
+        tilt0 = math.radians(c.init_tilt_deg)
+        st, pl, tg = self.state, self.plant, self.target
+        rest = "spin_start_s" in opts
+        if rest:
+            gamma0 = float(switching.row_detent_angles(p.geometry)[0])
+            k_spin = round(opts["spin_start_s"] / self.dt)
+            k_steady = k_spin + len(self.consts.ramp_rows)
+        for i, seed in zip(idx, seeds, strict=True):
+            if seed is not None:
+                self.rngs[i] = np.random.default_rng(seed)
+            rng = self.rngs[i]
+            # draw order is part of the reproducibility contract: target, start, plant, torque
+            if c.target_mode == "fixed":
+                tg.amp[i] = rng.uniform(-tmax, tmax, 2)
+                if c.target_deg is not None:  # drawn anyway: the draw order stays the same
+                    tg.amp[i] = np.radians(c.target_deg)
+                tg.freq[i] = 0.0
+                tg.phase[i] = math.pi / 2  # sin(pi/2) = 1: constant target
+            else:
+                tg.amp[i] = rng.uniform(0.2, 1.0, 2) * tmax
+                tg.freq[i] = rng.uniform(0.1, 1.0, 2)
+                tg.phase[i] = rng.uniform(0, 2 * math.pi, 2)
+            da, db = rng.uniform(-tilt0, tilt0, 2)
+            if "euler_deg" in opts:
+                da, db = np.radians(opts["euler_deg"][:2])
+            if rest:
+                e = np.radians(opts.get("euler_deg", np.zeros(3)))
+                st.quat[i] = quat_from_euler_xyz(np.array([e[0], e[1], gamma0 + e[2]]))
+                st.omega[i] = 0.0
+                st.row0[i], st.k_spin[i], st.k_steady[i] = self._ramp_end_row, k_spin, k_steady
+            else:
+                st.quat[i] = quat_multiply(_small_tilt_quat(da, db), q_w)
+                st.omega[i] = w_w
+                st.row0[i], st.k_spin[i], st.k_steady[i] = row_w, 0, 0
+            r = c.randomized
+            if r is not None:
+
+                def mult(key: str, rng=rng, r=r) -> float:
+                    return 1.0 + r.get(key, 0.0) * rng.uniform(-1.0, 1.0)
+
+                pl.inertia[i] = p.rotor.inertia * mult("inertia")
+                pl.friction[i] = p.rotor.friction * mult("friction")
+                pl.curve_scale[i] = mult("curve_scale")
+                pl.noise_sd[i] = math.radians(c.sensor_noise_deg) * mult("sensor_noise")
+            self.dist_kind[i] = draw_disturbance(
+                self.dist,
+                i,
+                c.disturbance,
+                rng,
+                self.horizon,
+                c.disturbance_max,
+                c.disturbance_axes,
+            )
+            st.k[i] = 0
+        idx = np.asarray(idx)
+        self._refill(idx)
+        self.observe()
+        st.gamma_prev[idx] = st.euler[idx, 2]
+        st.gamma_unw[idx] = st.euler[idx, 2]
+        # the commanded spin angle's origin: the spun-up rotor's angle, or row 1's detent
+        st.gamma_start[idx] = gamma0 if rest else st.euler[idx, 2]
+
+    def _refill(self, idx: np.ndarray) -> None:
+        """Evaluate the next BLOCK disturbance samples and draw BLOCK sensor-noise samples."""
+        if len(idx):
+            self._fill(idx)
+        # every env's offset into its block grows by at most 1 per step
+        st = self.state
+        self._budget = int(BLOCK - 1 - np.max(st.k - st.block_start))
+
+    def _fill(self, idx: np.ndarray) -> None:
+        st, d = self.state, self.drive
+        st.block_start[idx] = st.k[idx]
+        t = (st.k[idx][:, None] + np.arange(BLOCK)[None, :]) * self.dt
+        d.dist_block[idx] = evaluate_disturbance(self.dist, idx, t)
+        if self.cfg.observation_mode == "orientation":
+            for i in idx:
+                d.noise_block[i] = self.rngs[i].normal(size=(BLOCK, 3))
+
+    # -- step -------------------------------------------------------------------------------
+    def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepOut:
+        """Advance all envs (or those with ``active``) one control period; returns
+        ``self.out`` (the arrays are reused by the next step: copy what you keep)."""
+        self._budget -= 1
+        if self._budget <= 0:  # some env may be at the end of its block (the obs reads j + 1)
+            st = self.state
+            self._refill(np.flatnonzero(st.k - st.block_start >= BLOCK - 1))
+        task_step(
+            actions,
+            self._all if active is None else active,
+            self.consts,
+            self.state,
+            self.plant,
+            self.target,
+            self.drive,
+            self.out,
+        )
+        return self.out
+
+    def info(self) -> dict[str, np.ndarray]:
+        """Info arrays of the last step (copies), keys as declared in envs.layout."""
+        return {f.key: self.info_value(f.key).copy() for f in INFO_FIELDS}
+
+    def info_value(self, key: str) -> np.ndarray:
+        """The (B, ...) array behind info key ``key`` (a view)."""
+        if key == "spin_rate":
+            return self.state.euler[:, 5]
+        if key == "privileged_external_torque":
+            return self.out.external_torque
+        return getattr(self.out, key)
+
+    @property
+    def last_currents(self) -> np.ndarray:
+        return self.out.currents
+
+    def targets(self, t: np.ndarray) -> np.ndarray:
+        """(alpha_d, beta_d) (B, 2) at episode times t (B,)."""
+        tg = self.target
+        return tg.amp * np.sin(2 * math.pi * tg.freq * t[:, None] + tg.phase)
+
+    def true_state(self) -> TrueState:
+        """The true state now (copies; privileged)."""
+        st = self.state
+        t = st.k * self.dt
+        e = st.euler
+        return TrueState(e[:, :3].copy(), e[:, 3:].copy(), self.targets(t), t.astype(float))
+
+    def observe(self) -> np.ndarray:
+        """Observations (B, obs_dim) float32 of the current state (also refreshes the Euler
+        state and ``out.spin_rate_cmd``)."""
+        obs = np.empty((self.B, self.layout.dim))
+        task_observe(
+            self.consts,
+            self.state,
+            self.plant,
+            self.target,
+            self.drive,
+            obs,
+            self.out.spin_rate_cmd,
+        )
+        return obs.astype(np.float32)
+
+    def nominal_params(self) -> SWMParams:
+        return self.cfg.params
+
+    def true_plant(self, i: int) -> dict[str, Any]:
+        """Privileged: the randomized plant of env i (for tests and analysis only)."""
+        pl = self.plant
+        return {
+            "inertia": tuple(pl.inertia[i].tolist()),
+            "friction": float(pl.friction[i]),
+            "curve_scale": float(pl.curve_scale[i]),
+            "sensor_noise_rad": float(pl.noise_sd[i]),
+        }

@@ -1,0 +1,463 @@
+"""The SWM task step, compiled: spin schedule, action mapping, physics, observation, reward
+and termination for B envs in one call (swm_gym.envs.task holds the Python side: resets,
+random draws, blocks). Everything here transcribes formulas that have a numpy reference
+elsewhere (switching, torque.inverse_torque, dynamics, geometry, envs.layout); tests check the
+fused step against them.
+
+Inputs and outputs are NamedTuples of arrays and scalars (numba passes them to ``njit`` and
+``prange`` code unchanged): :class:`TaskConsts` (fixed per batch), :class:`TaskState`,
+:class:`Plant`, :class:`Target` (per env, updated in place), :class:`Drive` (this step's
+disturbance and noise blocks) and :class:`StepOut` (what a step returns, read by name).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from swm_gym.envs.layout import SIGNAL_INDEX, SIGNALS
+from swm_gym.physics.kernel import FASTMATH, _euler6, _rk4_one, _rot, _torque_matrix
+
+__all__ = ["Drive", "Plant", "StepOut", "Target", "TaskConsts", "TaskState", "task_observe"]
+
+N_SIGNALS = len(SIGNALS)
+# signal slots (compile-time constants, derived from the declared layout)
+_ALPHA, _BETA = SIGNAL_INDEX["alpha"], SIGNAL_INDEX["beta"]
+_ADOT, _BDOT, _SPIN = SIGNAL_INDEX["alpha_dot"], SIGNAL_INDEX["beta_dot"], SIGNAL_INDEX["spin_rate"]
+_SG, _CG = SIGNAL_INDEX["sin_gamma"], SIGNAL_INDEX["cos_gamma"]
+_AT, _BT = SIGNAL_INDEX["alpha_target"], SIGNAL_INDEX["beta_target"]
+_AE, _BE = SIGNAL_INDEX["alpha_error"], SIGNAL_INDEX["beta_error"]
+_SF, _CF = SIGNAL_INDEX["sin_field"], SIGNAL_INDEX["cos_field"]
+_AM, _BM = SIGNAL_INDEX["alpha_meas"], SIGNAL_INDEX["beta_meas"]
+_SGM, _CGM = SIGNAL_INDEX["sin_gamma_meas"], SIGNAL_INDEX["cos_gamma_meas"]
+_AME, _BME = SIGNAL_INDEX["alpha_meas_error"], SIGNAL_INDEX["beta_meas_error"]
+
+
+class TaskConsts(NamedTuple):
+    """Fixed per batch (built once by SWMBatch from TaskConfig)."""
+
+    torque_mode: bool  # torque actions (else current actions)
+    level: int  # spin level n
+    sps: int  # control periods per switching interval
+    n_sub: int  # RK4 substeps per control period
+    torque_scale: float  # [N m] per unit torque action
+    dt: float  # control period [s]
+    u_sat: float  # current limit [A]
+    spin_cmd: float  # commanded steady spin rate [rad/s]
+    half_period: float  # sync-loss threshold pi/p [rad]
+    error_scale_deg: float  # reward's error scale [deg]
+    effort_weight: float
+    workspace: float  # tilt bound [rad]
+    theta1: float  # electrical angle of row 1 [rad]
+    estep: float  # electrical step per row [rad]
+    ramp_time: float  # start-up ramp of the step rate [s]
+    sigma_min: float  # inverse torque damping threshold [N m/A] (torque.SIGMA_MIN)
+    damping: float  # inverse torque damping at a singular K [N m/A] (torque.DAMPING)
+    obs_src: np.ndarray  # (nobs,) int64 signal index of each observation entry (layout)
+    obs_high: np.ndarray  # (nobs,) clip bounds (layout)
+    expand: np.ndarray  # (n_act, m_s) current-mode expansion (push-pull)
+    rows: np.ndarray  # (n_rows, m_s) switching currents per row [A]
+    ramp_rows: np.ndarray  # (n_ramp,) int64 row at each tick of the start-up ramp
+    stator_axes: np.ndarray  # (m_s, 3)
+    rotor_axes: np.ndarray  # (m_r, 3)
+    table: np.ndarray  # (cells, 4) spline of g (physics.kernel.g_table)
+
+
+class TaskState(NamedTuple):
+    """Per env, advanced in place by the kernel."""
+
+    quat: np.ndarray  # (B, 4) rotor attitude
+    omega: np.ndarray  # (B, 3) body angular velocity [rad/s]
+    k: np.ndarray  # (B,) int64 ticks since reset
+    row0: np.ndarray  # (B,) int64 switching row at tick k_steady
+    block_start: np.ndarray  # (B,) int64 tick of block sample 0
+    k_spin: np.ndarray  # (B,) int64 tick at which the start-up ramp begins
+    k_steady: np.ndarray  # (B,) int64 tick from which rows step every sps ticks
+    gamma_prev: np.ndarray  # (B,) spin angle of the last step [rad]
+    gamma_unw: np.ndarray  # (B,) unwrapped spin angle [rad]
+    gamma_start: np.ndarray  # (B,) origin of the commanded spin angle [rad]
+    euler: np.ndarray  # (B, 6) alpha, beta, gamma and rates of the current state
+
+
+class Plant(NamedTuple):
+    """Per env: the (possibly randomized) true plant."""
+
+    inertia: np.ndarray  # (B, 3) I_t, I_t, I_a [kg m^2]
+    friction: np.ndarray  # (B,) [N m s/rad]
+    curve_scale: np.ndarray  # (B,)
+    noise_sd: np.ndarray  # (B,) sensor noise std [rad]
+
+
+class Target(NamedTuple):
+    """Per env: target alpha_d, beta_d = amp sin(2 pi freq t + phase)."""
+
+    amp: np.ndarray  # (B, 2) [rad]
+    freq: np.ndarray  # (B, 2) [Hz]
+    phase: np.ndarray  # (B, 2) [rad]
+
+
+class Drive(NamedTuple):
+    """What drives the step besides the actions (refilled by SWMBatch)."""
+
+    dist_block: np.ndarray  # (B, BLOCK, 3) disturbance samples [N m]
+    external: np.ndarray  # (B, 3) external torque override [N m]
+    use_external: np.ndarray  # (1,) int64: 1 = apply ``external`` instead of the block
+    noise_block: np.ndarray  # (B, BLOCK, 3) unit sensor-noise samples
+
+
+class StepOut(NamedTuple):
+    """What one step returns per env (info is built from these by name, envs.layout)."""
+
+    obs: np.ndarray  # (B, nobs)
+    reward: np.ndarray  # (B,)
+    tilt_error_deg: np.ndarray  # (B,)
+    sync_lag: np.ndarray  # (B,) [rad]
+    reward_tracking: np.ndarray  # (B,)
+    reward_effort: np.ndarray  # (B,)
+    saturated_fraction: np.ndarray  # (B,)
+    spin_rate_cmd: np.ndarray  # (B,) [rad/s]
+    currents: np.ndarray  # (B, m_s) [A]
+    external_torque: np.ndarray  # (B, 3) [N m]
+    termination: np.ndarray  # (B,) int64 code (layout.TERMINATION_NAMES)
+    action_clipped: np.ndarray  # (B,) int64
+
+
+@njit(cache=True, inline="always")
+def _min_eig_sym3(A):
+    # smallest eigenvalue of a symmetric 3x3 matrix (trigonometric method)
+    p1 = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
+    q = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
+    if p1 == 0.0:
+        return min(A[0, 0], min(A[1, 1], A[2, 2]))
+    p2 = (A[0, 0] - q) ** 2 + (A[1, 1] - q) ** 2 + (A[2, 2] - q) ** 2 + 2.0 * p1
+    p = math.sqrt(p2 / 6.0)
+    b00, b11, b22 = (A[0, 0] - q) / p, (A[1, 1] - q) / p, (A[2, 2] - q) / p
+    b01, b02, b12 = A[0, 1] / p, A[0, 2] / p, A[1, 2] / p
+    r = 0.5 * (
+        b00 * (b11 * b22 - b12 * b12)
+        - b01 * (b01 * b22 - b12 * b02)
+        + b02 * (b01 * b12 - b11 * b02)
+    )
+    r = min(max(r, -1.0), 1.0)
+    phi = math.acos(r) / 3.0
+    return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+
+
+@njit(cache=True, inline="always")
+def _solve_sym3(A, b, y):
+    # y = A^-1 b for a symmetric positive-definite 3x3 A by Cholesky (backward stable: A may be
+    # nearly singular, regularized by a tiny damping; cofactors would lose ~12 digits there)
+    l00 = math.sqrt(A[0, 0])
+    l10 = A[1, 0] / l00
+    l20 = A[2, 0] / l00
+    l11 = math.sqrt(A[1, 1] - l10 * l10)
+    l21 = (A[2, 1] - l20 * l10) / l11
+    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
+    z0 = b[0] / l00
+    z1 = (b[1] - l10 * z0) / l11
+    z2 = (b[2] - l20 * z0 - l21 * z1) / l22
+    y[2] = z2 / l22
+    y[1] = (z1 - l21 * y[2]) / l11
+    y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
+
+
+@njit(cache=True, inline="always")
+def _row(c, st, b, k):
+    # switching row at tick k: row 1 before the ramp, the ramp's rows, then n rows per dt_s
+    # (switching.spin_currents; a warm start has k_spin = k_steady = 0)
+    if k >= st.k_steady[b]:
+        return (st.row0[b] + c.level * ((k - st.k_steady[b]) // c.sps)) % c.rows.shape[0]
+    if k < st.k_spin[b]:
+        return 0
+    return c.ramp_rows[k - st.k_spin[b]]
+
+
+@njit(cache=True, inline="always")
+def _commanded(c, st, b, k):
+    # (commanded spin angle since gamma_start, commanded spin rate) at tick k
+    # (switching.commanded_angle of the start-up ramp)
+    ks, kq = st.k_spin[b], st.k_steady[b]
+    if k >= kq:
+        base = 0.0
+        if kq > ks:
+            base = c.spin_cmd * ((kq - ks) * c.dt - 0.5 * c.ramp_time)
+        return base + c.spin_cmd * ((k - kq) * c.dt), c.spin_cmd
+    ts = (k - ks) * c.dt
+    if ts < 0.0:
+        return 0.0, 0.0
+    if ts < c.ramp_time:
+        return c.spin_cmd * ts * ts / (2.0 * c.ramp_time), c.spin_cmd * ts / c.ramp_time
+    return c.spin_cmd * (ts - 0.5 * c.ramp_time), c.spin_cmd
+
+
+@njit(cache=True, inline="always")
+def _observe(c, es, target, noise, field, sig, obs):
+    # the signal vector (envs.layout.signals), then the mode's entries gathered and clipped
+    sig[_ALPHA] = es[0]
+    sig[_BETA] = es[1]
+    sig[_ADOT] = es[3]
+    sig[_BDOT] = es[4]
+    sig[_SPIN] = es[5]
+    sig[_SG] = math.sin(es[2])
+    sig[_CG] = math.cos(es[2])
+    sig[_AT] = target[0]
+    sig[_BT] = target[1]
+    sig[_AE] = es[0] - target[0]
+    sig[_BE] = es[1] - target[1]
+    sig[_SF] = math.sin(field)
+    sig[_CF] = math.cos(field)
+    a = es[0] + noise[0]
+    b = es[1] + noise[1]
+    g = es[2] + noise[2]
+    sig[_AM] = a
+    sig[_BM] = b
+    sig[_SGM] = math.sin(g)
+    sig[_CGM] = math.cos(g)
+    sig[_AME] = a - target[0]
+    sig[_BME] = b - target[1]
+    high = c.obs_high
+    for i in range(obs.shape[0]):
+        v = sig[c.obs_src[i]]
+        obs[i] = min(max(v, -high[i]), high[i])
+
+
+@njit(cache=True, inline="always")
+def _target(tg, b, t, out):
+    for i in range(2):
+        out[i] = tg.amp[b, i] * math.sin(2.0 * math.pi * tg.freq[b, i] * t + tg.phase[b, i])
+
+
+@njit(cache=True)
+def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out):
+    R = np.empty((3, 3))
+    target = np.empty(2)
+    noise = np.empty(3)
+    sig = np.empty(N_SIGNALS)
+    n_rows = c.rows.shape[0]
+    for b in range(st.quat.shape[0]):
+        _euler6(st.quat[b], st.omega[b], R, st.euler[b])
+        k = st.k[b]
+        _target(tg, b, k * c.dt, target)
+        j = k - st.block_start[b]
+        for i in range(3):
+            noise[i] = drive.noise_block[b, j, i] * plant.noise_sd[b]
+        row = _row(c, st, b, k) % n_rows
+        _observe(c, st.euler[b], target, noise, c.theta1 + row * c.estep, sig, obs_out[b])
+        spin_cmd_out[b] = _commanded(c, st, b, k)[1]
+
+
+def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out) -> None:
+    """Observations (B, nobs) of the current state into ``obs_out``, the Euler state into
+    ``st.euler`` and the commanded spin rate into ``spin_cmd_out`` (B,)."""
+    _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
+    """The task step of env b (scratch arrays passed in)."""
+    R, r, K, A, buf, Td, y, a, target, noise, du_acc, free, res, sig = scratch
+    m_s = c.stator_axes.shape[0]
+    rows = c.rows
+    h = c.dt / c.n_sub
+    cur = out.currents[b]
+    t_ext = out.external_torque[b]
+    n_clip = 0
+    effort = 0.0
+    for i in range(a.shape[0]):
+        v = actions[b, i]
+        cl = min(max(v, -1.0), 1.0)
+        if cl != v:
+            n_clip += 1
+        a[i] = cl
+        effort += cl * cl
+    out.action_clipped[b] = n_clip
+    k = st.k[b]
+    row = _row(c, st, b, k)
+    if c.torque_mode:
+        # inclination torque (config.torque_from_action) -> redistributed damped
+        # pseudo-inverse on the increments (torque.inverse_torque(method="redistribute") with
+        # bounds -u_sat - u_spin, u_sat - u_spin), then u = u_spin + du
+        Td[0] = c.torque_scale * a[0]
+        Td[1] = c.torque_scale * a[1]
+        Td[2] = 0.0
+        _rot(st.quat[b], R)
+        _torque_matrix(R, c.stator_axes, c.rotor_axes, c.table, 1.0, r, K)
+        for j in range(m_s):
+            du_acc[j] = 0.0
+            free[j] = True
+        for _it in range(m_s):
+            for i in range(3):
+                res[i] = Td[i]
+                for j in range(m_s):
+                    res[i] -= K[i, j] * du_acc[j]
+            for i in range(3):
+                for jj in range(3):
+                    s = 0.0
+                    for j in range(m_s):
+                        if free[j]:
+                            s += K[i, j] * K[jj, j]
+                    A[i, jj] = s
+            smin = math.sqrt(max(_min_eig_sym3(A), 0.0))
+            ratio = min(max(smin / c.sigma_min, 0.0), 1.0)
+            lam2 = c.damping * c.damping * (1.0 - ratio * ratio)
+            for i in range(3):
+                A[i, i] += lam2
+            _solve_sym3(A, res, y)
+            hit = False
+            any_free = False
+            for j in range(m_s):
+                if free[j]:
+                    v = du_acc[j] + K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
+                    lo = -c.u_sat - rows[row, j]
+                    hi = c.u_sat - rows[row, j]
+                    if v < lo or v > hi:
+                        free[j] = False
+                        hit = True
+                        v = min(max(v, lo), hi)
+                    else:
+                        any_free = True
+                    du_acc[j] = v
+            if not hit or not any_free:
+                break
+        for j in range(m_s):
+            cur[j] = min(max(rows[row, j] + du_acc[j], -c.u_sat), c.u_sat)
+    else:
+        for j in range(m_s):
+            uab = 0.0
+            for i in range(a.shape[0]):
+                uab += a[i] * c.expand[i, j]
+            cur[j] = min(max(rows[row, j] * (1.0 + 2.0 * uab), -c.u_sat), c.u_sat)
+    nsat = 0
+    for j in range(m_s):
+        if abs(cur[j]) >= c.u_sat - 1e-12:
+            nsat += 1
+    jb = k - st.block_start[b]
+    use_external = drive.use_external[0] != 0
+    for i in range(3):
+        t_ext[i] = drive.external[b, i] if use_external else drive.dist_block[b, jb, i]
+    if active[b]:
+        _rk4_one(
+            st.quat[b],
+            st.omega[b],
+            cur,
+            t_ext,
+            plant.inertia[b],
+            plant.friction[b],
+            c.stator_axes,
+            c.rotor_axes,
+            c.table,
+            plant.curve_scale[b],
+            c.n_sub,
+            h,
+            R,
+            r,
+            K,
+            buf,
+        )
+        k += 1
+        st.k[b] = k
+    es = st.euler[b]
+    _euler6(st.quat[b], st.omega[b], R, es)
+    dg = (es[2] - st.gamma_prev[b] + math.pi) % (2.0 * math.pi) - math.pi
+    st.gamma_unw[b] += dg
+    st.gamma_prev[b] = es[2]
+    t = k * c.dt
+    _target(tg, b, t, target)
+    ea = es[0] - target[0]
+    eb = es[1] - target[1]
+    e = math.degrees(math.sqrt(ea * ea + eb * eb))
+    rt = 1.0 / (1.0 + (e / c.error_scale_deg) ** 2)
+    re = -c.effort_weight * effort / a.shape[0]
+    cmd_angle, cmd_rate = _commanded(c, st, b, k)
+    lag = st.gamma_unw[b] - st.gamma_start[b] - cmd_angle
+    finite = True
+    for i in range(4):
+        if not math.isfinite(st.quat[b, i]):
+            finite = False
+    for i in range(3):
+        if not math.isfinite(st.omega[b, i]):
+            finite = False
+    if not finite:
+        code = 3
+    elif abs(es[0]) > c.workspace or abs(es[1]) > c.workspace:
+        code = 1
+    elif abs(lag) > c.half_period:
+        code = 2
+    else:
+        code = 0
+    out.termination[b] = code
+    out.reward[b] = -1.0 if code > 0 else rt + re
+    out.tilt_error_deg[b] = e
+    out.sync_lag[b] = lag
+    out.reward_tracking[b] = rt
+    out.reward_effort[b] = re
+    out.saturated_fraction[b] = nsat / m_s
+    out.spin_rate_cmd[b] = cmd_rate
+    jn = k - st.block_start[b]
+    for i in range(3):
+        noise[i] = drive.noise_block[b, jn, i] * plant.noise_sd[b]
+    row_next = _row(c, st, b, k)
+    _observe(c, es, target, noise, c.theta1 + row_next * c.estep, sig, out.obs[b])
+
+
+@njit(cache=True)
+def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
+    # envs lo..hi-1 with their own scratch arrays. (Writes go through a function call, not
+    # straight from a prange body: numba 0.6x loses writes into NamedTuple fields there.)
+    m_s = c.stator_axes.shape[0]
+    scratch = (
+        np.empty((3, 3)),
+        np.empty((c.rotor_axes.shape[0], 3 + m_s)),
+        np.empty((3, m_s)),
+        np.empty((3, 3)),
+        np.empty((5, 7)),
+        np.zeros(3),
+        np.empty(3),
+        np.empty(actions.shape[1]),
+        np.empty(2),
+        np.empty(3),
+        np.empty(m_s),
+        np.empty(m_s, dtype=np.bool_),
+        np.empty(3),
+        np.empty(N_SIGNALS),
+    )
+    for b in range(lo, hi):
+        _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch)
+
+
+# Two entry points (numba's cache keys on the function, not on ``parallel``, so one Python
+# function compiled both ways would share a cache entry).
+@njit(cache=True)
+def _task_step_serial(actions, active, c, st, plant, tg, drive, out):
+    _task_chunk(0, st.quat.shape[0], actions, active, c, st, plant, tg, drive, out)
+
+
+@njit(cache=True, parallel=True)
+def _task_step_parallel(actions, active, c, st, plant, tg, drive, out):
+    B = st.quat.shape[0]
+    n = min(B, 64)
+    for i in prange(n):
+        _task_chunk(i * B // n, (i + 1) * B // n, actions, active, c, st, plant, tg, drive, out)
+
+
+def task_step(
+    actions: np.ndarray,
+    active: np.ndarray,
+    c: TaskConsts,
+    st: TaskState,
+    plant: Plant,
+    tg: Target,
+    drive: Drive,
+    out: StepOut,
+    parallel: bool | None = None,
+) -> None:
+    """One control period of the task for every env with ``active[b]`` (in place: ``st``
+    advances, ``out`` holds the results). Threads over envs from 64 envs on (identical
+    results either way)."""
+    if parallel is None:
+        parallel = st.quat.shape[0] >= 64
+    fn = _task_step_parallel if parallel else _task_step_serial
+    fn(actions, active, c, st, plant, tg, drive, out)

@@ -1,0 +1,183 @@
+"""Policies the harness runs, and how they are found by name.
+
+The :class:`Policy` protocol is functional, as the controllers are: ``init_state(num_envs)``
+gives the memory of a batch, ``act(obs, state) -> (actions, state)`` maps observations
+(B, obs_dim) to actions (B, act_dim) in [-1, 1], and an optional ``restart(state, idx)`` starts
+new episodes in some envs. An optional ``env_overrides`` dict names the env options the policy
+needs (``action_mode``, ``observation_mode``); the harness applies them on top of the
+scenario's, which changes neither the seeds nor the disturbance draws.
+
+Names: ``spin-only``, the controllers of :data:`swm_gym.control.registry.CONTROLLERS`,
+``sb3:PATH.zip`` (any SB3 PPO file) and the agents of the providers registered in the
+``swm_gym.agents`` entry-point group (the RL package, ``swm_baselines``, registers its shipped
+agents and ``agent:PATH.zip`` there). The library never imports the RL package: it asks the
+registry.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any, Protocol
+
+import gymnasium as gym
+import numpy as np
+
+import swm_gym  # noqa: F401  (registers the ids)
+from swm_gym.control.context import context_from_env
+from swm_gym.control.registry import CONTROLLERS
+from swm_gym.experiments.scenarios import Scenario, env_kwargs
+
+__all__ = [
+    "AGENT_ENTRY_POINT_GROUP",
+    "AgentProvider",
+    "Policy",
+    "SB3Policy",
+    "SpinOnly",
+    "agent_providers",
+    "load_sb3_policy",
+    "make_policies",
+    "policy_names",
+    "pretrained_agents",
+    "register_agent_provider",
+]
+
+AGENT_ENTRY_POINT_GROUP = "swm_gym.agents"
+
+
+class Policy(Protocol):
+    """Batched policy with explicit state (see the module docstring)."""
+
+    name: str
+
+    def init_state(self, num_envs: int) -> Any: ...
+
+    def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, Any]: ...
+
+
+class AgentProvider(Protocol):
+    """What an RL package registers: its shipped agents' names (cheap: no torch import) and a
+    loader for a name or an ``agent:PATH``."""
+
+    def names(self) -> list[str]: ...
+
+    def load(self, name_or_path: str, scenario: Scenario | None) -> Policy: ...
+
+
+_PROVIDERS: dict[str, AgentProvider] = {}
+_DISCOVERED = False
+
+
+def register_agent_provider(name: str, provider: AgentProvider) -> None:
+    """Register an agent provider by hand (the entry-point group does it for installed ones)."""
+    _PROVIDERS[name] = provider
+
+
+def agent_providers() -> dict[str, AgentProvider]:
+    """The registered providers (entry points of ``swm_gym.agents`` loaded on first use)."""
+    global _DISCOVERED
+    if not _DISCOVERED:
+        for ep in entry_points(group=AGENT_ENTRY_POINT_GROUP):
+            _PROVIDERS.setdefault(ep.name, ep.load())
+        _DISCOVERED = True
+    return _PROVIDERS
+
+
+def pretrained_agents() -> list[str]:
+    """Names of the shipped RL agents of every provider."""
+    return sorted(n for p in agent_providers().values() for n in p.names())
+
+
+class SpinOnly:
+    """The switching controller alone: zero inclination action (a baseline)."""
+
+    name = "spin-only"
+
+    def __init__(self, action_dim: int = 2):
+        self.action_dim = action_dim
+
+    def init_state(self, num_envs: int) -> tuple:
+        return ()
+
+    def act(self, obs: np.ndarray, state: tuple) -> tuple[np.ndarray, tuple]:
+        return np.zeros((obs.shape[0], self.action_dim)), state
+
+
+class SB3Policy:
+    """Adapter: a stable-baselines3 model as a batched :class:`Policy` (deterministic)."""
+
+    def __init__(self, model: Any, name: str = "sb3"):
+        self.model = model
+        self.name = name
+
+    def init_state(self, num_envs: int) -> tuple:
+        return ()
+
+    def act(self, obs: np.ndarray, state: tuple) -> tuple[np.ndarray, tuple]:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=float).reshape(obs.shape[0], -1), state
+
+
+def load_sb3_policy(path: str, name: str | None = None) -> SB3Policy:
+    """An SB3 PPO model file as a policy; a clear ValueError for a missing extra or bad file."""
+    try:
+        from stable_baselines3 import PPO
+    except ImportError as e:
+        raise ValueError("sb3 policies need the train extra (stable-baselines3)") from e
+    if not Path(path).is_file():
+        raise ValueError(f"cannot load SB3 model {path!r}: no such file")
+    try:
+        model = PPO.load(path, device="cpu")
+    except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
+        raise ValueError(f"cannot load SB3 model {path!r}: {type(e).__name__}: {e}") from e
+    return SB3Policy(model, name=name or Path(path).stem)
+
+
+def policy_names() -> list[str]:
+    """The names :func:`make_policies` accepts (besides ``sb3:PATH.zip``, ``agent:PATH``)."""
+    return ["spin-only", *CONTROLLERS, *pretrained_agents()]
+
+
+def _load_agent(name_or_path: str, scenario: Scenario) -> Policy:
+    providers = agent_providers()
+    if not providers:
+        raise ValueError(
+            f"agent {name_or_path!r}: no RL agent provider is installed (the train extra: "
+            "torch, stable-baselines3, and the swm_baselines package)"
+        )
+    for prov in providers.values():
+        if name_or_path in prov.names() or name_or_path.endswith(".zip"):
+            return prov.load(name_or_path, scenario)
+    raise ValueError(f"agent {name_or_path!r}: unknown; shipped: {pretrained_agents()}")
+
+
+def make_policies(spec: str | list[str], scenario: Scenario) -> list[Policy]:
+    """Policies by name for ``scenario``. A controller gets the nominal model and the public
+    task options of the scenario's env (with its own ``env_overrides``), nothing else."""
+    names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
+    names = [n for n in names if n]
+    if not names:
+        raise ValueError("policies: give at least one policy")
+    if len(set(names)) != len(names):
+        raise ValueError(f"policies: duplicate names in {names}")
+    out: list[Policy] = []
+    for name in names:
+        if name == "spin-only":
+            env = gym.make(scenario.env_id, **env_kwargs(scenario))
+            out.append(SpinOnly(env.unwrapped.cfg.action_dim))  # type: ignore[attr-defined]
+            env.close()
+        elif name in CONTROLLERS:
+            spec_ = CONTROLLERS[name]
+            env = gym.make(scenario.env_id, **{**env_kwargs(scenario), **spec_.env_overrides})
+            out.append(spec_.factory(context_from_env(env), name))
+            env.close()
+        elif name.startswith("sb3:"):
+            out.append(load_sb3_policy(name[4:]))
+        elif name.startswith("agent:") or name in pretrained_agents():
+            out.append(_load_agent(name.removeprefix("agent:"), scenario))
+        else:
+            raise ValueError(
+                f"unknown policy {name!r}; available: {', '.join(policy_names())}, "
+                "sb3:PATH.zip, agent:PATH.zip"
+            )
+    return out

@@ -1,0 +1,81 @@
+"""Results as files: ``results.json``, ``results.md`` and (with matplotlib) plots."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_results"]
+
+
+def write_results(res: dict, out: Path) -> list[Path]:
+    """Write ``results.json``, ``results.md`` and (with matplotlib) plots into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    clean = {k: v for k, v in res.items() if not k.startswith("_")}
+    (out / "results.json").write_text(json.dumps(clean, indent=1))
+    cols = [
+        "rms_error_deg",
+        "max_ss_error_deg",
+        "ss_offset_deg",
+        "settling_time_s",
+        "rms_current_a",
+        "saturation_fraction",
+        "failure_rate",
+    ]
+    lines = [
+        f"# {res['scenario']}: {res['episodes']} episodes, seed {res['seed']}",
+        "",
+        "| policy | " + " | ".join(cols) + " |",
+        "|---" * (len(cols) + 1) + "|",
+    ]
+    for name, m in res["policies"].items():
+        cells = ["–" if m[c] is None else f"{m[c]:.4g}" for c in cols]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    (out / "results.md").write_text("\n".join(lines) + "\n")
+    written = [out / "results.json", out / "results.md"]
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return written
+    fig, ax = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    for j, (name, rec) in enumerate(res["_traces"].items()):
+        t = np.arange(rec.ang.shape[0]) * rec.dt
+        for i in range(2):
+            ax[i].plot(t, np.degrees(rec.ang[:, 0, i]), lw=0.8, label=name)
+            if j == 0:  # the same target for every policy
+                ax[i].plot(t, np.degrees(rec.tgt[:, 0, i]), "k--", lw=0.8, label="target")
+    ax[0].set_ylabel("alpha [deg] (episode 0)")
+    ax[1].set_ylabel("beta [deg]")
+    ax[1].set_xlabel("time [s]")
+    ax[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "inclination.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for name, rec in res["_traces"].items():
+        err = np.degrees(rec.ang - rec.tgt)
+        e = np.hypot(err[..., 0], err[..., 1])
+        w = max(1, e.shape[0] // 2)
+        vals = e[-w:].ravel()
+        vals = vals[np.isfinite(vals)]
+        if len(vals):
+            lo, hi = float(vals.min()), float(vals.max())
+            span = max(hi - lo, 1e-3)  # a constant error still gets a visible bar
+            ax.hist(
+                vals,
+                bins=60,
+                range=(lo - 0.05 * span, hi + 0.05 * span),
+                histtype="step",
+                label=name,
+            )
+    ax.set_xlabel("inclination error in the second half [deg]")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "error_distribution.png", dpi=110)
+    plt.close(fig)
+    return [*written, out / "inclination.png", out / "error_distribution.png"]

@@ -1,0 +1,17 @@
+"""The physics core: pure, batch-first numpy functions of (state, input, params), and their
+compiled (numba) transcription. Nothing here knows about tasks, policies or Gymnasium.
+
+- :mod:`~swm_gym.physics.params`: frozen parameter dataclasses, presets ``default()``, ``paper()``
+- :mod:`~swm_gym.physics.loader`: parameters from nested dicts / YAML (unknown keys rejected)
+- :mod:`~swm_gym.physics.geometry`: quaternions, rotation matrices, XYZ / ZYZ Euler angles
+- :mod:`~swm_gym.physics.torque_curve`: the pole-pair torque curve f(phi) (shipped as data)
+- :mod:`~swm_gym.physics.calibration`: how the calibrated curve is derived (a build step)
+- :mod:`~swm_gym.physics.torque`: torque matrix K(R), forward / inverse torque, stiffness
+- :mod:`~swm_gym.physics.dynamics`: quaternion rigid-body dynamics and RK4 integration
+- :mod:`~swm_gym.physics.lagrangian`: the corrected Euler-angle Lagrangian (eq. 8)
+- :mod:`~swm_gym.physics.switching`: the switching spin law (eq. 11, Tables 1, 4, 5)
+- :mod:`~swm_gym.physics.spin`: open-loop spin runs (held / lost)
+- :mod:`~swm_gym.physics.kernel`: the compiled RK4 period (numba)
+- :mod:`~swm_gym.physics.magnetics`: first-principles f(phi) with magpylib (offline only)
+- :mod:`~swm_gym.physics.paper_numbers`: the paper's tables and eigenvalues from the model
+"""
