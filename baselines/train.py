@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["DEFAULTS", "load_config", "train"]
 
 DEFAULTS: dict[str, Any] = {
-    "agent": "ppo",  # ppo | residual | orientation (baselines.agents.KINDS)
+    "agent": "ppo",  # ppo | residual | orientation (swm_baselines.agents.KINDS)
     "env_kwargs": {},  # SWM-v0 options (docs/envs.md); action/observation mode set by agent
     "n_envs": 16,
     "n_timesteps": 1_000_000,
@@ -49,7 +49,7 @@ DEFAULTS: dict[str, Any] = {
     "policy_kwargs": {"net_arch": [128, 128], "log_std_init": -1.0, "activation_fn": "tanh"},
     "seed": 1,
     "frame_stack": 1,
-    "normalize_obs": False,  # divide observations by fixed typical magnitudes (agents.OBS_SCALE)
+    "normalize_obs": False,  # divide observations by the typical magnitudes of envs.layout
     "residual_base": "pid",
     "residual_scale": 0.1,
     "eval_freq": 100_000,

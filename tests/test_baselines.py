@@ -92,6 +92,7 @@ def test_preprocess_residual_and_frame_stack():
     assert np.array_equal(x[1], 3 * np.ones(12)) and np.array_equal(x[0, 8:], o2[0])
 
 
+@pytest.mark.slow  # end-to-end (make test-fast skips it; CI runs it)
 def test_tiny_training_run_checkpoints_and_resume(tmp_path):
     cfg = _cfg(tmp_path, "orientation", stack=2, steps=1024)
     out = tmp_path / "run"

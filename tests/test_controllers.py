@@ -204,6 +204,7 @@ def test_fourier_law_shipped_data_is_what_the_script_fits(tmp_path):
         FourierLaw.from_dict({**shipped, "zz": 1})
 
 
+@pytest.mark.slow  # end-to-end (make test-fast skips it; CI runs it)
 def test_every_controller_is_deterministic_and_single_equals_vector():
     sc = Scenario(
         name="short",

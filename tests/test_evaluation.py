@@ -82,6 +82,7 @@ def test_failures_are_counted():
     assert evaluate([Push()], sc, episodes=2, seed=0)["policies"]["push"]["failure_rate"] == 1.0
 
 
+@pytest.mark.slow  # end-to-end (make test-fast skips it; CI runs it)
 def test_cli_evaluate_and_bad_policy(tmp_path):
     out = subprocess.run(
         [
@@ -124,6 +125,7 @@ def test_cli_evaluate_and_bad_policy(tmp_path):
     assert bad.returncode == 2 and "unknown policy" in bad.stderr
 
 
+@pytest.mark.slow  # end-to-end (make test-fast skips it; CI runs it)
 def test_sb3_model_through_the_harness_and_a_corrupt_file(tmp_path):
     pytest.importorskip("stable_baselines3")
     import gymnasium as gym

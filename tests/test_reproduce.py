@@ -7,6 +7,8 @@ import pytest
 
 from swm_gym.cli import main
 
+pytestmark = pytest.mark.slow  # end-to-end reproduce run (make test-fast skips it)
+
 
 @pytest.fixture(scope="module")
 def paper(tmp_path_factory):

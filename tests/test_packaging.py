@@ -1,0 +1,100 @@
+"""Package boundaries (issue 9): layers import only downwards, the library never imports the RL
+package, and a wheel installed outside the checkout serves gym.make, named scenarios, the
+shipped agents, ``swm-gym evaluate`` and ``swm-gym reproduce``."""
+
+from __future__ import annotations
+
+import ast
+import os
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LAYERS = ["physics", "envs", "control", "experiments"]  # each may import only those before it
+
+
+def _imports(path: Path) -> set[str]:
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out.add(node.module)
+    return out
+
+
+def test_layers_import_only_downwards_and_never_the_rl_package():
+    for path in (ROOT / "swm_gym").rglob("*.py"):
+        rel = path.relative_to(ROOT / "swm_gym").parts
+        layer = rel[0] if rel[0] in LAYERS else None
+        for mod in _imports(path):
+            assert not mod.startswith(("swm_baselines", "baselines")) or rel == ("cli.py",), (
+                path,
+                mod,
+            )
+            parts = mod.split(".")
+            if parts[0] != "swm_gym" or len(parts) < 2 or layer is None:
+                continue
+            if parts[1] in LAYERS:
+                assert LAYERS.index(parts[1]) <= LAYERS.index(layer), f"{path}: imports {mod}"
+            else:
+                assert parts[1] in ("data",) or mod == "swm_gym", f"{path}: imports {mod}"
+
+
+def test_importing_the_library_needs_no_torch():
+    code = (
+        "import sys, gymnasium as gym, swm_gym; "
+        "from swm_gym.experiments import harness, reproduce; "
+        "gym.make('SWM-v0').reset(seed=0); "
+        "from swm_gym.experiments.policies import pretrained_agents; pretrained_agents(); "
+        "assert 'torch' not in sys.modules, 'torch imported'"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, cwd="/")
+
+
+@pytest.mark.slow
+def test_wheel_outside_the_checkout(tmp_path):
+    """Build the wheel, install it into a fresh venv (CPU torch first, as .ci/run does) and run
+    the user-facing jobs from a folder that is not the checkout."""
+    wheels = tmp_path / "wheels"
+    subprocess.run(
+        [sys.executable, "-m", "build", "--wheel", "--outdir", str(wheels), str(ROOT)],
+        check=True,
+        capture_output=True,
+    )
+    (whl,) = wheels.glob("swm_gym-*.whl")
+    env_dir = tmp_path / "venv"
+    venv.create(env_dir, with_pip=True)
+    py = env_dir / "bin" / "python"
+    pip = [str(py), "-m", "pip", "install", "-q"]
+    subprocess.run([*pip, "torch==2.13.0"], check=True)
+    subprocess.run([*pip, f"{whl}[train]"], check=True)
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    run_env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    exe = env_dir / "bin" / "swm-gym"
+
+    def run(*args: str) -> str:
+        r = subprocess.run(args, cwd=work, env=run_env, capture_output=True, text=True, check=False)
+        assert r.returncode == 0, r.stdout + r.stderr
+        return r.stdout
+
+    out = run(
+        str(py),
+        "-c",
+        "import swm_gym, gymnasium as gym; gym.make('SWM-v0').reset(seed=0); "
+        "from swm_gym.experiments.scenarios import scenario_names; print(scenario_names()); "
+        "print(swm_gym.__file__)",
+    )
+    assert "paper_fig9" in out and str(ROOT) not in out
+    out = run(
+        str(exe), "evaluate", "--scenario", "paper_fig9", "--policies", "pid,ppo",
+        "--episodes", "1", "--out", str(work / "ev"),
+    )  # fmt: skip
+    assert "| pid |" in out and "| ppo |" in out
+    run(str(exe), "reproduce", "--fast", "--out", str(work / "paper"))
+    assert (work / "paper" / "paper.json").is_file()
