@@ -91,7 +91,9 @@ def single_rollouts() -> dict:
 
 
 def vector_rollout() -> dict:
-    venv = gym.make_vec("SWM-v0", num_envs=4, max_episode_steps=120)
+    # horizon_steps given: 0.1.0's vector env took it from max_episode_steps (issue 10 made the
+    # timeline independent of the episode length), so this is the recorded case either way
+    venv = gym.make_vec("SWM-v0", num_envs=4, max_episode_steps=120, horizon_steps=120)
     obs, _ = venv.reset(seed=11)
     rng = np.random.default_rng(3)
     traj, rew, done = [obs.astype(float).tolist()], [], []

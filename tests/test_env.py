@@ -144,7 +144,7 @@ def test_vector_slice_equals_single_env():
     vobs, vrew, vdone = np.array(vobs), np.array(vrew), np.array(vdone)
     assert vdone.sum(axis=0).min() >= 2
     for i in range(N):
-        env = gym.make("SWM-v0", max_episode_steps=150, horizon_steps=150, **kw)
+        env = gym.make("SWM-v0", max_episode_steps=150, **kw)  # one timeline rule: 2000
         obs, _ = env.reset(seed=100 + i)
         assert np.abs(obs - vobs[0, i]).max() <= 1e-12
         pending = False
@@ -320,7 +320,7 @@ def test_sb3_adapter_and_a_short_ppo_run(tmp_path):
     venv = SWMSB3VecEnv(num_envs=4, max_episode_steps=64)
     venv.seed(5)
     obs = venv.reset()
-    single = gym.make("SWM-v0", max_episode_steps=64, horizon_steps=64)
+    single = gym.make("SWM-v0", max_episode_steps=64)  # the same timeline rule (horizon 2000)
     assert np.array_equal(obs[2], single.reset(seed=7)[0])
     for k in range(64):
         obs, r, dones, infos = venv.step(np.zeros((4, 2)))

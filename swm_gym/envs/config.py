@@ -12,11 +12,15 @@ import numpy as np
 from swm_gym.envs.disturbances import KINDS
 from swm_gym.envs.layout import ObsLayout, layout
 from swm_gym.physics import switching
+from swm_gym.physics.dynamics import substeps_for
 from swm_gym.physics.params import SWMParams, default
 
 __all__ = ["RANDOMIZE_DEFAULTS", "TaskConfig", "action_from_torque", "torque_from_action"]
 
 RANDOMIZE_DEFAULTS = {"inertia": 0.1, "friction": 0.3, "curve_scale": 0.1, "sensor_noise": 0.5}
+# the disturbance timeline's length bound: 1e6 periods (1000 s at 1 ms; 4.8 MB of OU knots
+# per env)
+MAX_HORIZON_STEPS = 1_000_000
 
 
 def torque_from_action(actions: np.ndarray, torque_scale: float) -> np.ndarray:
@@ -101,10 +105,19 @@ class TaskConfig:
             dataclasses.replace(self.params.timing, switch_interval=self.switch_interval)
         except ValueError as e:
             raise ValueError(f"switch_interval: {e}") from None
+        half_turn = (self.spin_level * sym.electrical_step) % (2 * math.pi)
         req(
-            isinstance(self.horizon_steps, int) and self.horizon_steps >= 1,
+            abs(half_turn - math.pi) > 1e-9,
+            "spin_level",
+            f"level {self.spin_level} steps the field by 180 electrical degrees per step (rows "
+            f"k and k + {self.spin_level} are exact negatives), which defines no direction of "
+            f"rotation; use a level in 1..{sym.n_max - 1}",
+        )
+        req(
+            isinstance(self.horizon_steps, int) and 1 <= self.horizon_steps <= MAX_HORIZON_STEPS,
             "horizon_steps",
-            "must be a positive int",
+            f"must be an int in 1..{MAX_HORIZON_STEPS} (the disturbance timeline; it repeats "
+            f"after it), got {self.horizon_steps!r}",
         )
         req(
             0 <= self.target_max_deg < self.workspace_deg,
@@ -170,6 +183,9 @@ class TaskConfig:
             "must be > 0",
         )
         req(0 < self.workspace_deg < 90, "workspace_deg", "must be in (0, 90)")
+        # the RK4 substep for the plant's damping and stiffness (randomized extremes included):
+        # ValueError here if it would take more than MAX_SUBSTEPS
+        self.n_sub  # noqa: B018
         if self.action_mode == "current":
             req(
                 sym.n_sym <= 2,
@@ -190,6 +206,19 @@ class TaskConfig:
             2
             if self.action_mode == "torque"
             else switching.symmetry(self.params.geometry).independent
+        )
+
+    @property
+    def n_sub(self) -> int:
+        """RK4 substeps per control period (dynamics.substeps_for at the commanded spin rate,
+        for the randomization's extreme plant)."""
+        r = self.randomized or {}
+        return substeps_for(
+            self.params,
+            self.spin_rate_cmd,
+            inertia_scale=1.0 - r.get("inertia", 0.0),
+            friction_scale=1.0 + r.get("friction", 0.0),
+            curve_scale=1.0 + r.get("curve_scale", 0.0),
         )
 
     @property

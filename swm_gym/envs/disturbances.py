@@ -50,6 +50,7 @@ class DisturbanceParams:
     pulse_v: np.ndarray  # (B, N_SEG, 3) [N m]
     ou: np.ndarray  # (B, n_knots, 3) knots every OU_DT [N m]
     bound: np.ndarray  # (B,) [N m]
+    period: float = math.inf  # the timeline's length [s]: events and OU repeat after it
 
     @classmethod
     def zeros(cls, B: int, horizon: float) -> DisturbanceParams:
@@ -64,6 +65,7 @@ class DisturbanceParams:
             pulse_v=np.zeros((B, N_SEG, 3)),
             ou=np.zeros((B, n_knots, 3)),
             bound=np.zeros(B),
+            period=horizon,
         )
 
 
@@ -136,13 +138,22 @@ def draw_disturbance(
 
 
 def evaluate_disturbance(P: DisturbanceParams, idx: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Torques of envs ``idx`` (k,) at times t (k, T) -> (k, T, 3) [N m], norm-limited."""
+    """Torques of envs ``idx`` (k,) at times t (k, T) -> (k, T, 3) [N m], norm-limited.
+
+    The timeline (the step, multistep and impulse events, the OU knots) is drawn over
+    ``P.period`` (the env's ``horizon_steps``) and repeats after it, so an episode longer
+    than the horizon keeps being disturbed the same way (the sinusoid runs on); within the
+    period the torque is unchanged."""
+    t_all = t
+    t = np.mod(t, P.period) if math.isfinite(P.period) else t
     tt = t[..., None]  # (k, T, 1)
     on = P.onsets[idx][:, None, :]  # (k, 1, S)
     T = np.einsum("kts,ksc->ktc", (tt >= on).astype(float), P.jumps[idx])
     T += (
         P.sin_amp[idx][:, None, :]
-        * np.sin(2 * math.pi * P.sin_freq[idx][:, None] * t + P.sin_phase[idx][:, None])[..., None]
+        * np.sin(2 * math.pi * P.sin_freq[idx][:, None] * t_all + P.sin_phase[idx][:, None])[
+            ..., None
+        ]
     )
     pt = P.pulse_t[idx][:, None, :]
     active = ((tt >= pt) & (tt < pt + PULSE_WIDTH)).astype(float)

@@ -123,8 +123,9 @@ class SWMEnv(gym.Env):
 
     ## Arguments
     params (SWMParams, nominal = true plant unless ``randomize``), action_mode,
-    observation_mode, spin_level (1), switch_interval (8e-3 s), horizon_steps (2000, the time
-    base of the disturbances), target_max_deg (5), target_mode ("fixed"/"moving"),
+    observation_mode, spin_level (1), switch_interval (8e-3 s), horizon_steps (2000, the length
+    of the disturbance timeline, which repeats after it; independent of the episode length in
+    both the single and the vector env), target_max_deg (5), target_mode ("fixed"/"moving"),
     disturbance, disturbance_max, disturbance_axes, randomize (None; True or a dict of relative
     ranges with keys inertia, friction, curve_scale, sensor_noise overriding the defaults
     0.1, 0.3, 0.1, 0.5; each factor is uniform in 1 +- range per episode),
@@ -133,8 +134,8 @@ class SWMEnv(gym.Env):
     one), control_period (None: params.timing.control_period = 1 ms; must be a multiple
     of the 0.25 ms substep and divide switch_interval), render_mode ("rgb_array", "human" or
     None). Episode length: ``gym.make(..., max_episode_steps=N)`` (2000); set ``horizon_steps``
-    to N too, so that the disturbances span the episode (the vector env does this itself).
-    Unknown keywords raise TypeError.
+    to N too if the disturbance events should be spread over an episode of another length.
+    Unknown keywords raise TypeError; impossible values ValueError (docs/reliability.md).
 
     ## Version History
     - v0: initial release.
@@ -263,7 +264,6 @@ class SWMVectorEnv(VectorEnv):
             raise ValueError("render_mode: the vector env does not render; use SWMEnv")
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs: must be a positive int, got {num_envs!r}")
-        kwargs.setdefault("horizon_steps", int(max_episode_steps))
         self.cfg = _config(kwargs)
         self.num_envs = num_envs
         self.max_episode_steps = int(max_episode_steps)

@@ -50,9 +50,9 @@ class SWMSB3VecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         a = np.asarray(actions, dtype=np.float64)
         want = (self.num_envs, self.venv.cfg.action_dim)
-        if a.size != want[0] * want[1]:
+        if a.shape != want:  # checked here: the compiled kernel does not check bounds
             raise ValueError(f"actions have shape {a.shape}, expected {want}")
-        self._actions = a.reshape(want)
+        self._actions = a
 
     def step_wait(self):
         task = self.venv._task

@@ -28,11 +28,19 @@ from swm_gym.envs.task_kernel import (
 from swm_gym.physics import switching
 from swm_gym.physics.dynamics import make_state
 from swm_gym.physics.geometry import quat_from_euler_xyz, quat_multiply
-from swm_gym.physics.kernel import kernel_params, rk4_period
+from swm_gym.physics.kernel import euler_state, kernel_params, rk4_period
 from swm_gym.physics.params import SWMParams
 from swm_gym.physics.torque import DAMPING, SIGMA_MIN
 
-__all__ = ["BLOCK", "RESET_OPTIONS", "SWMBatch", "TrueState", "warm_state"]
+__all__ = [
+    "BLOCK",
+    "RESET_OPTIONS",
+    "SWMBatch",
+    "TrueState",
+    "WarmStart",
+    "check_warm_start",
+    "warm_state",
+]
 
 BLOCK = 256  # disturbance / sensor-noise samples evaluated per refill
 # reset(options=...) keys (docs/envs.md, "Starting state")
@@ -71,12 +79,29 @@ def ramp_rows(params: SWMParams, level: int, switch_interval: float) -> tuple[np
     return np.ascontiguousarray(rows[:n], dtype=np.int64), int(rows[n])
 
 
+class WarmStart(NamedTuple):
+    """The spun-up state of the switching controller and how the spin-up went."""
+
+    quat: np.ndarray  # (4,)
+    omega: np.ndarray  # (3,) [rad/s]
+    row0: int  # the switching row at the steady tick
+    max_tilt: float  # largest |alpha|, |beta| during the spin-up [rad]
+    max_lag: float  # largest |spin angle - commanded angle| during the spin-up [rad]
+
+
+# a spin-up that tilts the rotor beyond this has tumbled (the spinning rotor sits in the
+# zero-tilt detent: the spin map's held cases stay below 0.01 deg)
+WARM_TILT_LIMIT = math.radians(5.0)
+
+
 @functools.lru_cache(maxsize=16)
-def warm_state(params: SWMParams, level: int, switch_interval: float):
-    """Spun-up rotor at zero tilt, at a steady step time: (quat (4,), omega (3,), row0).
+def warm_state(params: SWMParams, level: int, switch_interval: float, n_sub: int) -> WarmStart:
+    """Spun-up rotor at zero tilt, at a steady step time.
 
     Runs the switching controller alone from rest through the preset's start-up ramp
-    (switching.spin_currents, fine start) and 32 steady steps, on the compiled kernel."""
+    (switching.spin_currents, fine start) and 32 steady steps, on the compiled kernel, with
+    ``n_sub`` RK4 substeps per period, recording the tilt and the lag behind the commanded
+    spin angle (switching.commanded_angle)."""
     g = params.geometry
     sym = switching.symmetry(g)
     dt = params.timing.control_period
@@ -85,14 +110,15 @@ def warm_state(params: SWMParams, level: int, switch_interval: float):
     t_w = t_star + 32 * switch_interval
     n_steps = round(t_w / dt)
     w = level * sym.psi_min / switch_interval
-    n_sub = params.timing.substeps(w)
     kp = kernel_params(params)
-    st = make_state(np.array([[0.0, 0.0, switching.row_detent_angles(g)[0]]]), np.zeros((1, 3)))
+    gamma0 = switching.row_detent_angles(g)[0]
+    st = make_state(np.array([[0.0, 0.0, gamma0]]), np.zeros((1, 3)))
     q, om = st.quat.copy(), st.omega_body.copy()
     one = np.ones(1)
     inertia = params.rotor.inertia[None].copy()
     fr = np.full(1, params.rotor.friction)
     zero = np.zeros((1, 3))
+    g_prev, g_unw, max_tilt, max_lag = gamma0, gamma0, 0.0, 0.0
     for k in range(n_steps):
         u, _ = switching.spin_currents(
             np.array([k * dt]),
@@ -103,10 +129,43 @@ def warm_state(params: SWMParams, level: int, switch_interval: float):
             params.coils.u_spin,
         )
         rk4_period(q, om, u, zero, inertia, fr, one, kp, n_sub, dt, parallel=False)
+        e = euler_state(q, om)[0]
+        if not np.all(np.isfinite(e)):
+            max_tilt = max_lag = math.inf
+            break
+        g_unw += (e[2] - g_prev + math.pi) % (2 * math.pi) - math.pi
+        g_prev = e[2]
+        cmd = float(switching.commanded_angle(np.array((k + 1) * dt), np.array(w), T_r))
+        max_tilt = max(max_tilt, abs(e[0]), abs(e[1]))
+        max_lag = max(max_lag, abs(g_unw - gamma0 - cmd))
     _, row = switching.spin_currents(
         np.array([n_steps * dt]), np.array([level]), np.array([switch_interval]), T_r, g
     )
-    return q[0].copy(), om[0].copy(), int(row[0])
+    return WarmStart(q[0].copy(), om[0].copy(), int(row[0]), max_tilt, max_lag)
+
+
+def check_warm_start(ws: WarmStart, params: SWMParams, level: int, switch_interval: float):
+    """ValueError naming the setting if the switching controller's spin-up fails: the rotor
+    tumbles (tilt beyond WARM_TILT_LIMIT) or falls out of step (lag beyond half an electrical
+    period, the env's own lost_sync rule)."""
+    sym = switching.symmetry(params.geometry)
+    setting = (
+        f"preset {params.name!r} (friction {params.rotor.friction:g} N m s/rad), spin level "
+        f"{level} at switch_interval {switch_interval:g} s, ramp {params.timing.ramp_time:g} s"
+    )
+    if not ws.max_tilt <= WARM_TILT_LIMIT:
+        raise ValueError(
+            f"{setting}: the rotor tumbles during the switching controller's spin-up (tilt "
+            f"{math.degrees(ws.max_tilt):.1f} deg); this plant cannot be started at this "
+            "level (docs/spin_map.md lists the held levels; more damping, e.g. the default "
+            "preset's friction, or a lower level holds)"
+        )
+    if not ws.max_lag <= math.pi / sym.p:
+        raise ValueError(
+            f"{setting}: the rotor falls out of step during the spin-up (lag "
+            f"{math.degrees(ws.max_lag):.1f} deg > {math.degrees(math.pi / sym.p):.0f} deg); "
+            "docs/spin_map.md lists the held levels (a longer switch_interval or ramp holds)"
+        )
 
 
 def _small_tilt_quat(da: float, db: float) -> np.ndarray:
@@ -169,11 +228,14 @@ class SWMBatch:
             sign = 1.0 if grp == 0 else -float(sym.group_sign)
             expand[np.arange(ind), grp * ind + np.arange(ind)] = sign
         ramp, self._ramp_end_row = ramp_rows(p, c.spin_level, c.switch_interval)
+        # the warm start every reset uses: computed (and checked) once, here
+        self.warm = warm_state(p, c.spin_level, c.switch_interval, c.n_sub)
+        check_warm_start(self.warm, p, c.spin_level, c.switch_interval)
         self.consts = TaskConsts(
             torque_mode=c.action_mode == "torque",
             level=int(c.spin_level),
             sps=round(c.switch_interval / self.dt),
-            n_sub=p.timing.substeps(c.spin_rate_cmd),
+            n_sub=c.n_sub,
             torque_scale=float(c.torque_scale),
             dt=float(self.dt),
             u_sat=float(p.coils.u_sat),
@@ -273,7 +335,7 @@ class SWMBatch:
         c = self.cfg
         p = c.params
         opts = check_reset_options(options, self.horizon)
-        q_w, w_w, row_w = warm_state(p, c.spin_level, c.switch_interval)
+        q_w, w_w, row_w = self.warm.quat, self.warm.omega, self.warm.row0
         tmax = math.radians(c.target_max_deg)
         tilt0 = math.radians(c.init_tilt_deg)
         st, pl, tg = self.state, self.plant, self.target

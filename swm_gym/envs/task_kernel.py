@@ -221,6 +221,8 @@ def _observe(c, es, target, noise, field, sig, obs):
     high = c.obs_high
     for i in range(obs.shape[0]):
         v = sig[c.obs_src[i]]
+        if not math.isfinite(v):  # a non-finite state (it terminates): a finite, in-space obs
+            v = 0.0
         obs[i] = min(max(v, -high[i]), high[i])
 
 

@@ -22,7 +22,7 @@ from swm_gym.physics.geometry import (
     quat_to_matrix,
 )
 from swm_gym.physics.lagrangian import body_rate_jacobian
-from swm_gym.physics.params import SWMParams
+from swm_gym.physics.params import MAX_SUBSTEPS, SWMParams
 from swm_gym.physics.torque import forward_torque, torque_matrix
 
 __all__ = [
@@ -117,6 +117,53 @@ def rk4_step(
         w = w + (h / 6) * (k1w + 2 * k2w + 2 * k3w + k4w)
         q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     return RotorState(q, w)
+
+
+# RK4's stability limits are 2.79 (real axis) and 2 sqrt(2) = 2.83 (imaginary axis) in h*lambda;
+# the substep rule keeps h*lambda below this for bounds of the damping and stiffness rates
+RK4_MARGIN = 2.5
+
+
+def stiffness_rate_bound(params: SWMParams, curve_scale: float = 1.0) -> float:
+    """An upper bound [rad/s] of the magnetic oscillation rate sqrt(k/I_min) over all poses
+    and admissible currents: |dT/dtheta| <= m_s m_r u_sat max(|f'| + |f/sin phi|) (each pole
+    pair's torque f(phi) e changes with the angle through f and through its axis e)."""
+    phi = np.linspace(1e-4, np.pi / 2, 4001)
+    f = params.curve.f(phi)
+    df = np.gradient(f, phi)
+    per_pair = float(np.max(np.abs(df)) + np.max(np.abs(f) / np.sin(phi)))
+    g = params.geometry
+    k = g.m_s * g.m_r * params.coils.u_sat * per_pair * curve_scale
+    return float(np.sqrt(k / min(params.rotor.I_t, params.rotor.I_a)))
+
+
+def substeps_for(
+    params: SWMParams,
+    spin_rate: float,
+    inertia_scale: float = 1.0,
+    friction_scale: float = 1.0,
+    curve_scale: float = 1.0,
+) -> int:
+    """RK4 substeps per control period for ``params`` at ``spin_rate`` [rad/s]: the timing's
+    rule (Timing.substeps: the base substep, the pole passing at high spin), raised where the
+    viscous rate c/I or the magnetic oscillation rate would leave RK4's stability region
+    (h lambda <= RK4_MARGIN), for plants scaled by the given factors (domain randomization's
+    extremes). ValueError if that needs more than MAX_SUBSTEPS."""
+    tm = params.timing
+    n = tm.substeps(spin_rate)
+    i_min = min(params.rotor.I_t, params.rotor.I_a) * inertia_scale
+    damp = params.rotor.friction * friction_scale / i_min
+    osc = stiffness_rate_bound(params, curve_scale) / np.sqrt(inertia_scale)
+    need = int(np.ceil(tm.control_period * max(damp, osc) / RK4_MARGIN - 1e-9))
+    n = max(n, need)
+    if n > MAX_SUBSTEPS:
+        raise ValueError(
+            f"friction {params.rotor.friction * friction_scale:g} N m s/rad with inertia "
+            f"{i_min:g} kg m^2 (viscous rate {damp:.3g} 1/s, magnetic rate bound {osc:.3g} "
+            f"rad/s) needs {n} RK4 substeps per {tm.control_period:g} s control period, more "
+            f"than {MAX_SUBSTEPS}: the integration would be unstable or too slow"
+        )
+    return n
 
 
 def kinetic_energy(state: RotorState, params: SWMParams) -> np.ndarray:

@@ -151,6 +151,16 @@ class CoilParams:
         )
 
 
+# bounds of the timing (docs/reliability.md): a 10 us control period is 10x finer than the
+# finest the paper's study needs (0.1 ms); more than MAX_SUBSTEPS RK4 substeps per period, a
+# ramp beyond a minute or a step interval beyond a second are no physical setting of this motor
+MIN_CONTROL_PERIOD = 1e-5
+MAX_CONTROL_PERIOD = 0.1
+MAX_SUBSTEPS = 1024
+MAX_RAMP_TIME = 60.0
+MAX_SWITCH_INTERVAL = 1.0
+
+
 @dataclass(frozen=True)
 class Timing:
     """Control and integration timing.
@@ -176,10 +186,26 @@ class Timing:
         for name in ("control_period", "substep", "max_spin_angle_per_substep", "switch_interval"):
             v = getattr(self, name)
             _require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
+        # bounds that keep a run finite in time and memory (docs/reliability.md)
         _require(
-            math.isfinite(self.ramp_time) and self.ramp_time >= 0,
+            MIN_CONTROL_PERIOD <= self.control_period <= MAX_CONTROL_PERIOD,
+            "control_period",
+            f"must be in [{MIN_CONTROL_PERIOD}, {MAX_CONTROL_PERIOD}] s, got {self.control_period}",
+        )
+        _require(
+            self.control_period / self.substep <= MAX_SUBSTEPS,
+            "substep",
+            f"{self.substep} s gives more than {MAX_SUBSTEPS} RK4 substeps per control period",
+        )
+        _require(
+            math.isfinite(self.ramp_time) and 0 <= self.ramp_time <= MAX_RAMP_TIME,
             "ramp_time",
-            f"must be finite and >= 0, got {self.ramp_time}",
+            f"must be in [0, {MAX_RAMP_TIME}] s, got {self.ramp_time}",
+        )
+        _require(
+            self.switch_interval <= MAX_SWITCH_INTERVAL,
+            "switch_interval",
+            f"must be <= {MAX_SWITCH_INTERVAL} s, got {self.switch_interval}",
         )
         _require(
             self.substep <= self.control_period,
