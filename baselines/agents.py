@@ -27,6 +27,7 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnvWrapper
 
 from swm_baselines.registry import PRETRAINED, pretrained_names
+from swm_baselines.safe_format import load_policy
 from swm_gym.control.context import context_from_env
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.layout import layout
@@ -232,30 +233,45 @@ def _check_meta(meta: Any, where: str) -> dict:
     return dict(meta)
 
 
-def load_agent(name_or_path: str, scenario=None):
-    """An agent by pretrained name (``baselines/pretrained/NAME.zip`` + ``NAME.json``) or by
-    path to a model zip with its ``.json`` beside it. Clear ValueErrors for a missing,
-    corrupt or mismatched file."""
+def load_agent(name_or_path: str, scenario=None, trust_pickle: bool = False):
+    """An agent by pretrained name (``pretrained/NAME.pt`` + ``NAME.json``) or by path to its
+    weights (``.pt``, safe: swm_baselines.safe_format) with the ``.json`` beside it. An SB3
+    ``.zip`` is loaded only with ``trust_pickle=True``: SB3 unpickles parts of it, which runs
+    whatever code the file carries. Clear ValueErrors for a missing, corrupt or mismatched
+    file."""
     import gymnasium as gym
-    from stable_baselines3 import PPO
 
     p = Path(name_or_path)
-    if p.suffix != ".zip":
-        p = PRETRAINED / f"{name_or_path}.zip"
+    if p.suffix not in (".pt", ".zip"):
+        p = PRETRAINED / f"{name_or_path}.pt"
     meta_path = p.with_suffix(".json")
     if not p.is_file():
         known = ", ".join(pretrained_names()) or "none"
         raise ValueError(f"agent {name_or_path!r}: no model file {p} (pretrained: {known})")
+    if p.suffix == ".zip" and not trust_pickle:
+        raise ValueError(
+            f"agent {name_or_path!r}: {p} is an SB3 zip, and loading one unpickles code it "
+            "carries (a crafted file runs arbitrary code). Load agents from the safe format "
+            "(NAME.pt + NAME.json, which `swm-gym train` writes; scripts/convert_agents.py "
+            "converts a zip you trust), or pass --trust-pickle if you trust this file's source"
+        )
     if not meta_path.is_file():
         raise ValueError(f"agent {name_or_path!r}: no metadata {meta_path} beside the model")
     try:
         meta = _check_meta(json.loads(meta_path.read_text()), str(meta_path))
     except json.JSONDecodeError as e:
         raise ValueError(f"agent {name_or_path!r}: corrupt metadata {meta_path}: {e}") from e
-    try:
-        model = PPO.load(str(p), device="cpu")
-    except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
-        raise ValueError(f"agent {name_or_path!r}: cannot load {p}: {type(e).__name__}: {e}") from e
+    if p.suffix == ".pt":
+        model = load_policy(p, meta, f"agent {name_or_path!r}")
+    else:
+        from stable_baselines3 import PPO
+
+        try:
+            model = PPO.load(str(p), device="cpu")
+        except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
+            raise ValueError(
+                f"agent {name_or_path!r}: cannot load {p}: {type(e).__name__}: {e}"
+            ) from e
     want = meta["observation_dim"]
     got = model.observation_space.shape
     if got != (want,):

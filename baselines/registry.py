@@ -16,8 +16,8 @@ PRETRAINED = Path(str(resources.files("swm_baselines").joinpath("pretrained")))
 
 
 def pretrained_names() -> list[str]:
-    """Shipped agents: ``pretrained/NAME.zip`` with its ``NAME.json``."""
-    return sorted(p.stem for p in PRETRAINED.glob("*.json") if p.with_suffix(".zip").exists())
+    """Shipped agents: ``pretrained/NAME.pt`` (weights, safe format) with its ``NAME.json``."""
+    return sorted(p.stem for p in PRETRAINED.glob("*.json") if p.with_suffix(".pt").exists())
 
 
 class Provider:
@@ -26,7 +26,7 @@ class Provider:
     def names(self) -> list[str]:
         return pretrained_names()
 
-    def load(self, name_or_path: str, scenario: Any = None) -> Any:
+    def load(self, name_or_path: str, scenario: Any = None, trust_pickle: bool = False) -> Any:
         try:
             from swm_baselines.agents import load_agent
         except ImportError as e:
@@ -34,7 +34,7 @@ class Provider:
                 f"agent {name_or_path!r}: RL agents need the train extra (torch, "
                 f"stable-baselines3): {e}"
             ) from e
-        return load_agent(name_or_path, scenario)
+        return load_agent(name_or_path, scenario, trust_pickle=trust_pickle)
 
 
 PROVIDER = Provider()

@@ -19,12 +19,20 @@ import json
 import math
 import os
 import platform
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from swm_baselines.safe_format import load_checkpoint_state, save_checkpoint_state, save_policy
+from swm_gym.control.feedback import PDState
+from swm_gym.control.registry import CONTROLLERS
+from swm_gym.envs.config import task_config
+from swm_gym.experiments.scenarios import scenario_names
 
 __all__ = ["DEFAULTS", "load_config", "train"]
 
@@ -60,6 +68,7 @@ DEFAULTS: dict[str, Any] = {
     "torch_threads": 1,
 }
 POLICY_KWARGS = {"net_arch", "log_std_init", "activation_fn", "ortho_init"}
+ACTIVATIONS = ("tanh", "relu")
 
 
 def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
@@ -126,7 +135,66 @@ def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
     bad = {"action_mode", "observation_mode"} & set(out["env_kwargs"])
     if bad:
         raise ValueError(f"{p}: env_kwargs {sorted(bad)} are set by the agent kind")
+    _check_values(p, out)
     return env_id, out
+
+
+def _check_values(p: Path, out: dict[str, Any]) -> None:
+    """The values' ranges and choices (ValueError naming the key and what is allowed)."""
+
+    def bad(key: str, allowed: str) -> ValueError:
+        return ValueError(f"{p}: {key} must be {allowed}, got {out[key]!r}")
+
+    choices = {
+        "learning_rate_schedule": ("constant", "linear"),
+        "policy": ("MlpPolicy",),
+        "eval_scenario": tuple(scenario_names()),
+    }
+    for key, allowed in choices.items():
+        if out[key] not in allowed:
+            raise bad(key, f"one of {list(allowed)}")
+    for key in ("learning_rate", "clip_range", "max_grad_norm"):
+        if not out[key] > 0:
+            raise bad(key, "> 0")
+    if not 0 < out["gamma"] <= 1:
+        raise bad("gamma", "in (0, 1]")
+    if not 0 <= out["gae_lambda"] <= 1:
+        raise bad("gae_lambda", "in [0, 1]")
+    if out["target_kl"] is not None and not (
+        isinstance(out["target_kl"], int | float)
+        and math.isfinite(out["target_kl"])
+        and out["target_kl"] > 0
+    ):
+        raise bad("target_kl", "null or a finite number > 0")
+    for key in ("normalize_obs",):
+        if not isinstance(out[key], bool):
+            raise bad(key, "true or false")
+    if out["batch_size"] > out["n_steps"] * out["n_envs"]:
+        raise bad("batch_size", f"<= n_steps * n_envs = {out['n_steps'] * out['n_envs']}")
+    if out["agent"] == "residual" and out["residual_base"] not in CONTROLLERS:
+        raise bad("residual_base", f"one of {list(CONTROLLERS)}")
+    if out["agent"] == "residual" and not out["residual_scale"] > 0:
+        raise bad("residual_scale", "> 0 for a residual agent")
+    pk = out["policy_kwargs"]
+    arch = pk.get("net_arch")
+    if not (isinstance(arch, list) and arch and all(isinstance(n, int) and n > 0 for n in arch)):
+        raise ValueError(
+            f"{p}: policy_kwargs.net_arch must be a list of positive ints, got {arch!r}"
+        )
+    if pk.get("activation_fn") not in ACTIVATIONS:
+        raise ValueError(
+            f"{p}: policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got "
+            f"{pk.get('activation_fn')!r}"
+        )
+    lsi = pk.get("log_std_init", -1.0)
+    if not (isinstance(lsi, int | float) and math.isfinite(lsi)):
+        raise ValueError(f"{p}: policy_kwargs.log_std_init must be a finite number, got {lsi!r}")
+    if "ortho_init" in pk and not isinstance(pk["ortho_init"], bool):
+        raise ValueError(f"{p}: policy_kwargs.ortho_init must be true or false")
+    try:  # the env options, as the env would check them
+        task_config(_env_kwargs(out))
+    except ValueError as e:
+        raise ValueError(f"{p}: env_kwargs: {e}") from None
 
 
 def _env_kwargs(cfg: dict) -> dict:
@@ -191,13 +259,147 @@ def _hardware() -> str:
     return f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}"
 
 
+def _appending_csv(filename: str):
+    """SB3's CSV output format, appending to an existing progress.csv instead of truncating it
+    (SB3 opens it with "w+"); a new column rewrites the file in place, never shorter."""
+    from stable_baselines3.common.logger import CSVOutputFormat
+
+    class AppendingCSV(CSVOutputFormat):
+        def __init__(self, filename: str):
+            path = Path(filename)
+            if path.exists() and path.stat().st_size > 0:
+                self.file = open(filename, "r+")  # the logger closes it
+                header = self.file.readline().rstrip("\n")
+                self.keys = header.split(",") if header else []
+                self.file.seek(0, 2)
+            else:
+                self.file = open(filename, "w+")
+                self.keys = []
+            self.separator = ","
+            self.quotechar = '"'
+
+    return AppendingCSV(filename)
+
+
+def _wrappers(venv):
+    """(VecMonitor, PreprocessVecEnv, TimedVecEnv, SWMSB3VecEnv) of make_env's chain."""
+    pre = venv.venv
+    timed = pre.venv
+    return venv, pre, timed, timed.venv
+
+
+def _get_train_state(model, venv) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Everything besides the weights that decides how training continues: the envs, the
+    wrappers' memory, PPO's last observation and episode starts, numpy's global RNG (PPO's
+    minibatch shuffling) and the episode statistics."""
+    mon, pre, timed, base = _wrappers(venv)
+    arrays, values = base.get_state()
+    arrays["ppo.last_obs"] = np.asarray(model._last_obs).copy()
+    arrays["ppo.last_episode_starts"] = np.asarray(model._last_episode_starts).copy()
+    arrays["monitor.episode_returns"] = mon.episode_returns.copy()
+    arrays["monitor.episode_lengths"] = mon.episode_lengths.copy()
+    st = pre.state
+    arrays["pre.stack"] = st.stack.copy()
+    arrays["pre.raw"] = st.raw.copy()
+    if st.base is not None:
+        if st.base.observer is not None:
+            raise ValueError("checkpoints of a residual agent on an observer base: unsupported")
+        arrays["pre.base.integral"] = st.base.integral.copy()
+    # SB3's rollout buffer shuffles minibatches with numpy's legacy global RNG
+    kind, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002
+    arrays["numpy.mt19937"] = np.asarray(keys)
+    values.update(
+        numpy_rng=[kind, int(pos), int(has_gauss), float(cached)],
+        episode_count=int(mon.episode_count),
+        ep_info_buffer=list(model.ep_info_buffer or []),
+        n_updates=int(model._n_updates),
+        num_timesteps=int(model.num_timesteps),
+        episode_num=int(model._episode_num),
+        env_time_s=float(timed.env_time),
+        env_steps=int(timed.steps),
+        base_time_s=float(pre.base_time),
+    )
+    return arrays, values
+
+
+def _set_train_state(model, venv, arrays: dict, values: dict) -> None:
+    from collections import deque
+
+    from swm_baselines.agents import PreprocessState
+
+    mon, pre, timed, base = _wrappers(venv)
+    arrays = dict(arrays)
+    model._last_obs = arrays.pop("ppo.last_obs")
+    model._last_episode_starts = arrays.pop("ppo.last_episode_starts")
+    mon.episode_returns[:] = arrays.pop("monitor.episode_returns")
+    mon.episode_lengths[:] = arrays.pop("monitor.episode_lengths")
+    mon.episode_count = values["episode_count"]
+    stack, raw = arrays.pop("pre.stack"), arrays.pop("pre.raw")
+    base_state = None
+    if "pre.base.integral" in arrays:
+        base_state = PDState(arrays.pop("pre.base.integral"), None)
+    pre.state = PreprocessState(stack, raw, base_state)
+    kind, pos, has_gauss, cached = values["numpy_rng"]
+    np.random.set_state((kind, arrays.pop("numpy.mt19937"), pos, has_gauss, cached))  # noqa: NPY002
+    base.set_state(arrays, values)
+    model.ep_info_buffer = deque(values["ep_info_buffer"], maxlen=model._stats_window_size)
+    model.ep_success_buffer = deque(maxlen=model._stats_window_size)
+    model._n_updates = values["n_updates"]
+    model.num_timesteps = values["num_timesteps"]
+    model._episode_num = values["episode_num"]
+    timed.env_time, timed.steps = values["env_time_s"], values["env_steps"]
+    pre.base_time = values["base_time_s"]
+
+
+def _save_checkpoint(model, venv, stem: Path, meta: dict, schedule: dict) -> Path:
+    """A resumable checkpoint in the safe format: ``stem.pt`` (weights, optimizer, torch RNG;
+    weights_only), ``stem.npz`` (arrays; no pickle), ``stem.json`` (the rest)."""
+    arrays, values = _get_train_state(model, venv)
+    save_checkpoint_state(model, stem.with_suffix(".pt"))
+    np.savez(stem.with_suffix(".npz"), **arrays)
+    full = {**meta, "format": "swm-checkpoint-v1", "train_state": values, "schedule": schedule}
+    stem.with_suffix(".json").write_text(json.dumps(full, indent=1, default=str) + "\n")
+    return stem.with_suffix(".pt")
+
+
+def _load_checkpoint(model, venv, ckpt: Path, cfg: dict, obs_dim: int) -> dict:
+    meta_path, npz = ckpt.with_suffix(".json"), ckpt.with_suffix(".npz")
+    for f in (meta_path, npz):
+        if not f.is_file():
+            raise ValueError(f"resume: {f} is missing beside {ckpt}")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"resume: corrupt {meta_path}: {e}") from e
+    if meta.get("format") != "swm-checkpoint-v1":
+        raise ValueError(f"resume: {meta_path} is not a swm-gym checkpoint")
+    if meta.get("kind") != cfg["agent"] or meta.get("observation_dim") != obs_dim:
+        raise ValueError(
+            f"resume: {ckpt} is a {meta.get('kind')!r} agent with {meta.get('observation_dim')} "
+            f"observations; the config trains {cfg['agent']!r} with {obs_dim}"
+        )
+    load_checkpoint_state(model, ckpt)
+    with np.load(npz, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    _set_train_state(model, venv, arrays, meta["train_state"])
+    return meta
+
+
 def train(
-    config: str | Path, out: str | Path, resume: str | Path | None = None, quiet: bool = False
+    config: str | Path,
+    out: str | Path,
+    resume: str | Path | None = None,
+    quiet: bool = False,
+    trust_pickle: bool = False,
 ) -> dict:
+    """Train (or resume) an agent; see the module docstring. Resuming a safe checkpoint
+    (``checkpoints/model_N.pt``) continues exactly: weights, optimizer, RNGs, env states and
+    the evaluation / checkpoint schedule. The logs are appended to, never truncated. SIGINT
+    finishes the current update, saves a checkpoint and stops (a second SIGINT quits)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.logger import Logger
 
     from swm_baselines.agents import RLPolicy
     from swm_gym.control.context import context_from_env
@@ -205,6 +407,17 @@ def train(
 
     env_id, cfg = load_config(config)
     out = Path(out)
+    ckpt = Path(resume) if resume is not None else None
+    if ckpt is not None and not ckpt.is_file():
+        raise ValueError(f"resume: no such checkpoint {ckpt}")
+    if ckpt is not None and ckpt.suffix == ".zip" and not trust_pickle:
+        raise ValueError(
+            f"resume: {ckpt} is an SB3 zip, which is unpickled on load (a crafted file runs "
+            "arbitrary code); resume from a safe checkpoint (checkpoints/model_N.pt) or pass "
+            "--trust-pickle if you trust this file"
+        )
+    if ckpt is not None and ckpt.suffix not in (".pt", ".zip"):
+        raise ValueError(f"resume: {ckpt} is neither a checkpoint .pt nor an SB3 .zip")
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg["torch_threads"])
     venv, timed = make_env(env_id, cfg, cfg["n_envs"], cfg["seed"])
@@ -217,79 +430,94 @@ def train(
     eval_env.close()
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
     pk = dict(cfg["policy_kwargs"])
-    if pk.get("activation_fn") not in act:
-        raise ValueError(f"policy_kwargs.activation_fn: use one of {sorted(act)}")
     pk["activation_fn"] = act[pk["activation_fn"]]
-    if resume is not None:
-        if not Path(resume).is_file():
-            raise ValueError(f"resume: no such checkpoint {resume}")
-        model = PPO.load(str(resume), env=venv, device="cpu")
+    lr0 = float(cfg["learning_rate"])
+    # SB3 calls a schedule with the remaining fraction of the run (1 -> 0)
+    lr = (lambda f: lr0 * f) if cfg["learning_rate_schedule"] == "linear" else lr0
+    model = PPO(
+        cfg["policy"],
+        venv,
+        learning_rate=lr,
+        target_kl=cfg["target_kl"],
+        n_steps=cfg["n_steps"],
+        batch_size=cfg["batch_size"],
+        n_epochs=cfg["n_epochs"],
+        gamma=cfg["gamma"],
+        gae_lambda=cfg["gae_lambda"],
+        clip_range=cfg["clip_range"],
+        ent_coef=cfg["ent_coef"],
+        vf_coef=cfg["vf_coef"],
+        max_grad_norm=cfg["max_grad_norm"],
+        policy_kwargs=pk,
+        seed=cfg["seed"],
+        device="cpu",
+        verbose=0,
+    )
+    schedule = {
+        "next_eval": cfg["eval_freq"],
+        "next_ckpt": cfg["checkpoint_freq"],
+        "last_eval": -1,
+    }
+    if ckpt is not None and ckpt.suffix == ".pt":
+        schedule = _load_checkpoint(model, venv, ckpt, cfg, obs_dim)["schedule"]
+    elif ckpt is not None:  # a trusted SB3 zip: weights and counters; the envs start anew
+        model = PPO.load(str(ckpt), env=venv, device="cpu")
         if model.observation_space.shape != (obs_dim,):
-            raise ValueError(f"resume: {resume} was trained on another observation shape")
-    else:
-        lr0 = float(cfg["learning_rate"])
-        # SB3 calls a schedule with the remaining fraction of this learn() call (1 -> 0)
-        lr = (lambda f: lr0 * f) if cfg["learning_rate_schedule"] == "linear" else lr0
-        model = PPO(
-            cfg["policy"],
-            venv,
-            learning_rate=lr,
-            target_kl=cfg["target_kl"],
-            n_steps=cfg["n_steps"],
-            batch_size=cfg["batch_size"],
-            n_epochs=cfg["n_epochs"],
-            gamma=cfg["gamma"],
-            gae_lambda=cfg["gae_lambda"],
-            clip_range=cfg["clip_range"],
-            ent_coef=cfg["ent_coef"],
-            vf_coef=cfg["vf_coef"],
-            max_grad_norm=cfg["max_grad_norm"],
-            policy_kwargs=pk,
-            seed=cfg["seed"],
-            device="cpu",
-            verbose=0,
+            raise ValueError(f"resume: {ckpt} was trained on another observation shape")
+        schedule["next_eval"] = model.num_timesteps + cfg["eval_freq"]
+        schedule["next_ckpt"] = model.num_timesteps + cfg["checkpoint_freq"]
+    remaining = cfg["n_timesteps"] - model.num_timesteps
+    if ckpt is not None and remaining <= 0:
+        raise ValueError(
+            f"resume: {ckpt} is at {model.num_timesteps:,} steps, already n_timesteps = "
+            f"{cfg['n_timesteps']:,}: nothing to train (raise n_timesteps in the config)"
         )
-    model.set_logger(configure(str(out), ["csv"]))
+    model.set_logger(Logger(str(out), [_appending_csv(str(out / "progress.csv"))]))
     evals_path = out / "evaluations.csv"
-    new_file = not evals_path.exists() or resume is None
     t_start = time.perf_counter()
     meta_extra = {"env_id": env_id, "config": cfg, "config_file": str(config)}
+    stop = {"requested": False, "saved": None}
 
     class Callback(BaseCallback):
         def __init__(self):
             super().__init__()
-            self.next_eval = model.num_timesteps + cfg["eval_freq"]
-            self.next_ckpt = model.num_timesteps + cfg["checkpoint_freq"]
             self.t_last = time.perf_counter()
             self.eval_time = 0.0
-            self.last_eval = -1
+
+        def _on_rollout_start(self) -> None:
+            # rollout boundaries: a checkpoint here resumes exactly
+            n = self.num_timesteps
+            if n >= schedule["next_ckpt"] or stop["requested"]:
+                if n >= schedule["next_ckpt"]:
+                    schedule["next_ckpt"] += cfg["checkpoint_freq"]
+                stem = out / "checkpoints" / f"model_{n}"
+                meta = _meta(cfg, obs_dim, meta_extra)
+                stop["saved"] = _save_checkpoint(model, venv, stem, meta, dict(schedule))
 
         def _on_step(self) -> bool:
             n = self.num_timesteps
+            if stop["requested"] and stop["saved"] is not None:
+                return False
             if not quiet and (time.perf_counter() - self.t_last > 5 or n >= cfg["n_timesteps"]):
                 self.t_last = time.perf_counter()
                 frac = min(1.0, n / cfg["n_timesteps"])
                 el = time.perf_counter() - t_start
                 bar = "#" * int(30 * frac)
-                if not quiet:
-                    print(
-                        f"\r[{bar:<30}] {n:,}/{cfg['n_timesteps']:,} steps, {el:.0f} s",
-                        end="",
-                        file=sys.stderr,
-                        flush=True,
-                    )
-            if n >= self.next_ckpt:
-                self.next_ckpt += cfg["checkpoint_freq"]
-                _save(model, out / "checkpoints" / f"model_{n}", cfg, obs_dim, meta_extra)
-            if n >= self.next_eval:
-                self.next_eval += cfg["eval_freq"]
-                self._evaluate(n)
+                print(
+                    f"\r[{bar:<30}] {n:,}/{cfg['n_timesteps']:,} steps, {el:.0f} s",
+                    end="",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            if n >= schedule["next_eval"]:
+                schedule["next_eval"] += cfg["eval_freq"]
+                self.evaluate(n)
             return True
 
-        def _evaluate(self, n: int) -> None:
-            if n == self.last_eval:
+        def evaluate(self, n: int) -> None:
+            if n == schedule["last_eval"]:
                 return
-            self.last_eval = n
+            schedule["last_eval"] = n
             t0 = time.perf_counter()
             pol = RLPolicy(model, _meta(cfg, obs_dim, {}), ctx, name="agent")
             res = evaluate([pol], scenario, cfg["eval_episodes"], cfg["eval_seed"])
@@ -304,7 +532,7 @@ def train(
             }
             for k, v in row.items():
                 if k != "timesteps":
-                    self.logger.record(f"eval/{k}", v)
+                    model.logger.record(f"eval/{k}", v)
             write_header = not evals_path.exists()
             with evals_path.open("a", newline="") as f:
                 w = csv.DictWriter(f, fieldnames=list(row))
@@ -313,13 +541,37 @@ def train(
                 w.writerow(row)
             self.eval_time += time.perf_counter() - t0
 
-    if new_file and evals_path.exists():
-        evals_path.unlink()
+    def on_sigint(signum, frame):
+        stop["requested"] = True
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # a second one quits
+        print(
+            "\ninterrupt: finishing this update, then saving a checkpoint (Ctrl-C again "
+            "to quit without)",
+            file=sys.stderr,
+        )
+
     cb = Callback()
-    remaining = cfg["n_timesteps"] - model.num_timesteps
-    if remaining > 0:
+    old_handler = signal.getsignal(signal.SIGINT)
+    in_main = threading.current_thread() is threading.main_thread()
+    if in_main:
+        signal.signal(signal.SIGINT, on_sigint)
+    try:
         model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
-    cb._evaluate(model.num_timesteps)
+    finally:
+        if in_main:
+            signal.signal(signal.SIGINT, old_handler)
+    if stop["saved"] is not None and stop["requested"]:  # stopped at a checkpoint
+        model.logger.close()
+        venv.close()
+        print(f"saved {stop['saved']}; resume with --resume {stop['saved']}", file=sys.stderr)
+        return {
+            "interrupted": True,
+            "checkpoint": str(stop["saved"]),
+            "timesteps": int(model.num_timesteps),
+            "wall_time_s": time.perf_counter() - t_start,
+            "env_share": None,
+        }
+    cb.evaluate(model.num_timesteps)
     if not quiet:
         print(file=sys.stderr)
     wall = time.perf_counter() - t_start
@@ -347,9 +599,10 @@ def train(
 
 
 def _save(model, path: Path, cfg: dict, obs_dim: int, extra: dict) -> None:
+    """The final agent: ``model.pt`` + ``model.json`` (safe format, what ``agent:`` loads)
+    and ``model.zip`` (SB3's own format, for SB3 users; pickled)."""
     model.save(str(path))
-    meta = _meta(cfg, obs_dim, extra)
-    Path(str(path) + ".json").write_text(json.dumps(meta, indent=1, default=str) + "\n")
+    save_policy(model, path, _meta(cfg, obs_dim, extra), cfg["policy_kwargs"])
 
 
 def _plot_curves(out: Path) -> None:

@@ -17,6 +17,8 @@ __version__ = "0.1.0"
 
 from gymnasium.envs.registration import register as _register
 
+ENV_IDS = ("SWM-v0", "SWMTrack-v0")
+
 _register(
     id="SWM-v0",
     entry_point="swm_gym.envs:SWMEnv",

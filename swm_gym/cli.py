@@ -126,19 +126,28 @@ def _train(args: argparse.Namespace) -> int:
         )
         return 2
     try:
-        res = train(args.config, args.out, resume=args.resume)
+        check_out_dir(args.out)
+        res = train(args.config, args.out, resume=args.resume, trust_pickle=args.trust_pickle)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    if res.get("interrupted"):
+        print(f"interrupted at {res['timesteps']:,} steps; checkpoint {res['checkpoint']}")
+        return 130
     print(
         f"trained {res['timesteps']:,} steps in {res['wall_time_s']:.0f} s "
-        f"(env share {res['env_share']:.0%}); wrote {Path(args.out) / 'model.zip'}"
+        f"(env share {res['env_share']:.0%}); wrote {Path(args.out) / 'model.pt'} (+ .json; "
+        "model.zip for SB3)"
     )
     return 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-
+    try:
+        check_out_dir(args.out)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     res = reproduce(Path(args.out), fast=args.fast)
     print((Path(args.out) / "paper.md").read_text())
     print(f"wrote {Path(args.out) / 'paper.json'} in {res['wall_time_s']:.0f} s")
@@ -171,11 +180,29 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(args: argparse.Namespace) -> int:
-
+def check_out_dir(out: str) -> Path:
+    """The output folder, created and probed for writing before any long job runs;
+    ValueError naming the problem (a file in the way, no permission)."""
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"--out: {out!r} is a file, not a folder")
     try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".swm_gym_write_probe"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ValueError(f"--out: cannot write into {out!r}: {e.strerror or e}") from None
+    return p
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    try:
+        if args.episodes < 1:
+            raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+        check_out_dir(args.out)
         sc = load_scenario(args.scenario)
-        policies = make_policies(args.policies, sc)
+        policies = make_policies(args.policies, sc, trust_pickle=args.trust_pickle)
         res = evaluate(policies, sc, args.episodes, args.seed, vector=args.env == "vector")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
@@ -201,7 +228,14 @@ def main(argv: list[str] | None = None) -> int:
         "--policies",
         required=True,
         help="comma list of spin-only, ol, ol-fourier, pd, pd-observer, pd-tuned, "
-        "pd-tuned-observer, pid, pid-observer, sb3:PATH.zip (docs/controllers.md)",
+        "pd-tuned-observer, pid, pid-observer, the shipped agents ppo, ppo-residual, "
+        "ppo-orientation, agent:PATH.pt (safe format) and sb3:PATH.zip (needs --trust-pickle)",
+    )
+    e.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow pickled SB3 zips (sb3:PATH, agent:PATH.zip): loading one runs the code it "
+        "carries; only for files from a source you trust",
     )
     e.add_argument("--scenario", required=True, help="name in configs/scenarios or a YAML path")
     e.add_argument("--episodes", type=int, default=16)
@@ -217,7 +251,14 @@ def main(argv: list[str] | None = None) -> int:
     t = sub.add_parser("train", help="train a PPO agent (configs/ppo_swm*.yaml; train extra)")
     t.add_argument("--config", required=True, help="YAML, e.g. configs/ppo_swm.yaml")
     t.add_argument("--out", required=True)
-    t.add_argument("--resume", default=None, help="a checkpoint zip to continue from")
+    t.add_argument(
+        "--resume", default=None, help="a checkpoint (checkpoints/model_N.pt) to continue from"
+    )
+    t.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow resuming from a pickled SB3 zip (loading one runs the code it carries)",
+    )
     t.set_defaults(func=_train)
     r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures (DIR/paper.*)")
     r.add_argument("--out", required=True)

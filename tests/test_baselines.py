@@ -3,6 +3,7 @@ agents (deterministic evaluation), bad model files."""
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -92,28 +93,62 @@ def test_preprocess_residual_and_frame_stack():
     assert np.array_equal(x[1], 3 * np.ones(12)) and np.array_equal(x[0, 8:], o2[0])
 
 
+def _weights(path):
+    import torch
+
+    return torch.load(path, weights_only=True)
+
+
 @pytest.mark.slow  # end-to-end (make test-fast skips it; CI runs it)
-def test_tiny_training_run_checkpoints_and_resume(tmp_path):
+def test_tiny_training_run_checkpoints_and_exact_resume(tmp_path):
     cfg = _cfg(tmp_path, "orientation", stack=2, steps=1024)
     out = tmp_path / "run"
     res = train(cfg, out, quiet=True)
     assert res["timesteps"] >= 1024 and 0 < res["env_share"] < 1
-    for f in ("model.zip", "model.json", "progress.csv", "evaluations.csv"):
+    for f in ("model.pt", "model.json", "model.zip", "progress.csv", "evaluations.csv"):
         assert (out / f).exists(), f
     rows = (out / "evaluations.csv").read_text().splitlines()
     assert rows[0].startswith("timesteps,") and len(rows) >= 3
     meta = json.loads((out / "model.json").read_text())
     assert meta["kind"] == "orientation" and meta["observation_dim"] == 20
-    ckpt = out / "checkpoints" / "model_512.zip"
-    assert ckpt.exists() and ckpt.with_suffix(".json").exists()
-    # resume from the 512-step checkpoint up to 1024 (the config's total)
-    res2 = train(cfg, tmp_path / "resumed", resume=ckpt, quiet=True)
-    assert res2["timesteps"] >= 1024 and res2["resumed_from"] == str(ckpt)
-    # the trained model goes through the harness by path
-    pol = make_policies([f"agent:{out / 'model.zip'}"], SHORT)[0]
+    ckpt = out / "checkpoints" / "model_512.pt"
+    assert (
+        ckpt.exists() and ckpt.with_suffix(".json").exists() and ckpt.with_suffix(".npz").exists()
+    )
+    straight = _weights(out / "model.pt")
+    progress = (out / "progress.csv").read_text().splitlines()
+    evals = (out / "evaluations.csv").read_text().splitlines()
+    # resume from the 512-step checkpoint into the same folder, up to 1024
+    res2 = train(cfg, out, resume=ckpt, quiet=True)
+    assert res2["timesteps"] == res["timesteps"] and res2["resumed_from"] == str(ckpt)
+    resumed = _weights(out / "model.pt")
+    assert straight.keys() == resumed.keys()
+    for k in straight:  # the same weights as the uninterrupted run: the resume is exact
+        assert torch_equal(straight[k], resumed[k]), k
+    # the logs were appended to, not rewritten: the old rows are all still there, first
+    progress2 = (out / "progress.csv").read_text().splitlines()
+    assert progress2[: len(progress)] == progress and len(progress2) > len(progress)
+    evals2 = (out / "evaluations.csv").read_text().splitlines()
+    assert evals2[: len(evals)] == evals and len(evals2) > len(evals)
+    # resuming a finished run says so and touches no log
+    size = (out / "progress.csv").stat().st_size
+    done = out / "checkpoints" / "model_done"
+    (tmp_path / "short").mkdir()
+    cfg_short = _cfg(tmp_path / "short", "orientation", stack=2, steps=512)
+    with pytest.raises(ValueError, match="nothing to train"):
+        train(cfg_short, out, resume=ckpt, quiet=True)
+    assert (out / "progress.csv").stat().st_size == size and not done.exists()
+    # the trained model goes through the harness by path (safe format)
+    pol = make_policies([f"agent:{out / 'model.pt'}"], SHORT)[0]
     a = evaluate([pol], SHORT, episodes=2, seed=11)["policies"]
     b = evaluate([pol], SHORT, episodes=2, seed=11)["policies"]
     assert a == b
+
+
+def torch_equal(x, y) -> bool:
+    import torch
+
+    return bool(torch.equal(x, y))
 
 
 @pytest.mark.parametrize("name", pretrained_names())
@@ -128,24 +163,111 @@ def test_pretrained_agents_load_and_evaluate_deterministically(name):
         assert (v is None and c[k] is None) or v == pytest.approx(c[k], rel=1e-4, abs=1e-6), k
 
 
-def test_bad_model_files_give_clear_errors(tmp_path):
+class _Payload:
+    """Unpickling this creates a marker file: what a crafted model file could do."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (Path.touch, (Path(self.marker),))
+
+
+@pytest.mark.slow  # trains a tiny agent
+def test_bad_and_crafted_model_files_give_clear_errors_and_run_nothing(tmp_path):
+    import base64
+    import pickle
+    import zipfile
+
+    import torch
+
     cfg = _cfg(tmp_path, "ppo", steps=256)
     out = tmp_path / "run"
     train(cfg, out, quiet=True)
-    # corrupt zip
-    (tmp_path / "bad.zip").write_bytes(b"PK\x03\x04 not really a zip")
+    meta = json.loads((out / "model.json").read_text())
+    # corrupt weights
+    (tmp_path / "bad.pt").write_bytes(b"not a torch file")
     shutil.copy(out / "model.json", tmp_path / "bad.json")
     with pytest.raises(ValueError, match="cannot load"):
-        load_agent(str(tmp_path / "bad.zip"))
-    # metadata that does not match the model
-    shutil.copy(out / "model.zip", tmp_path / "mism.zip")
-    meta = json.loads((out / "model.json").read_text())
-    (tmp_path / "mism.json").write_text(json.dumps({**meta, "observation_dim": 10}))
-    with pytest.raises(ValueError, match="mismatched"):
-        load_agent(str(tmp_path / "mism.zip"))
-    # a model whose metadata is missing, a name that is not shipped
-    shutil.copy(out / "model.zip", tmp_path / "alone.zip")
+        load_agent(str(tmp_path / "bad.pt"))
+    # metadata that does not match the weights
+    shutil.copy(out / "model.pt", tmp_path / "mism.pt")
+    spec = dict(meta["policy"], net_arch=[8])
+    (tmp_path / "mism.json").write_text(json.dumps({**meta, "policy": spec}))
+    with pytest.raises(ValueError, match="cannot load"):
+        load_agent(str(tmp_path / "mism.pt"))
+    # weights whose metadata is missing, a name that is not shipped
+    shutil.copy(out / "model.pt", tmp_path / "alone.pt")
     with pytest.raises(ValueError, match="no metadata"):
-        load_agent(str(tmp_path / "alone.zip"))
+        load_agent(str(tmp_path / "alone.pt"))
     with pytest.raises(ValueError, match="no model file"):
         load_agent("no-such-agent")
+    # crafted files: a .pt that unpickles code, an SB3 zip with a code payload
+    marker = tmp_path / "pwned"
+    torch.save({"x": _Payload(str(marker))}, tmp_path / "evil.pt")
+    shutil.copy(out / "model.json", tmp_path / "evil.json")
+    with pytest.raises(ValueError, match="cannot load"):
+        load_agent(str(tmp_path / "evil.pt"))
+    evil_zip = tmp_path / "evil.zip"
+    with zipfile.ZipFile(out / "model.zip") as src, zipfile.ZipFile(evil_zip, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == "data":
+                d = json.loads(data)
+                blob = base64.b64encode(pickle.dumps(_Payload(str(marker)))).decode()
+                d["policy_class"] = {":type:": "x", ":serialized:": blob}
+                data = json.dumps(d).encode()
+            dst.writestr(item, data)
+    shutil.copy(out / "model.json", tmp_path / "evil.json")
+    with pytest.raises(ValueError, match="trust-pickle"):
+        load_agent(str(evil_zip))
+    with pytest.raises(ValueError, match="trust-pickle"):
+        make_policies([f"sb3:{evil_zip}"], SHORT)
+    with pytest.raises(ValueError, match="trust-pickle"):
+        make_policies([f"agent:{evil_zip}"], SHORT)
+    with pytest.raises(ValueError, match="trust-pickle"):
+        train(cfg, tmp_path / "again", resume=evil_zip, quiet=True)
+    assert not marker.exists()
+    # the payload is real: loading the zip when trusted runs it (then fails on the junk class)
+    with pytest.raises(ValueError):
+        load_agent(str(evil_zip), trust_pickle=True)
+    assert marker.exists()
+    # and the opt-in does load a genuine zip
+    pol = make_policies([f"sb3:{out / 'model.zip'}"], SHORT, trust_pickle=True)[0]
+    assert pol.act(np.zeros((1, 13), np.float32), ())[0].shape == (1, 2)
+
+
+@pytest.mark.slow  # a subprocess training run
+def test_sigint_saves_a_checkpoint_that_resumes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cfg = _cfg(tmp_path, "ppo", steps=10_000_000)
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "swm_gym.cli", "train", "--config", str(cfg), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    progress = out / "progress.csv"
+    t0 = time.time()
+    while time.time() - t0 < 120 and not (
+        progress.exists() and len(progress.read_text().splitlines()) >= 3
+    ):
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, stdout + stderr
+    ckpts = sorted(out.glob("checkpoints/model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    assert ckpts, stderr
+    n = int(ckpts[-1].stem.split("_")[1])
+    rows = len(progress.read_text().splitlines())
+    (tmp_path / "more").mkdir()
+    more = _cfg(tmp_path / "more", "ppo", steps=n + 512)
+    res = train(more, out, resume=ckpts[-1], quiet=True)
+    assert res["timesteps"] >= n + 512
+    assert len(progress.read_text().splitlines()) > rows  # appended

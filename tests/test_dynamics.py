@@ -84,13 +84,23 @@ def test_torque_free_conservation_1500rpm(params):
     E0, L0 = kinetic_energy(st, p), angular_momentum_stator(st, p)
     n_sub = 20  # a 50 us substep; at the default rule (4) the drift is ~6e-10 per second
     u, T = np.zeros((1, 10)), np.zeros((1, 3))
+    h = p.timing.control_period / n_sub
     worst_q = 0.0
-    for _ in range(10_000):
+    for k in range(10_000):
+        if k % 500 == 0:
+            # rk4_step renormalizes the quaternion, which would hide a q_dot with a radial part:
+            # one RK4 substep without the renormalization keeps |q| = 1 to O((h w)^5)
+            q, w = st.quat, st.omega_body
+            k1q, k1w = derivatives(q, w, u, T, p)
+            k2q, k2w = derivatives(q + 0.5 * h * k1q, w + 0.5 * h * k1w, u, T, p)
+            k3q, k3w = derivatives(q + 0.5 * h * k2q, w + 0.5 * h * k2w, u, T, p)
+            k4q, _ = derivatives(q + h * k3q, w + h * k3w, u, T, p)
+            q1 = q + (h / 6) * (k1q + 2 * k2q + 2 * k3q + k4q)
+            worst_q = max(worst_q, abs(float(np.linalg.norm(q1)) - 1.0))
         st = rk4_step(st, u, T, p, n_sub)
-        worst_q = max(worst_q, abs(float(np.linalg.norm(st.quat)) - 1.0))
     assert abs(kinetic_energy(st, p)[0] / E0[0] - 1) < 1e-9
     assert np.linalg.norm(angular_momentum_stator(st, p) - L0) / np.linalg.norm(L0) < 1e-9
-    assert worst_q < 1e-12
+    assert worst_q < 1e-11  # measured ~1e-13; a radial q_dot part would give ~h |w| = 8e-3
 
 
 def test_lagrangian_agrees_with_quaternion_integration(params, rng):

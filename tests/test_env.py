@@ -304,10 +304,16 @@ def test_render_rgb_array_and_none():
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.shape == (320, 640, 3)
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 5
+    # the frame shows the state: the tilt trace grows and the rotor turns between frames
+    assert len(env.unwrapped._trace) == 11
+    for _ in range(40):
+        env.step(np.array([0.8, -0.8]))
+    assert not np.array_equal(frame, env.render())
     env2 = gym.make("SWM-v0")
     env2.reset(seed=0)
+    env2.step(np.zeros(2))
     assert env2.render() is None
-    assert isinstance(env2.unwrapped, SWMEnv) and env2.unwrapped._trace[-1] is not None
+    assert isinstance(env2.unwrapped, SWMEnv) and len(env2.unwrapped._trace) == 1  # not kept
 
 
 def test_sb3_adapter_and_a_short_ppo_run(tmp_path):

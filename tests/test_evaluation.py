@@ -148,6 +148,13 @@ def test_sb3_model_through_the_harness_and_a_corrupt_file(tmp_path):
         "--out",
         str(tmp_path / "ev"),
     ]
+    refused = subprocess.run(
+        [*args, "--policies", f"spin-only,sb3:{tmp_path / 'tiny.zip'}"],
+        capture_output=True,
+        text=True,
+    )
+    assert refused.returncode == 2 and "--trust-pickle" in refused.stderr, refused.stderr
+    args.append("--trust-pickle")
     ok = subprocess.run(
         [*args, "--policies", f"spin-only,sb3:{tmp_path / 'tiny.zip'}"],
         capture_output=True,
@@ -176,4 +183,4 @@ def test_make_policies_names_and_errors(tmp_path):
     with pytest.raises(ValueError, match="at least one"):
         make_policies(" , ", sc)
     with pytest.raises(ValueError, match="no such file"):
-        make_policies(f"sb3:{tmp_path / 'missing.zip'}", sc)
+        make_policies(f"sb3:{tmp_path / 'missing.zip'}", sc, trust_pickle=True)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -15,7 +16,13 @@ from swm_gym.physics import switching
 from swm_gym.physics.dynamics import substeps_for
 from swm_gym.physics.params import SWMParams, default
 
-__all__ = ["RANDOMIZE_DEFAULTS", "TaskConfig", "action_from_torque", "torque_from_action"]
+__all__ = [
+    "RANDOMIZE_DEFAULTS",
+    "TaskConfig",
+    "action_from_torque",
+    "task_config",
+    "torque_from_action",
+]
 
 RANDOMIZE_DEFAULTS = {"inertia": 0.1, "friction": 0.3, "curve_scale": 0.1, "sensor_noise": 0.5}
 # the disturbance timeline's length bound: 1e6 periods (1000 s at 1 ms; 4.8 MB of OU knots
@@ -238,3 +245,21 @@ class TaskConfig:
             * switching.symmetry(self.params.geometry).psi_min
             / (self.switch_interval)
         )
+
+
+def task_config(kwargs: dict[str, Any]) -> TaskConfig:
+    """A TaskConfig from env keyword arguments; ValueError naming an unknown key (with the
+    allowed ones) or an impossible value."""
+    allowed = {f.name for f in dataclasses.fields(TaskConfig)}
+    unknown = set(kwargs) - allowed
+    if unknown:
+        raise ValueError(
+            f"SWM env: unknown option(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
+        )
+    kw = dict(kwargs)
+    if kw.get("target_deg") is not None:
+        kw["target_deg"] = tuple(kw["target_deg"])
+    try:
+        return TaskConfig(**kw)
+    except TypeError as e:  # a value of the wrong kind (e.g. a string where a number goes)
+        raise ValueError(f"SWM env: {e}") from None

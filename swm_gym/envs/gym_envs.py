@@ -293,6 +293,24 @@ class SWMVectorEnv(VectorEnv):
         """The true state of every sub-env (privileged: for analysis and metrics)."""
         return self._task.true_state()
 
+    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The env's complete state (arrays, JSON-able values), for checkpoints."""
+        arrays, values = self._task.get_state()
+        arrays["vector.autoreset"] = self._autoreset.copy()
+        arrays["vector.elapsed"] = self._elapsed.copy()
+        return arrays, values
+
+    def set_state(self, arrays: dict[str, np.ndarray], values: dict[str, Any]) -> None:
+        """Restore :meth:`get_state`; the run continues as if never interrupted."""
+        arrays = dict(arrays)
+        ar, el = arrays.pop("vector.autoreset"), arrays.pop("vector.elapsed")
+        if ar.shape != self._autoreset.shape:
+            raise ValueError(f"env state: for {ar.shape[0]} envs, this env has {self.num_envs}")
+        self._task.set_state(arrays, values)
+        self._autoreset[:] = ar
+        self._elapsed[:] = el
+        self._seeded = True
+
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         if seed is None:
             seeds: list[int | None] = [None] * self.num_envs

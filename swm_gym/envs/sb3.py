@@ -80,6 +80,17 @@ class SWMSB3VecEnv(VecEnv):
     def close(self) -> None:
         return None
 
+    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """The complete state (arrays, JSON-able values) for checkpoints."""
+        arrays, values = self.venv.get_state()
+        arrays["sb3.elapsed"] = self._elapsed.copy()
+        return arrays, values
+
+    def set_state(self, arrays: dict[str, np.ndarray], values: dict[str, Any]) -> None:
+        arrays = dict(arrays)
+        self._elapsed[:] = arrays.pop("sb3.elapsed")
+        self.venv.set_state(arrays, values)
+
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
         return [getattr(self.venv, attr_name)] * len(self._idx(indices))
 

@@ -6,6 +6,7 @@ disturbances, domain randomization, sensor noise) and the kernel's named inputs 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from typing import Any, NamedTuple
@@ -481,6 +482,52 @@ class SWMBatch:
 
     def nominal_params(self) -> SWMParams:
         return self.cfg.params
+
+    # -- state for checkpoints ---------------------------------------------------------------
+    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Everything that decides the batch's future: (arrays, JSON-able values). Restored by
+        :meth:`set_state` into a batch of the same config, the run continues identically."""
+        arrays: dict[str, np.ndarray] = {}
+        for group, nt in (
+            ("state", self.state),
+            ("plant", self.plant),
+            ("target", self.target),
+            ("drive", self.drive),
+        ):
+            for key, v in nt._asdict().items():
+                arrays[f"{group}.{key}"] = np.array(v, copy=True)
+        for f in dataclasses.fields(self.dist):
+            v = getattr(self.dist, f.name)
+            if isinstance(v, np.ndarray):
+                arrays[f"dist.{f.name}"] = v.copy()
+        values = {
+            "dist_kind": list(self.dist_kind),
+            "budget": int(self._budget),
+            "rngs": [r.bit_generator.state for r in self.rngs],
+        }
+        return arrays, values
+
+    def set_state(self, arrays: dict[str, np.ndarray], values: dict[str, Any]) -> None:
+        """Restore :meth:`get_state` (in place: the kernel's arrays stay the same objects);
+        ValueError if it does not fit this batch."""
+        mine, _ = self.get_state()
+        if set(arrays) != set(mine):
+            raise ValueError(f"env state: keys differ ({sorted(set(arrays) ^ set(mine))})")
+        for key, v in arrays.items():
+            if v.shape != mine[key].shape:
+                raise ValueError(
+                    f"env state: {key} has shape {v.shape}, this env {mine[key].shape}"
+                )
+        if len(values["rngs"]) != self.B:
+            raise ValueError(f"env state: {len(values['rngs'])} envs, this batch has {self.B}")
+        for key, v in arrays.items():
+            group, name = key.split(".", 1)
+            src = self.dist if group == "dist" else getattr(self, group)
+            getattr(src, name)[...] = v
+        self.dist_kind = list(values["dist_kind"])
+        self._budget = int(values["budget"])
+        for r, s in zip(self.rngs, values["rngs"], strict=True):
+            r.bit_generator.state = s
 
     def true_plant(self, i: int) -> dict[str, Any]:
         """Privileged: the randomized plant of env i (for tests and analysis only)."""

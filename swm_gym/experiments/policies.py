@@ -61,7 +61,9 @@ class AgentProvider(Protocol):
 
     def names(self) -> list[str]: ...
 
-    def load(self, name_or_path: str, scenario: Scenario | None) -> Policy: ...
+    def load(
+        self, name_or_path: str, scenario: Scenario | None, trust_pickle: bool = False
+    ) -> Policy: ...
 
 
 _PROVIDERS: dict[str, AgentProvider] = {}
@@ -118,8 +120,18 @@ class SB3Policy:
         return np.asarray(action, dtype=float).reshape(obs.shape[0], -1), state
 
 
-def load_sb3_policy(path: str, name: str | None = None) -> SB3Policy:
-    """An SB3 PPO model file as a policy; a clear ValueError for a missing extra or bad file."""
+PICKLE_WARNING = (
+    "an SB3 .zip is unpickled on load, which runs whatever code the file carries (a crafted "
+    "file runs arbitrary code); load it only if you trust its source: pass --trust-pickle "
+    "(trust_pickle=True)"
+)
+
+
+def load_sb3_policy(path: str, name: str | None = None, trust_pickle: bool = False) -> SB3Policy:
+    """An SB3 PPO model file as a policy; a clear ValueError for a missing extra or bad file.
+    Refused unless ``trust_pickle`` (see PICKLE_WARNING)."""
+    if not trust_pickle:
+        raise ValueError(f"sb3:{path}: {PICKLE_WARNING}")
     try:
         from stable_baselines3 import PPO
     except ImportError as e:
@@ -138,7 +150,7 @@ def policy_names() -> list[str]:
     return ["spin-only", *CONTROLLERS, *pretrained_agents()]
 
 
-def _load_agent(name_or_path: str, scenario: Scenario) -> Policy:
+def _load_agent(name_or_path: str, scenario: Scenario, trust_pickle: bool = False) -> Policy:
     providers = agent_providers()
     if not providers:
         raise ValueError(
@@ -146,14 +158,17 @@ def _load_agent(name_or_path: str, scenario: Scenario) -> Policy:
             "torch, stable-baselines3, and the swm_baselines package)"
         )
     for prov in providers.values():
-        if name_or_path in prov.names() or name_or_path.endswith(".zip"):
-            return prov.load(name_or_path, scenario)
+        if name_or_path in prov.names() or name_or_path.endswith((".zip", ".pt")):
+            return prov.load(name_or_path, scenario, trust_pickle=trust_pickle)
     raise ValueError(f"agent {name_or_path!r}: unknown; shipped: {pretrained_agents()}")
 
 
-def make_policies(spec: str | list[str], scenario: Scenario) -> list[Policy]:
+def make_policies(
+    spec: str | list[str], scenario: Scenario, trust_pickle: bool = False
+) -> list[Policy]:
     """Policies by name for ``scenario``. A controller gets the nominal model and the public
-    task options of the scenario's env (with its own ``env_overrides``), nothing else."""
+    task options of the scenario's env (with its own ``env_overrides``), nothing else.
+    ``trust_pickle`` allows pickled SB3 zips (``sb3:PATH``, ``agent:PATH.zip``)."""
     names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
     names = [n for n in names if n]
     if not names:
@@ -172,12 +187,12 @@ def make_policies(spec: str | list[str], scenario: Scenario) -> list[Policy]:
             out.append(spec_.factory(context_from_env(env), name))
             env.close()
         elif name.startswith("sb3:"):
-            out.append(load_sb3_policy(name[4:]))
+            out.append(load_sb3_policy(name[4:], trust_pickle=trust_pickle))
         elif name.startswith("agent:") or name in pretrained_agents():
-            out.append(_load_agent(name.removeprefix("agent:"), scenario))
+            out.append(_load_agent(name.removeprefix("agent:"), scenario, trust_pickle))
         else:
             raise ValueError(
                 f"unknown policy {name!r}; available: {', '.join(policy_names())}, "
-                "sb3:PATH.zip, agent:PATH.zip"
+                "sb3:PATH.zip, agent:PATH.pt"
             )
     return out

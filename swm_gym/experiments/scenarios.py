@@ -13,7 +13,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import yaml
+
+import swm_gym
+from swm_gym.envs.config import task_config
 
 __all__ = ["Scenario", "env_kwargs", "load_scenario", "scenario_names"]
 
@@ -48,8 +52,28 @@ class Scenario:
             object.__setattr__(self, "external_torque", t)
         if not (isinstance(self.episode_steps, int) and self.episode_steps > 0):
             raise ValueError("episode_steps: must be a positive int")
-        if not self.steady_window_s > 0 or not self.settle_band_deg > 0:
-            raise ValueError("steady_window_s / settle_band_deg: must be > 0")
+        for key in ("steady_window_s", "settle_band_deg"):
+            v = getattr(self, key)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"{key}: must be a finite number > 0, got {v!r}")
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"env_kwargs: must be a mapping, got {type(self.env_kwargs).__name__}")
+        try:
+            spec = gym.spec(self.env_id)
+        except gym.error.Error:
+            raise ValueError(
+                f"env_id: unknown {self.env_id!r}; SWM ids: {sorted(swm_gym.ENV_IDS)}"
+            ) from None
+        if self.env_id not in swm_gym.ENV_IDS:
+            raise ValueError(f"env_id: {spec.id!r} is not an SWM env; use one of {swm_gym.ENV_IDS}")
+        # the env options, validated now (not after a long run): unknown keys, bad values
+        cfg = task_config(self.env_kwargs | {"horizon_steps": self.episode_steps})
+        episode_s = self.episode_steps * cfg.params.timing.control_period
+        if self.steady_window_s > episode_s + 1e-12:
+            raise ValueError(
+                f"steady_window_s: {self.steady_window_s} s is longer than the episode "
+                f"({self.episode_steps} steps = {episode_s:g} s)"
+            )
 
 
 def _package_dir():
@@ -83,7 +107,10 @@ def load_scenario(name_or_path: str) -> Scenario:
             f"{where}: unknown scenario key(s) {sorted(unknown)}; allowed: {sorted(fields)}"
         )
     data.setdefault("name", stem)
-    return Scenario(**data)
+    try:
+        return Scenario(**data)
+    except (ValueError, TypeError) as e:
+        raise ValueError(f"{where}: {e}") from None
 
 
 def env_kwargs(sc: Scenario) -> dict:
