@@ -118,7 +118,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     try:
-        from swm_baselines.train import train
+        from swm_baselines.train import load_config, train
     except ImportError as e:
         print(
             f"error: swm-gym train needs the train extra (torch, stable-baselines3): {e}",
@@ -126,6 +126,7 @@ def _train(args: argparse.Namespace) -> int:
         )
         return 2
     try:
+        load_config(args.config)  # validated before anything is written
         check_out_dir(args.out)
         res = train(args.config, args.out, resume=args.resume, trust_pickle=args.trust_pickle)
     except ValueError as e:

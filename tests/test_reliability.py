@@ -23,7 +23,7 @@ from swm_gym.envs import SWMEnv
 from swm_gym.envs.disturbances import KINDS, DisturbanceParams, draw_disturbance
 from swm_gym.envs.disturbances import evaluate_disturbance as ev_dist
 from swm_gym.envs.layout import TERMINATION_NAMES
-from swm_gym.experiments.scenarios import Scenario
+from swm_gym.experiments.scenarios import Scenario, load_scenario
 from swm_gym.physics.loader import from_dict
 from swm_gym.physics.params import RotorParams, default, paper
 
@@ -198,12 +198,23 @@ def _cli(*args, cwd=None):
         ("episodes_steps: 100\n", "unknown scenario key"),
     ],
 )
-def test_bad_scenarios_exit_2_naming_the_key(tmp_path, yaml_text, match):
+def test_bad_scenarios_are_errors_naming_the_key(tmp_path, yaml_text, match):
     sc = tmp_path / "sc.yaml"
     sc.write_text(yaml_text)
+    with pytest.raises(ValueError, match=match) as e:
+        load_scenario(str(sc))
+    assert str(sc) in str(e.value)  # names the file
+
+
+def test_bad_scenario_through_the_cli_exits_2(tmp_path):
+    sc = tmp_path / "sc.yaml"
+    sc.write_text("env_kwargs: {spinlevel: 2}\n")
     r = _cli("evaluate", "--policies", "pid", "--scenario", str(sc), "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
-    assert __import__("re").search(match, r.stderr), r.stderr
+    assert (
+        "unknown option(s) ['spinlevel']" in r.stderr
+        and not (tmp_path / "o" / "results.json").exists()
+    )
 
 
 def test_unwritable_out_and_unknown_policy_fail_before_running(tmp_path):
@@ -228,13 +239,23 @@ def test_unwritable_out_and_unknown_policy_fail_before_running(tmp_path):
         ("policy_kwargs: {activation_fn: gelu}", "activation_fn must be one of"),
     ],
 )
-def test_bad_training_configs_exit_2(tmp_path, line, match):
+def test_bad_training_configs_are_errors(tmp_path, line, match):
     pytest.importorskip("stable_baselines3")
+    from swm_baselines.train import load_config
+
     cfg = tmp_path / "c.yaml"
     cfg.write_text(f"SWM-v0:\n  agent: ppo\n  {line}\n")
+    with pytest.raises(ValueError, match=match):
+        load_config(cfg)
+
+
+def test_bad_training_config_through_the_cli_exits_2(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("SWM-v0:\n  agent: ppo\n  gamma: 2.0\n")
     r = _cli("train", "--config", str(cfg), "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
-    assert __import__("re").search(match, r.stderr), r.stderr
+    assert "gamma must be in (0, 1]" in r.stderr and not (tmp_path / "o").exists()
 
 
 def test_scenario_values_are_checked():

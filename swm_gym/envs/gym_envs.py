@@ -152,6 +152,14 @@ class SWMEnv(gym.Env):
         self.render_mode = render_mode
         self._task = SWMBatch(self.cfg, 1)
         self.observation_space, self.action_space = _spaces(self.cfg)
+        # (key, view of env 0's value, is a vector) in the order of INFO_FIELDS; .item() gives
+        # a Python float or int by the array's dtype
+        self._info_items = [
+            (f.key, self._task.info_value(f.key)[0], True)
+            if f.shape != "scalar"
+            else (f.key, self._task.info_value(f.key)[0:1], False)
+            for f in INFO_FIELDS
+        ]
         self._trace: list[np.ndarray] = []
         self._fig = None
 
@@ -188,12 +196,10 @@ class SWMEnv(gym.Env):
         a = _check_actions(action, self.action_space.shape)
         t = self._task
         out = t.step(a[None])
-        info: dict[str, Any] = {}
-        for f in INFO_FIELDS:
-            v = t.info_value(f.key)[0]
-            info[f.key] = (
-                v.copy() if f.shape != "scalar" else (int(v) if f.dtype == "int" else float(v))
-            )
+        # info from the declared fields, through views bound once in __init__ (hot path)
+        info: dict[str, Any] = {
+            k: (v.copy() if vector else v.item()) for k, v, vector in self._info_items
+        }
         code = info["termination"]
         if self.render_mode is not None:
             self._trace.append(t.state.euler[0, :2].copy())

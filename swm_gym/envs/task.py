@@ -23,8 +23,9 @@ from swm_gym.envs.task_kernel import (
     Target,
     TaskConsts,
     TaskState,
+    flat_args,
+    kernel_entry,
     task_observe,
-    task_step,
 )
 from swm_gym.physics import switching
 from swm_gym.physics.dynamics import make_state
@@ -308,6 +309,11 @@ class SWMBatch:
         self.rngs = [np.random.default_rng() for _ in range(B)]
         self._all = np.ones(B, dtype=np.bool_)
         self._budget = 0
+        # the kernel's arguments flat, built once (every array is updated in place)
+        self._flat = flat_args(
+            self.consts, self.state, self.plant, self.target, self.drive, self.out
+        )
+        self._kernel = kernel_entry(B)
 
     # -- external torque override ------------------------------------------------------------
     @property
@@ -425,16 +431,8 @@ class SWMBatch:
         if self._budget <= 0:  # some env may be at the end of its block (the obs reads j + 1)
             st = self.state
             self._refill(np.flatnonzero(st.k - st.block_start >= BLOCK - 1))
-        task_step(
-            actions,
-            self._all if active is None else active,
-            self.consts,
-            self.state,
-            self.plant,
-            self.target,
-            self.drive,
-            self.out,
-        )
+        # the compiled entry point straight (task_kernel.task_step does the same, with checks)
+        self._kernel(actions, self._all if active is None else active, *self._flat)
         return self.out
 
     def info(self) -> dict[str, np.ndarray]:

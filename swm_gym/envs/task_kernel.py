@@ -21,7 +21,18 @@ from numba import njit, prange
 from swm_gym.envs.layout import SIGNAL_INDEX, SIGNALS
 from swm_gym.physics.kernel import FASTMATH, _euler6, _rk4_one, _rot, _torque_matrix
 
-__all__ = ["Drive", "Plant", "StepOut", "Target", "TaskConsts", "TaskState", "task_observe"]
+__all__ = [
+    "Drive",
+    "Plant",
+    "StepOut",
+    "Target",
+    "TaskConsts",
+    "TaskState",
+    "flat_args",
+    "kernel_entry",
+    "task_observe",
+    "task_step",
+]
 
 N_SIGNALS = len(SIGNALS)
 # signal slots (compile-time constants, derived from the declared layout)
@@ -251,12 +262,6 @@ def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out):
         spin_cmd_out[b] = _commanded(c, st, b, k)[1]
 
 
-def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out) -> None:
-    """Observations (B, nobs) of the current state into ``obs_out``, the Euler state into
-    ``st.euler`` and the commanded spin rate into ``spin_cmd_out`` (B,)."""
-    _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out)
-
-
 @njit(cache=True, fastmath=FASTMATH)
 def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
     """The task step of env b (scratch arrays passed in)."""
@@ -430,19 +435,87 @@ def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
         _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch)
 
 
+# The entry points take the NamedTuples' fields flat (``*args``) and rebuild the NamedTuples
+# inside: numba's dispatcher types flat arrays in C (~0.05 us each) but a NamedTuple argument in
+# Python (~20 us for these five), which would double the single env's step. The slice bounds
+# are module constants derived from the NamedTuples' fields (numba needs them static).
+_I0 = 2  # args[0], args[1]: actions, active
+_I1 = _I0 + len(TaskConsts._fields)
+_I2 = _I1 + len(TaskState._fields)
+_I3 = _I2 + len(Plant._fields)
+_I4 = _I3 + len(Target._fields)
+_I5 = _I4 + len(Drive._fields)
+_I6 = _I5 + len(StepOut._fields)
+_J1 = len(TaskConsts._fields)  # task_observe: consts, state, plant, target, drive, obs, cmd
+_J2 = _J1 + len(TaskState._fields)
+_J3 = _J2 + len(Plant._fields)
+_J4 = _J3 + len(Target._fields)
+_J5 = _J4 + len(Drive._fields)
+_J6 = _J5 + 1
+
+
+@njit(cache=True)
+def _observe_flat(*args):
+    _observe_all(
+        TaskConsts(*args[0:_J1]),
+        TaskState(*args[_J1:_J2]),
+        Plant(*args[_J2:_J3]),
+        Target(*args[_J3:_J4]),
+        Drive(*args[_J4:_J5]),
+        args[_J5],
+        args[_J6],
+    )
+
+
+def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out) -> None:
+    """Observations (B, nobs) of the current state into ``obs_out``, the Euler state into
+    ``st.euler`` and the commanded spin rate into ``spin_cmd_out`` (B,)."""
+    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out)
+
+
 # Two entry points (numba's cache keys on the function, not on ``parallel``, so one Python
 # function compiled both ways would share a cache entry).
 @njit(cache=True)
-def _task_step_serial(actions, active, c, st, plant, tg, drive, out):
-    _task_chunk(0, st.quat.shape[0], actions, active, c, st, plant, tg, drive, out)
+def _task_step_serial(*args):
+    st = TaskState(*args[_I1:_I2])
+    _task_chunk(
+        0,
+        st.quat.shape[0],
+        args[0],
+        args[1],
+        TaskConsts(*args[_I0:_I1]),
+        st,
+        Plant(*args[_I2:_I3]),
+        Target(*args[_I3:_I4]),
+        Drive(*args[_I4:_I5]),
+        StepOut(*args[_I5:_I6]),
+    )
 
 
 @njit(cache=True, parallel=True)
-def _task_step_parallel(actions, active, c, st, plant, tg, drive, out):
+def _task_step_parallel(*args):
+    c = TaskConsts(*args[_I0:_I1])
+    st = TaskState(*args[_I1:_I2])
+    plant = Plant(*args[_I2:_I3])
+    tg = Target(*args[_I3:_I4])
+    drive = Drive(*args[_I4:_I5])
+    out = StepOut(*args[_I5:_I6])
     B = st.quat.shape[0]
     n = min(B, 64)
     for i in prange(n):
-        _task_chunk(i * B // n, (i + 1) * B // n, actions, active, c, st, plant, tg, drive, out)
+        _task_chunk(i * B // n, (i + 1) * B // n, args[0], args[1], c, st, plant, tg, drive, out)
+
+
+def flat_args(c, st, plant, tg, drive, out) -> tuple:
+    """The kernel's fields flat, in order (a batch builds this once: the arrays are updated in
+    place, so the tuple stays valid)."""
+    return (*c, *st, *plant, *tg, *drive, *out)
+
+
+def kernel_entry(num_envs: int):
+    """The compiled step for a batch of ``num_envs``: threaded from 64 envs on (identical
+    results either way). Call it as ``fn(actions, active, *flat_args(...))``."""
+    return _task_step_parallel if num_envs >= 64 else _task_step_serial
 
 
 def task_step(
@@ -455,11 +528,14 @@ def task_step(
     drive: Drive,
     out: StepOut,
     parallel: bool | None = None,
+    flat: tuple | None = None,
 ) -> None:
     """One control period of the task for every env with ``active[b]`` (in place: ``st``
     advances, ``out`` holds the results). Threads over envs from 64 envs on (identical
-    results either way)."""
-    if parallel is None:
-        parallel = st.quat.shape[0] >= 64
-    fn = _task_step_parallel if parallel else _task_step_serial
-    fn(actions, active, c, st, plant, tg, drive, out)
+    results either way). ``flat``: :func:`flat_args` of the same NamedTuples, if prebuilt."""
+    fn = (
+        kernel_entry(st.quat.shape[0])
+        if parallel is None
+        else (_task_step_parallel if parallel else _task_step_serial)
+    )
+    fn(actions, active, *(flat if flat is not None else flat_args(c, st, plant, tg, drive, out)))

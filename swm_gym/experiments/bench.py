@@ -19,7 +19,6 @@ import gymnasium as gym
 import numpy as np
 
 import swm_gym  # noqa: F401  (registers the ids)
-from swm_gym.envs.task_kernel import task_step
 
 
 def _best(fn, repeat: int) -> float:
@@ -78,12 +77,13 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     env.reset(seed=0)
     t = env.unwrapped._task  # type: ignore[attr-defined]  # the bench times the kernel call alone: it reaches inside
     a = np.zeros((1, 2))
-    args = (a, t._all, t.consts, t.state, t.plant, t.target, t.drive, t.out)
+    args = (a, t._all, *t._flat)  # the env's own call: the compiled entry, flat arguments
+    kernel = t._kernel
 
     def kernel_only():
         for _ in range(steps):
             t.state.k[0] = 0
-            task_step(*args)
+            kernel(*args)
 
     zero = np.zeros(2, dtype=np.float32)
 
@@ -101,7 +101,7 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
         "single_step_us": w_us,
         "task_kernel_us": k_us,
         "python_and_wrappers_us": w_us - k_us,
-        "substeps_per_period": int(t.n_sub),
+        "substeps_per_period": int(t.consts.n_sub),
     }
 
 
