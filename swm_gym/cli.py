@@ -204,7 +204,9 @@ def _evaluate(args: argparse.Namespace) -> int:
         check_out_dir(args.out)
         sc = load_scenario(args.scenario)
         policies = make_policies(args.policies, sc, trust_pickle=args.trust_pickle)
-        res = evaluate(policies, sc, args.episodes, args.seed, vector=args.env == "vector")
+        res = evaluate(
+            policies, sc, args.episodes, args.seed, vector=args.env == "vector", clean=args.clean
+        )
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -242,6 +244,12 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument("--episodes", type=int, default=16)
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--env", choices=["vector", "single"], default="vector")
+    e.add_argument(
+        "--clean",
+        action="store_true",
+        help="also run the same episodes without the disturbance (clean and "
+        "disturbance-attributable error; twice the time)",
+    )
     e.add_argument("--out", required=True)
     e.set_defaults(func=_evaluate)
     b = sub.add_parser("bench", help="env throughput vs Pendulum-v1 (writes DIR/bench.json)")

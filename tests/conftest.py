@@ -12,3 +12,20 @@ def params():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20071111)
+
+
+def assert_metrics_close(a, b, rel, abs_, where=""):
+    """Two harness summaries (or their parts) equal to a tolerance: numbers with approx,
+    lists and dicts (CIs, per-episode records) element by element, None only with None."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), where
+        for k in a:
+            assert_metrics_close(a[k], b[k], rel, abs_, f"{where}/{k}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_metrics_close(x, y, rel, abs_, f"{where}[{i}]")
+    elif a is None or b is None or isinstance(a, bool | str):
+        assert a == b, where
+    else:
+        assert a == pytest.approx(b, rel=rel, abs=abs_), where

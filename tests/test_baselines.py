@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import assert_metrics_close
 
 pytest.importorskip("stable_baselines3")
 
@@ -159,8 +160,7 @@ def test_pretrained_agents_load_and_evaluate_deterministically(name):
     c = evaluate([pol], SHORT, episodes=2, seed=5, vector=False)["policies"][pol.name]
     assert a == b
     # single env = vector env up to float32 batch-size effects in torch's matmul (B=1 vs B=2)
-    for k, v in a.items():
-        assert (v is None and c[k] is None) or v == pytest.approx(c[k], rel=1e-4, abs=1e-6), k
+    assert_metrics_close(a, c, rel=1e-4, abs_=1e-6)
 
 
 class _Payload:

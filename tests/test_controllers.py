@@ -5,6 +5,7 @@ import json
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_metrics_close
 
 from swm_gym.control.context import (
     allocate_currents,
@@ -218,9 +219,7 @@ def test_every_controller_is_deterministic_and_single_equals_vector():
     c = evaluate(make_policies(names, sc), sc, episodes=2, seed=3, vector=False)
     assert a["policies"] == b["policies"]
     for n in names:
-        for k, v in a["policies"][n].items():
-            w = c["policies"][n][k]
-            assert (v is None and w is None) or v == pytest.approx(w, rel=1e-7, abs=1e-9), (n, k)
+        assert_metrics_close(a["policies"][n], c["policies"][n], rel=1e-7, abs_=1e-9, where=n)
 
 
 @pytest.mark.parametrize("name", ["pid", "pid-observer", "ol"])

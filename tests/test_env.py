@@ -29,6 +29,7 @@ INFO_KEYS = {
     "privileged_external_torque",
     "termination",
     "spin_rate_cmd",
+    "inclination_current_a",
 }
 
 

@@ -298,6 +298,7 @@ class SWMBatch:
             reward_effort=np.zeros(B),
             saturated_fraction=np.zeros(B),
             spin_rate_cmd=np.zeros(B),
+            inclination_current_a=np.zeros(B),
             currents=np.zeros((B, g.m_s)),
             external_torque=np.zeros((B, 3)),
             termination=np.zeros(B, dtype=i64),

@@ -130,6 +130,7 @@ class StepOut(NamedTuple):
     reward_effort: np.ndarray  # (B,)
     saturated_fraction: np.ndarray  # (B,)
     spin_rate_cmd: np.ndarray  # (B,) [rad/s]
+    inclination_current_a: np.ndarray  # (B,) RMS over the pairs of u - u_spin [A]
     currents: np.ndarray  # (B, m_s) [A]
     external_torque: np.ndarray  # (B, 3) [N m]
     termination: np.ndarray  # (B,) int64 code (layout.TERMINATION_NAMES)
@@ -338,9 +339,13 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                 uab += a[i] * c.expand[i, j]
             cur[j] = min(max(rows[row, j] * (1.0 + 2.0 * uab), -c.u_sat), c.u_sat)
     nsat = 0
+    inc2 = 0.0
     for j in range(m_s):
         if abs(cur[j]) >= c.u_sat - 1e-12:
             nsat += 1
+        d = cur[j] - rows[row, j]
+        inc2 += d * d
+    out.inclination_current_a[b] = math.sqrt(inc2 / m_s)
     jb = k - st.block_start[b]
     use_external = drive.use_external[0] != 0
     for i in range(3):

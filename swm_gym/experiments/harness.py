@@ -10,15 +10,21 @@ env's documented accessor (:func:`swm_gym.envs.true_state`), never from its inte
 
 from __future__ import annotations
 
+import dataclasses
+import os
+import platform
+import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-import swm_gym  # noqa: F401  (registers the ids)
+import swm_gym  # (registers the ids)
+from swm_gym.control.context import context_from_env
 from swm_gym.envs import true_state
-from swm_gym.experiments.metrics import Recorder
+from swm_gym.experiments.metrics import Recorder, bootstrap_ci, paired
 from swm_gym.experiments.policies import (
     Policy,
     SB3Policy,
@@ -70,13 +76,16 @@ def _rollout_vector(policy: Policy, sc: Scenario, episodes: int, seed: int):
     if sc.external_torque is not None:
         venv.unwrapped.set_external_torque(np.tile(sc.external_torque, (episodes, 1)))
     state = policy.init_state(episodes)
-    rec = Recorder(episodes, sc.episode_steps, venv.unwrapped.cfg)
+    rec = Recorder(episodes, sc.episode_steps, venv.unwrapped.cfg, context_from_env(venv))
     alive = np.ones(episodes, dtype=bool)
+    idx = np.arange(episodes)
     for k in range(sc.episode_steps):
+        before = true_state(venv)
         a, state = policy.act(obs, state)
-        obs, _, te, _, info = venv.step(np.where(alive[:, None], a, 0.0))
-        ts = true_state(venv)
-        rec.record(k, ts.euler[:, :2], ts.target, info, alive)
+        a = np.where(alive[:, None], a, 0.0)
+        obs_before = obs
+        obs, _, te, _, info = venv.step(a)
+        rec.record(idx, k, true_state(venv), before, obs_before, a, info, alive)
         alive &= ~te
         _progress(k + 1, sc.episode_steps, policy)
     venv.close()
@@ -93,16 +102,18 @@ def _rollout_single(policy: Policy, sc: Scenario, episodes: int, seed: int):
         if sc.external_torque is not None:
             env.unwrapped.set_external_torque(np.array(sc.external_torque))
         if rec is None:
-            rec = Recorder(episodes, sc.episode_steps, env.unwrapped.cfg)
+            rec = Recorder(episodes, sc.episode_steps, env.unwrapped.cfg, context_from_env(env))
         state = policy.init_state(1)
+        one = np.ones(1, dtype=bool)
         for k in range(sc.episode_steps):
+            before = true_state(env)
             a, state = policy.act(obs[None], state)
+            obs_before = obs[None]
             obs, _, te, _, info = env.step(a[0])
-            info = {key: np.atleast_1d(v) for key, v in info.items()}
-            ts = true_state(env)
-            rec.record_one(i, k, ts.euler[0, :2], ts.target[0], info)
+            info = {key: np.atleast_1d(v)[None] if key == "currents" else np.atleast_1d(v)
+                    for key, v in info.items()}  # fmt: skip
+            rec.record(np.array([i]), k, true_state(env), before, obs_before, a, info, one)
             if te:
-                rec.failed[i] = True
                 break
         env.close()
         _progress(i + 1, episodes, policy)
@@ -117,25 +128,92 @@ def _progress(done: int, total: int, policy: Policy) -> None:
             print(file=sys.stderr)
 
 
+def clean_scenario(sc: Scenario) -> Scenario:
+    """The same scenario with the disturbance switched off (drawn or constant): the seeds,
+    targets, plants and noise stay the same, so the error it leaves is the policy's own."""
+    kw = {**sc.env_kwargs, "disturbance": None}
+    return dataclasses.replace(sc, env_kwargs=kw, external_torque=None)
+
+
+def provenance() -> dict[str, Any]:
+    """What produced a result: the package version, the git commit (if run from a checkout)
+    and the machine."""
+    commit = None
+    try:
+        r = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            capture_output=True,
+            text=True,
+            cwd=Path(__file__).resolve().parent,
+            timeout=5,
+        )
+        commit = r.stdout.strip() or None if r.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {
+        "version": swm_gym.__version__,
+        "commit": commit,
+        "machine": {
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "numpy": np.__version__,
+        },
+    }
+
+
 def evaluate(
-    policies: list[Policy], scenario: Scenario, episodes: int, seed: int, vector: bool = True
+    policies: list[Policy],
+    scenario: Scenario,
+    episodes: int,
+    seed: int,
+    vector: bool = True,
+    clean: bool = False,
 ) -> dict:
-    """Run every policy on the same ``episodes`` seeded episodes; returns the results dict
-    ``{"scenario", "episodes", "seed", "policies": {name: metrics}}`` (plus traces for plots
-    under the private key ``_traces``)."""
+    """Run every policy on the same ``episodes`` seeded episodes (episode i: seed + i); returns
+    the results dict ``{"scenario", "episodes", "seed", "seeds", "policies": {name: metrics},
+    "paired": ..., "version", "commit", "machine"}`` (plus traces for plots under the private
+    key ``_traces``). ``clean``: also run every policy on the same episodes with the
+    disturbance off, adding ``clean_rms_error_deg`` and the disturbance-attributable error
+    sqrt(e^2 - e_clean^2) (``disturbance_rms_error_deg``) per episode and in the summary."""
     if episodes < 1:
         raise ValueError("episodes: must be >= 1")
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "episodes": episodes,
         "seed": seed,
+        "seeds": [seed + i for i in range(episodes)],
         "env": "vector" if vector else "single",
+        **provenance(),
         "policies": {},
         "_traces": {},
     }
+    rollout = _rollout_vector if vector else _rollout_single
     for pol in policies:
-        rec = (_rollout_vector if vector else _rollout_single)(pol, scenario, episodes, seed)
+        rec = rollout(pol, scenario, episodes, seed)
         summary, _ = rec.metrics(scenario)
+        if clean:
+            clean_summary, _ = rollout(pol, clean_scenario(scenario), episodes, seed).metrics(
+                scenario
+            )
+            _add_clean(summary, clean_summary)
         out["policies"][pol.name] = summary
         out["_traces"][pol.name] = rec
+    out["paired"] = {"rms_error_penalized_deg": paired(out)}
     return out
+
+
+def _add_clean(summary: dict, clean: dict) -> None:
+    dist = []
+    for ep, ce in zip(summary["episodes"], clean["episodes"], strict=True):
+        e, c = ep["rms_error_deg"], ce["rms_error_deg"]
+        ep["clean_rms_error_deg"] = c
+        ep["disturbance_rms_error_deg"] = (
+            None if e is None or c is None else float(np.sqrt(max(e * e - c * c, 0.0)))
+        )
+        dist.append(ep["disturbance_rms_error_deg"])
+    summary["clean_rms_error_deg"] = clean["rms_error_deg"]
+    vals = [d for d in dist if d is not None]
+    summary["disturbance_rms_error_deg"] = float(np.mean(vals)) if vals else None
+    summary["disturbance_rms_error_deg_ci95"] = bootstrap_ci(vals)
+    summary["clean_failure_rate"] = clean["failure_rate"]

@@ -9,15 +9,26 @@ Metrics per episode (the inclination error e = |(alpha - alpha_d, beta - beta_d)
 - ``ss_offset_deg``: the steady-state error in the classical sense, the larger of
   |mean(alpha - alpha_d)| and |mean(beta - beta_d)| over the steady window (per axis in
   ``ss_offset_alpha_deg``, ``ss_offset_beta_deg``);
-- ``settling_time_s``: the first time after which the error, with its alpha and beta parts
-  averaged over one switching interval (the stepping ripple's period; a trailing moving
-  average), stays within ``settle_band_deg`` to the end (None when it never does);
-- ``rms_current_a``: RMS of the ten coil currents over the episode (copper loss);
+- ``settling_time_s``: the time of the last entry into the band: after it the error, with its
+  alpha and beta parts averaged over one switching interval (the stepping ripple's period; a
+  trailing moving average), stays within ``settle_band_deg`` to the end (None when it never
+  does; ``never_settled_fraction`` counts those episodes);
+- ``rms_current_a``: RMS of the ten coil currents over the episode: the copper loss, which the
+  spin currents (+-1 A rails) dominate, so it is no effort measure;
+- effort, where it is spent: ``rms_inclination_current_a`` (RMS of u - u_spin, the currents
+  beyond the switching law), ``rms_feedback_torque_nm`` (RMS of |T_d - T_ff|: the inclination
+  torque requested beyond the open-loop feed-forward T_ff at the target pose, control.context;
+  for current actions T_d is the torque the inclination currents deliver),
+  ``rms_torque_rate_nm`` (RMS of |T_d(k) - T_d(k-1)|: chatter);
 - ``saturation_fraction``: mean fraction of coils at +-u_sat;
 - ``spin_rate_error``: mean spin rate minus the commanded rate over the episode [rad/s];
+- ``rms_error_penalized_deg``: as rms_error_deg, but a failed episode scores the workspace
+  bound for its remaining time (so failures count in the mean instead of dropping out);
 - ``failure_rate``: fraction of episodes that terminated (workspace, synchronism, non-finite).
 
-Policy metrics are means over episodes (failed episodes count in failure_rate only).
+Summary: means over the surviving episodes (the penalized error and the failure rate over all),
+``*_ci95`` bootstrap intervals of the mean over episodes (:func:`bootstrap_ci`), and
+``episodes``, the per-episode records. :func:`paired` compares policies on the same episodes.
 A new metric is one entry in :meth:`Recorder.metrics` (and a column in report.py if shown).
 """
 
@@ -27,40 +38,111 @@ from typing import Any
 
 import numpy as np
 
+from swm_gym.control.context import (
+    ControllerContext,
+    feedforward_torque,
+    model_torque,
+    spin_row_currents,
+    unpack_obs,
+)
+from swm_gym.envs.config import torque_from_action
 from swm_gym.experiments.scenarios import Scenario
 
-__all__ = ["Recorder"]
+__all__ = ["Recorder", "bootstrap_ci", "paired"]
+
+
+N_BOOTSTRAP = 2000
+
+
+def bootstrap_ci(values, n: int = N_BOOTSTRAP, seed: int = 0) -> list[float] | None:
+    """95 % percentile bootstrap interval of the mean of ``values`` over episodes (None for
+    no values; a single value gives a zero-width interval). Seeded: deterministic."""
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if len(v) == 0:
+        return None
+    if len(v) == 1:
+        return [float(v[0]), float(v[0])]
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, len(v), (n, len(v)))].mean(axis=1)
+    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+
+
+def paired(results: dict, metric: str = "rms_error_penalized_deg") -> dict:
+    """Per pair of policies (a, b): the mean over episodes of metric(a) - metric(b) with its
+    bootstrap 95 % interval. The episodes are the same for every policy (same seeds, same
+    draws), so the pairing removes the episode-to-episode spread."""
+    pols = results["policies"]
+    vals = {n: [e[metric] for e in m["episodes"]] for n, m in pols.items()}
+    out: dict[str, dict] = {}
+    for a in pols:
+        out[a] = {}
+        for b in pols:
+            if a == b:
+                continue
+            d = [
+                x - y
+                for x, y in zip(vals[a], vals[b], strict=True)
+                if x is not None and y is not None
+            ]
+            out[a][b] = {
+                "mean_diff": float(np.mean(d)) if d else None,
+                "ci95": bootstrap_ci(d),
+                "episodes": len(d),
+            }
+    return out
 
 
 class Recorder:
-    """Per-step traces of a batch of episodes (true state, from the env's accessor) and the
-    metrics computed from them."""
+    """Per-step traces of a batch of episodes (true state, from the env's accessor; effort
+    from the actions and the nominal model of the env's context) and the metrics computed
+    from them."""
 
-    def __init__(self, episodes: int, steps: int, cfg: Any):
+    def __init__(self, episodes: int, steps: int, cfg: Any, ctx: ControllerContext):
         self.ang = np.full((steps, episodes, 2), np.nan)
         self.tgt = np.full((steps, episodes, 2), np.nan)
         self.cur2 = np.full((steps, episodes), np.nan)
+        self.inc2 = np.full((steps, episodes), np.nan)
+        self.T_d = np.full((steps, episodes, 3), np.nan)
+        self.T_ff = np.full((steps, episodes, 3), np.nan)
         self.sat = np.full((steps, episodes), np.nan)
         self.lag = np.full((steps, episodes), np.nan)
         self.failed = np.zeros(episodes, dtype=bool)
+        self.fail_step = np.full(episodes, steps, dtype=np.int64)
+        self.ctx = ctx
+        self.action_mode = cfg.action_mode
+        self.workspace_deg = float(cfg.workspace_deg)
         self.dt = cfg.params.timing.control_period
         self.ripple_steps = max(1, round(cfg.switch_interval / self.dt))
 
-    def record(self, k, ang, tgt, info, alive):
-        m = alive
-        self.ang[k, m] = ang[m]
-        self.tgt[k, m] = tgt[m]
-        self.cur2[k, m] = np.mean(info["currents"][m] ** 2, axis=1)
-        self.sat[k, m] = info["saturated_fraction"][m]
-        self.lag[k, m] = info["sync_lag"][m]
-        self.failed |= (info["termination"] > 0) & alive
-
-    def record_one(self, i, k, ang, tgt, info):
-        self.ang[k, i] = ang
-        self.tgt[k, i] = tgt
-        self.cur2[k, i] = np.mean(info["currents"] ** 2)
-        self.sat[k, i] = info["saturated_fraction"][0]
-        self.lag[k, i] = info["sync_lag"][0]
+    def record(self, idx, k, after, before, obs, actions, info, alive) -> None:
+        """Step k of episodes ``idx``: the true state ``after`` the step (and ``before`` it,
+        for the feed-forward), the observation the policy acted on, its actions, the info."""
+        m = np.asarray(alive, dtype=bool)
+        i = np.asarray(idx)[m]
+        if len(i) == 0:
+            return
+        self.ang[k, i] = after.euler[m, :2]
+        self.tgt[k, i] = after.target[m]
+        self.cur2[k, i] = np.mean(info["currents"][m] ** 2, axis=1)
+        self.inc2[k, i] = info["inclination_current_a"][m] ** 2
+        self.sat[k, i] = info["saturated_fraction"][m]
+        self.lag[k, i] = info["sync_lag"][m]
+        ctx = self.ctx
+        o = unpack_obs(np.asarray(obs)[m], ctx.observation_mode)
+        euler = before.euler[m]
+        T_ff = feedforward_torque(ctx, before.target[m], euler[:, 2], o.theta)
+        if self.action_mode == "torque":
+            T_d = torque_from_action(np.asarray(actions)[m], ctx.torque_scale)
+        else:  # the inclination torque the current actions deliver
+            du = info["currents"][m] - spin_row_currents(ctx, o.theta)
+            T_d = model_torque(ctx, euler, du)
+            T_d[:, 2] = 0.0
+        self.T_d[k, i] = T_d
+        self.T_ff[k, i] = T_ff
+        term = np.asarray(info["termination"])[m] > 0
+        newly = i[term & ~self.failed[i]]
+        self.failed[newly] = True
+        self.fail_step[newly] = k + 1
 
     def metrics(self, sc: Scenario) -> tuple[dict, dict]:
         err = np.degrees(self.ang - self.tgt)  # (T, E, 2)
@@ -80,10 +162,15 @@ class Recorder:
                 "ss_offset_beta_deg",
                 "settling_time_s",
                 "rms_current_a",
+                "rms_inclination_current_a",
+                "rms_feedback_torque_nm",
+                "rms_torque_rate_nm",
                 "saturation_fraction",
                 "spin_rate_error",
             )
         }
+        fb = np.linalg.norm(self.T_d - self.T_ff, axis=-1)  # (T, E)
+        rate = np.linalg.norm(np.diff(self.T_d, axis=0), axis=-1)  # (T - 1, E)
         for i in np.flatnonzero(ok):
             ew = e[T - w :, i]
             per["rms_error_deg"].append(float(np.sqrt(np.mean(ew**2))))
@@ -109,6 +196,11 @@ class Recorder:
             )
             per["settling_time_s"].append(settle)
             per["rms_current_a"].append(float(np.sqrt(np.mean(self.cur2[:, i]))))
+            per["rms_inclination_current_a"].append(float(np.sqrt(np.mean(self.inc2[:, i]))))
+            per["rms_feedback_torque_nm"].append(float(np.sqrt(np.mean(fb[:, i] ** 2))))
+            per["rms_torque_rate_nm"].append(
+                float(np.sqrt(np.mean(rate[:, i] ** 2))) if T > 1 else 0.0
+            )
             per["saturation_fraction"].append(float(np.mean(self.sat[:, i])))
             per["spin_rate_error"].append(
                 float((self.lag[-1, i] - self.lag[0, i]) / ((T - 1) * self.dt))
@@ -118,4 +210,27 @@ class Recorder:
             vals_num = [v for v in vals if v is not None]
             summary[key] = float(np.mean(vals_num)) if vals_num else None
         summary["failure_rate"] = float(np.mean(self.failed))
+        # failures folded in: from the failure on the error is the workspace bound
+        pen = np.empty(e.shape[1])
+        for ep in range(e.shape[1]):
+            ei = np.where(np.arange(T) < self.fail_step[ep], e[:, ep], self.workspace_deg)
+            pen[ep] = np.sqrt(np.mean(ei[T - w :] ** 2))
+        summary["rms_error_penalized_deg"] = float(np.mean(pen))
+        summary["rms_error_penalized_deg_ci95"] = bootstrap_ci(pen)
+        summary["rms_error_deg_ci95"] = bootstrap_ci(per["rms_error_deg"])
+        settled = per["settling_time_s"]
+        summary["never_settled_fraction"] = (
+            float(np.mean([s is None for s in settled])) if settled else None
+        )
+        # per-episode records (None for the survivors-only metrics of a failed episode)
+        pos = {int(i): j for j, i in enumerate(np.flatnonzero(ok))}
+        episodes: list[dict[str, Any]] = []
+        for ep in range(e.shape[1]):
+            row: dict[str, Any] = {"episode": ep, "failed": bool(self.failed[ep])}
+            j = pos.get(ep)
+            for key, vals in per.items():
+                row[key] = None if j is None else vals[j]
+            row["rms_error_penalized_deg"] = float(pen[ep])
+            episodes.append(row)
+        summary["episodes"] = episodes
         return summary, per

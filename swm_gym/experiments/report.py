@@ -17,21 +17,38 @@ def write_results(res: dict, out: Path) -> list[Path]:
     (out / "results.json").write_text(json.dumps(clean, indent=1))
     cols = [
         "rms_error_deg",
+        "rms_error_penalized_deg",
         "max_ss_error_deg",
         "ss_offset_deg",
         "settling_time_s",
+        "rms_inclination_current_a",
+        "rms_feedback_torque_nm",
+        "rms_torque_rate_nm",
         "rms_current_a",
-        "saturation_fraction",
         "failure_rate",
     ]
+    first: dict = next(iter(res["policies"].values()), {})
+    if "clean_rms_error_deg" in first:
+        cols[1:1] = ["clean_rms_error_deg", "disturbance_rms_error_deg"]
     lines = [
         f"# {res['scenario']}: {res['episodes']} episodes, seed {res['seed']}",
+        "",
+        "Means over episodes; [lo, hi]: bootstrap 95 % interval of the mean. rms_current_a is "
+        "the copper loss (spin-dominated), the effort columns are rms_inclination_current_a, "
+        "rms_feedback_torque_nm and rms_torque_rate_nm (swm_gym.experiments.metrics).",
         "",
         "| policy | " + " | ".join(cols) + " |",
         "|---" * (len(cols) + 1) + "|",
     ]
     for name, m in res["policies"].items():
-        cells = ["–" if m[c] is None else f"{m[c]:.4g}" for c in cols]
+        cells = []
+        for c in cols:
+            v = m.get(c)
+            cell = "–" if v is None else f"{v:.4g}"
+            ci = m.get(f"{c}_ci95")
+            if ci is not None and v is not None:
+                cell += f" [{ci[0]:.3g}, {ci[1]:.3g}]"
+            cells.append(cell)
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     (out / "results.md").write_text("\n".join(lines) + "\n")
     written = [out / "results.json", out / "results.md"]
