@@ -2,7 +2,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: compare demo test test-fast lint bench reproduce spin-map torque-curve clean
+.PHONY: compare benchmark demo test test-fast lint bench reproduce spin-map torque-curve clean
 
 $(VENV)/.dev: pyproject.toml
 	python3 -m venv $(VENV)
@@ -11,10 +11,15 @@ $(VENV)/.dev: pyproject.toml
 	$(PY) -m pip install -q -e ".[dev,train]"
 	touch $@
 
-compare: $(VENV)/.dev         ## the main job: the controllers on SWM-v0 under random external torques
-	$(VENV)/bin/swm-gym evaluate \
+compare: $(VENV)/.dev         ## the main job: the quick benchmark suite, every policy, a leaderboard
+	$(VENV)/bin/swm-gym benchmark --suite quick \
 		--policies spin-only,ol,pd,pd-observer,pd-tuned,pid,pid-observer,ppo,ppo-residual,ppo-orientation \
-		--scenario random_torques --episodes 8 --seed 0 --out out/compare
+		--episodes 16 --seed 2000000 --out out/compare
+
+benchmark: $(VENV)/.dev       ## the standard suite (15 scenarios; long)
+	$(VENV)/bin/swm-gym benchmark --suite standard \
+		--policies spin-only,ol,pd,pd-observer,pd-tuned,pid,pid-observer,ppo,ppo-residual,ppo-orientation \
+		--episodes 16 --seed 2000000 --out out/benchmark
 
 demo: $(VENV)/.dev            ## the open-loop spin demo (187.5 rpm)
 	$(VENV)/bin/swm-gym demo --out out/demo

@@ -17,24 +17,40 @@ t_rest = 0.05 s, t_total = 0.4 s; it was written from a worktree of commit cb5a7
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import json
 import tempfile
 from pathlib import Path
+from unittest import mock
 
 import gymnasium as gym
 import numpy as np
 
 import swm_gym
 
+
+def _privileged() -> dict:
+    """0.1.0 allocated torque-mode currents at the true pose in every observation mode; since
+    issue 11 the orientation mode allocates at the sensed pose unless asked not to. The
+    reference is 0.1.0's behaviour, so the comparison asks for it where the option exists."""
+    from swm_gym.envs.config import TaskConfig
+
+    fields = TaskConfig.__dataclass_fields__
+    return {"privileged_allocation": True} if "privileged_allocation" in fields else {}
+
+
 # (env id, kwargs) of the single-env rollouts: every action / observation mode, the moving
 # target, randomization, another spin level and control period
 SINGLE_CASES = {
     "default": ("SWM-v0", {}),
     "current": ("SWM-v0", {"action_mode": "current"}),
-    "orientation": ("SWM-v0", {"observation_mode": "orientation"}),
+    "orientation": ("SWM-v0", {"observation_mode": "orientation", **_privileged()}),
     "track": ("SWMTrack-v0", {}),
-    "randomized": ("SWM-v0", {"randomize": True, "observation_mode": "orientation"}),
+    "randomized": (
+        "SWM-v0",
+        {"randomize": True, "observation_mode": "orientation", **_privileged()},
+    ),
     "level2_cp025": ("SWM-v0", {"spin_level": 2, "control_period": 2.5e-4}),
     "fixed_target_no_dist": ("SWM-v0", {"target_deg": (5.0, 0.0), "disturbance": None}),
 }
@@ -111,9 +127,12 @@ def harness_metrics() -> dict:
     out = {}
     for sc_name, eps in (("random_torques", 3), ("paper_fig9", 1)):
         sc = h.load_scenario(sc_name)
-        import dataclasses
-
-        sc = dataclasses.replace(sc, episode_steps=STEPS, steady_window_s=0.1)
+        sc = dataclasses.replace(
+            sc,
+            episode_steps=STEPS,
+            steady_window_s=0.1,
+            env_kwargs={**sc.env_kwargs, **_privileged()},
+        )
         pols = h.make_policies(POLICIES, sc)
         res = h.evaluate(pols, sc, episodes=eps, seed=2_000_000)
         out[sc_name] = res["policies"]
@@ -125,7 +144,13 @@ def paper_numbers() -> dict:
         rep = importlib.import_module("swm_gym.experiments.reproduce")
     except ImportError:
         rep = importlib.import_module("swm_gym.reproduce")
-    with tempfile.TemporaryDirectory() as d:
+    load = rep.load_scenario
+
+    def privileged(name):  # Table 8 through the harness, with 0.1.0's allocation
+        sc = load(name)
+        return dataclasses.replace(sc, env_kwargs={**sc.env_kwargs, **_privileged()})
+
+    with tempfile.TemporaryDirectory() as d, mock.patch.object(rep, "load_scenario", privileged):
         res = rep.reproduce(Path(d), fast=True, plots=False)
     keep = ("table1", "table4", "table5", "eigenvalues", "torque_curve", "fig7", "table8")
     out = {k: res[k] for k in keep}

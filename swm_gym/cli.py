@@ -24,6 +24,7 @@ import swm_gym.physics.params as P
 from swm_gym.experiments.bench import run_bench
 from swm_gym.experiments.harness import evaluate, load_scenario, make_policies, write_results
 from swm_gym.experiments.reproduce import reproduce
+from swm_gym.experiments.suite import load_suite, run_benchmark, write_leaderboard
 from swm_gym.physics.paper_numbers import paper_numbers
 from swm_gym.physics.spin import run_open_loop_spin
 from swm_gym.physics.switching import symmetry
@@ -216,6 +217,24 @@ def _evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _benchmark(args: argparse.Namespace) -> int:
+    try:
+        if args.episodes < 1:
+            raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+        check_out_dir(args.out)
+        load_suite(args.suite)  # validated before the run
+        board = run_benchmark(
+            args.policies, args.suite, args.episodes, args.seed, trust_pickle=args.trust_pickle
+        )
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    files = write_leaderboard(board, Path(args.out))
+    print(Path(args.out, "leaderboard.md").read_text())
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swm-gym", description="Spherical wheel motor gym")
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -252,6 +271,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     e.add_argument("--out", required=True)
     e.set_defaults(func=_evaluate)
+    bm = sub.add_parser(
+        "benchmark", help="a suite of scenarios, every policy, a leaderboard (docs/benchmark.md)"
+    )
+    bm.add_argument("--suite", default="standard", help="standard, quick or a YAML path")
+    bm.add_argument("--policies", required=True, help="as for evaluate")
+    bm.add_argument("--episodes", type=int, default=16)
+    bm.add_argument("--seed", type=int, default=2_000_000)
+    bm.add_argument("--out", required=True)
+    bm.add_argument("--trust-pickle", action="store_true", help="as for evaluate")
+    bm.set_defaults(func=_benchmark)
     b = sub.add_parser("bench", help="env throughput vs Pendulum-v1 (writes DIR/bench.json)")
     b.add_argument("--out", required=True)
     b.add_argument("--steps", type=int, default=5000)

@@ -115,3 +115,41 @@ def test_env_currents_follow_switching_and_inverse_model():
     steps = np.diff(seen) % 10
     assert set(steps.tolist()) == {0, 1}
     assert (np.flatnonzero(steps) + 1).tolist() == list(range(8, 80, 8))
+
+
+def test_orientation_mode_allocates_at_the_sensed_pose():
+    """Fairness (issue 11): with orientation-only observations the torque-mode driver allocates
+    at the measured pose (the policy's own measurement), not the true one; the old behaviour
+    stays behind privileged_allocation=True."""
+    import gymnasium as gym
+
+    import swm_gym  # noqa: F401
+    from swm_gym.physics.geometry import euler_xyz_to_matrix
+
+    kw = {"observation_mode": "orientation", "disturbance": None, "sensor_noise_deg": 0.5}
+    for privileged in (False, True):
+        env = gym.make("SWM-v0", privileged_allocation=privileged, **kw)
+        obs, _ = env.reset(seed=2)
+        task = env.unwrapped._task
+        p = env.unwrapped.nominal_params
+        g = p.geometry
+        rows = switching.switching_rows(g)
+        for k in range(20):
+            st = task.state
+            row = (st.row0[0] + (st.k[0] // task.consts.sps)) % 10
+            measured = np.array(
+                [obs[0], obs[1], np.arctan2(obs[2], obs[3])], dtype=float
+            )  # float32 obs: compare to 1e-5
+            true = st.euler[0, :3].copy()
+            q_true = st.quat.copy()
+            a = np.array([0.3 * np.sin(k / 5), -0.2])
+            info = env.step(a)[4]
+            s = env.unwrapped.cfg.torque_scale
+            T_d = np.array([[s * a[0], s * a[1], 0.0]])
+            R = euler_xyz_to_matrix(measured[None]) if not privileged else quat_to_matrix(q_true)
+            K = torque_matrix(R, g.stator_axes, g.rotor_axes, p.curve)
+            ref = inverse_torque(K, T_d, -1 - rows[row][None], 1 - rows[row][None],
+                                 method="redistribute")  # fmt: skip
+            assert np.max(np.abs(info["currents"] - (ref.u[0] + rows[row]))) < 2e-4, (privileged, k)
+            assert np.abs(measured - true).max() > 1e-4  # the noise is there to matter
+            obs = env.unwrapped._task.observe()[0]

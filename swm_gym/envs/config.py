@@ -69,6 +69,8 @@ class TaskConfig:
     workspace_deg: float = 20.0
     control_period: float | None = None
     target_deg: tuple[float, float] | None = None
+    disturbance_freq_hz: tuple[float, float] = (0.5, 20.0)
+    privileged_allocation: bool = False
 
     def __post_init__(self) -> None:
         if self.control_period is not None:
@@ -152,6 +154,23 @@ class TaskConfig:
             "must be finite and >= 0",
         )
         req(self.disturbance_axes in ("xy", "xyz"), "disturbance_axes", "must be 'xy' or 'xyz'")
+        try:
+            flo, fhi = (float(v) for v in self.disturbance_freq_hz)
+        except (TypeError, ValueError):
+            flo = fhi = math.nan
+        req(
+            math.isfinite(flo)
+            and math.isfinite(fhi)
+            and 0 < flo <= fhi <= 0.5 / self.params.timing.control_period,
+            "disturbance_freq_hz",
+            "must be (low, high) with 0 < low <= high <= the Nyquist rate of the control period",
+        )
+        object.__setattr__(self, "disturbance_freq_hz", (flo, fhi))
+        req(
+            isinstance(self.privileged_allocation, bool),
+            "privileged_allocation",
+            "must be True or False",
+        )
         if self.randomize is True:
             object.__setattr__(self, "randomize", {})
         if self.randomize is False:

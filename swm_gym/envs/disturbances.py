@@ -8,8 +8,8 @@ batch of B envs and B single envs see bit-identical torques. Kinds (``KINDS``):
   [0.1, 0.5] of the episode, magnitude uniform in [0.5, 1] x bound, random axis;
 - ``"multistep"``: piecewise constant, 5 random switching times, each level of random
   direction and magnitude up to the bound;
-- ``"sinusoid"``: amplitude up to the bound, frequency log-uniform in [0.5, 20] Hz, random
-  phase and axis;
+- ``"sinusoid"``: amplitude up to the bound, frequency log-uniform in ``freq_hz`` ([0.5, 20]
+  Hz by default; the env option ``disturbance_freq_hz``), random phase and axis;
 - ``"ou"``: band-limited noise, an Ornstein-Uhlenbeck process per axis (correlation time
   50 ms, stationary std bound/3) sampled exactly every 5 ms and linearly interpolated;
 - ``"impulse"``: up to 5 rectangular 10 ms pulses at random times, random axis, magnitude up
@@ -85,6 +85,7 @@ def draw_disturbance(
     horizon: float,
     bound: float,
     axes: str = "xy",
+    freq_hz: tuple[float, float] = (0.5, 20.0),
 ) -> str | None:
     """Fill row i of P with a fresh draw of ``kind`` (None: no disturbance). Returns the kind
     actually drawn (the one picked by "mixed")."""
@@ -113,7 +114,7 @@ def draw_disturbance(
             prev = level
     elif kind == "sinusoid":
         P.sin_amp[i] = rng.uniform(0.2, 1.0) * bound * _axis(rng, axes)
-        P.sin_freq[i] = math.exp(rng.uniform(math.log(0.5), math.log(20.0)))
+        P.sin_freq[i] = math.exp(rng.uniform(math.log(freq_hz[0]), math.log(freq_hz[1])))
         P.sin_phase[i] = rng.uniform(0.0, 2 * math.pi)
     elif kind == "ou":
         n = P.ou.shape[1]

@@ -235,6 +235,7 @@ class SWMBatch:
         check_warm_start(self.warm, p, c.spin_level, c.switch_interval)
         self.consts = TaskConsts(
             torque_mode=c.action_mode == "torque",
+            sensed_allocation=c.observation_mode == "orientation" and not c.privileged_allocation,
             level=int(c.spin_level),
             sps=round(c.switch_interval / self.dt),
             n_sub=c.n_sub,
@@ -397,6 +398,7 @@ class SWMBatch:
                 self.horizon,
                 c.disturbance_max,
                 c.disturbance_axes,
+                c.disturbance_freq_hz,
             )
             st.k[i] = 0
         idx = np.asarray(idx)

@@ -51,6 +51,7 @@ class TaskConsts(NamedTuple):
     """Fixed per batch (built once by SWMBatch from TaskConfig)."""
 
     torque_mode: bool  # torque actions (else current actions)
+    sensed_allocation: bool  # torque mode: allocate at the sensed pose (orientation mode)
     level: int  # spin level n
     sps: int  # control periods per switching interval
     n_sub: int  # RK4 substeps per control period
@@ -177,6 +178,28 @@ def _solve_sym3(A, b, y):
 
 
 @njit(cache=True, inline="always")
+def _rot_xyz(a, b, g, R):
+    # R = Rx(a) Ry(b) Rz(g) (geometry.euler_xyz_to_matrix)
+    ca, sa, cb, sb, cg, sg = (
+        math.cos(a),
+        math.sin(a),
+        math.cos(b),
+        math.sin(b),
+        math.cos(g),
+        math.sin(g),
+    )
+    R[0, 0] = cb * cg
+    R[0, 1] = -cb * sg
+    R[0, 2] = sb
+    R[1, 0] = sa * sb * cg + ca * sg
+    R[1, 1] = -sa * sb * sg + ca * cg
+    R[1, 2] = -sa * cb
+    R[2, 0] = -ca * sb * cg + sa * sg
+    R[2, 1] = ca * sb * sg + sa * cg
+    R[2, 2] = ca * cb
+
+
+@njit(cache=True, inline="always")
 def _row(c, st, b, k):
     # switching row at tick k: row 1 before the ramp, the ramp's rows, then n rows per dt_s
     # (switching.spin_currents; a warm start has k_spin = k_steady = 0)
@@ -291,7 +314,19 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
         Td[0] = c.torque_scale * a[0]
         Td[1] = c.torque_scale * a[1]
         Td[2] = 0.0
-        _rot(st.quat[b], R)
+        if c.sensed_allocation:
+            # the driver allocates at the sensed pose, as a real one does: the measurement the
+            # policy saw (true Euler angles of this tick plus this tick's sensor noise)
+            jb0 = k - st.block_start[b]
+            es0 = st.euler[b]
+            _rot_xyz(
+                es0[0] + drive.noise_block[b, jb0, 0] * plant.noise_sd[b],
+                es0[1] + drive.noise_block[b, jb0, 1] * plant.noise_sd[b],
+                es0[2] + drive.noise_block[b, jb0, 2] * plant.noise_sd[b],
+                R,
+            )
+        else:
+            _rot(st.quat[b], R)
         _torque_matrix(R, c.stator_axes, c.rotor_axes, c.table, 1.0, r, K)
         for j in range(m_s):
             du_acc[j] = 0.0

@@ -1,0 +1,66 @@
+"""``swm-gym benchmark``: suites as package data, validation, ranks within information
+groups, the leaderboard files (issue 11)."""
+
+import json
+
+import pytest
+
+from swm_gym.experiments.suite import load_suite, run_benchmark, suite_names, write_leaderboard
+
+TINY = """
+name: tiny
+defaults: {episode_steps: 200, steady_window_s: 0.1}
+scenarios:
+  - {name: a, env_kwargs: {disturbance: mixed, disturbance_max: 0.2}}
+  - {name: b, env_kwargs: {target_deg: [5.0, 0.0], disturbance: null, init_tilt_deg: 0.0}}
+"""
+
+
+def test_shipped_suites_load_and_span_the_axes():
+    assert {"standard", "quick"} <= set(suite_names())
+    name, scs = load_suite("standard")
+    kw = {s.name: s.env_kwargs for s in scs}
+    assert name == "standard" and len(scs) >= 15
+    assert {0.05, 0.2, 0.5} <= {k.get("disturbance_max") for k in kw.values()}
+    assert any(k.get("disturbance_freq_hz", [0, 0])[1] > 88 for k in kw.values())  # the mode
+    assert any(k.get("spin_level") == 2 for k in kw.values())
+    assert any((k.get("randomize") or {}).get("curve_scale") == 0.3 for k in kw.values())
+    assert any(k.get("target_deg") == [18.0, 0.0] for k in kw.values())
+    assert any(k.get("control_period") == 0.00025 for k in kw.values())
+
+
+def test_bad_suites_are_errors(tmp_path):
+    with pytest.raises(ValueError, match="not found"):
+        load_suite("nope")
+    p = tmp_path / "s.yaml"
+    p.write_text("name: x\nscenarios:\n  - {name: a, env_kwargs: {spinlevel: 2}}\n")
+    with pytest.raises(ValueError, match="scenario 'a'.*unknown option"):
+        load_suite(str(p))
+    p.write_text("name: x\nscenario: []\n")
+    with pytest.raises(ValueError, match="keys"):
+        load_suite(str(p))
+
+
+def test_tiny_benchmark_ranks_within_groups_and_writes_the_leaderboard(tmp_path):
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(TINY)
+    board = run_benchmark("spin-only,pid,pd-observer", str(suite), episodes=2, seed=5)
+    assert board["groups"] == {
+        "spin-only": "full state",
+        "pid": "full state",
+        "pd-observer": "orientation-only",
+    }
+    for sc in board["scenarios"].values():
+        p = sc["policies"]
+        assert p["pid"]["rank"] == 1 and p["spin-only"]["rank"] == 2  # pid holds, spin-only not
+        assert p["pd-observer"]["rank"] == 1  # alone in its group
+        assert p["pid"]["rms_error_penalized_deg_ci95"] is not None
+        assert "clean_rms_error_deg" in p["pid"] and len(p["pid"]["episodes"]) == 2
+    assert board["overall"]["pid"]["mean_rank"] == 1.0
+    files = write_leaderboard(board, tmp_path / "out")
+    data = json.loads((tmp_path / "out" / "leaderboard.json").read_text())
+    assert data["suite"] == "tiny" and data["version"] and "_traces" not in data
+    md = (tmp_path / "out" / "leaderboard.md").read_text()
+    assert "## full state" in md and "## orientation-only" in md and "| 1 | pid |" in md
+    for f in files:
+        assert f.stat().st_size > 0, f
