@@ -211,10 +211,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    files = write_results(res, Path(args.out))
-    print(Path(args.out, "results.md").read_text())
-    print("wrote " + ", ".join(str(f) for f in files))
-    return 0
+    return _show(write_results(res, Path(args.out)), Path(args.out, "results.md"))
 
 
 def _benchmark(args: argparse.Namespace) -> int:
@@ -229,8 +226,11 @@ def _benchmark(args: argparse.Namespace) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    files = write_leaderboard(board, Path(args.out))
-    print(Path(args.out, "leaderboard.md").read_text())
+    return _show(write_leaderboard(board, Path(args.out)), Path(args.out, "leaderboard.md"))
+
+
+def _show(files: list[Path], table: Path) -> int:
+    print(table.read_text())
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
 
