@@ -266,19 +266,18 @@ class TaskConfig:
         )
 
 
-def task_config(kwargs: dict[str, Any]) -> TaskConfig:
-    """A TaskConfig from env keyword arguments; ValueError naming an unknown key (with the
-    allowed ones) or an impossible value."""
+def task_config(kwargs: dict[str, Any], unknown_error: type[Exception] = ValueError) -> TaskConfig:
+    """A TaskConfig from env keyword arguments; ValueError naming an impossible value, and
+    ``unknown_error`` naming an unknown key with the allowed ones (the env constructors pass
+    TypeError, Python's error for an unknown keyword argument)."""
     allowed = {f.name for f in dataclasses.fields(TaskConfig)}
     unknown = set(kwargs) - allowed
     if unknown:
-        raise ValueError(
-            f"SWM env: unknown option(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
+        what = "keyword argument(s)" if unknown_error is TypeError else "option(s)"
+        raise unknown_error(
+            f"SWM env: unknown {what} {sorted(unknown)}; allowed: {sorted(allowed)}"
         )
-    kw = dict(kwargs)
-    if kw.get("target_deg") is not None:
-        kw["target_deg"] = tuple(kw["target_deg"])
     try:
-        return TaskConfig(**kw)
+        return TaskConfig(**kwargs)
     except TypeError as e:  # a value of the wrong kind (e.g. a string where a number goes)
         raise ValueError(f"SWM env: {e}") from None

@@ -15,7 +15,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from swm_gym.envs.config import TaskConfig
+from swm_gym.envs.config import TaskConfig, task_config
 from swm_gym.envs.layout import INFO_FIELDS, markdown_table
 from swm_gym.envs.render import render_frame
 from swm_gym.envs.task import SWMBatch, TrueState
@@ -24,17 +24,9 @@ from swm_gym.physics.params import SWMParams
 
 __all__ = ["SWMEnv", "SWMVectorEnv", "TrueState", "nominal_params", "true_state"]
 
-_TASK_KEYS = {f for f in TaskConfig.__dataclass_fields__}
-
 
 def _config(kwargs: dict[str, Any]) -> TaskConfig:
-    unknown = set(kwargs) - _TASK_KEYS
-    if unknown:
-        raise TypeError(
-            f"SWM env: unknown keyword argument(s) {sorted(unknown)}; allowed: "
-            f"{sorted(_TASK_KEYS | {'render_mode'})}"
-        )
-    return TaskConfig(**kwargs)
+    return task_config(kwargs, unknown_error=TypeError)  # (render_mode is taken before)
 
 
 def _spaces(cfg: TaskConfig) -> tuple[spaces.Box, spaces.Box]:

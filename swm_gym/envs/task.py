@@ -434,7 +434,7 @@ class SWMBatch:
         if self._budget <= 0:  # some env may be at the end of its block (the obs reads j + 1)
             st = self.state
             self._refill(np.flatnonzero(st.k - st.block_start >= BLOCK - 1))
-        # the compiled entry point straight (task_kernel.task_step does the same, with checks)
+        # the compiled entry point with the prebuilt flat arguments (task_kernel.kernel_entry)
         self._kernel(actions, self._all if active is None else active, *self._flat)
         return self.out
 

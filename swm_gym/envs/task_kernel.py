@@ -31,7 +31,6 @@ __all__ = [
     "flat_args",
     "kernel_entry",
     "task_observe",
-    "task_step",
 ]
 
 N_SIGNALS = len(SIGNALS)
@@ -556,26 +555,3 @@ def kernel_entry(num_envs: int):
     """The compiled step for a batch of ``num_envs``: threaded from 64 envs on (identical
     results either way). Call it as ``fn(actions, active, *flat_args(...))``."""
     return _task_step_parallel if num_envs >= 64 else _task_step_serial
-
-
-def task_step(
-    actions: np.ndarray,
-    active: np.ndarray,
-    c: TaskConsts,
-    st: TaskState,
-    plant: Plant,
-    tg: Target,
-    drive: Drive,
-    out: StepOut,
-    parallel: bool | None = None,
-    flat: tuple | None = None,
-) -> None:
-    """One control period of the task for every env with ``active[b]`` (in place: ``st``
-    advances, ``out`` holds the results). Threads over envs from 64 envs on (identical
-    results either way). ``flat``: :func:`flat_args` of the same NamedTuples, if prebuilt."""
-    fn = (
-        kernel_entry(st.quat.shape[0])
-        if parallel is None
-        else (_task_step_parallel if parallel else _task_step_serial)
-    )
-    fn(actions, active, *(flat if flat is not None else flat_args(c, st, plant, tg, drive, out)))
