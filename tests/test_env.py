@@ -181,6 +181,8 @@ def test_pickle_round_trip_continues_identically():
         a = env.step(np.full(2, -0.2))
         b = clone.step(np.full(2, -0.2))
         assert np.array_equal(a[0], b[0]) and a[1] == b[1]
+        for key, v in a[4].items():  # the info too (its views are rebound on unpickling)
+            assert np.array_equal(v, b[4][key]), key
 
 
 def test_async_vector_env_works():

@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["KINDS", "DisturbanceParams", "draw_disturbance", "evaluate_disturbance"]
 
@@ -123,11 +124,11 @@ def draw_disturbance(
         x = rng.normal(0.0, sd, 3)
         if axes == "xy":
             x[2] = 0.0
-        for k in range(n):
-            P.ou[i, k] = x
-            x = a * x + math.sqrt(1 - a * a) * sd * rng.normal(size=3)
-            if axes == "xy":
-                x[2] = 0.0
+        # the knots x_{k+1} = a x_k + sqrt(1 - a^2) sd z_k: the n draws z in one call (the same
+        # stream as n calls of size 3), the recursion compiled (tests/test_fast_paths.py
+        # checks it bit for bit against the loop it replaces)
+        z = rng.normal(size=(n, 3))
+        _ou_knots(x, z, a, math.sqrt(1 - a * a) * sd, axes == "xy", P.ou[i])
     elif kind == "impulse":
         count = int(rng.integers(1, N_SEG + 1))
         P.pulse_t[i, :count] = np.sort(rng.uniform(0.0, horizon - PULSE_WIDTH, count))
@@ -136,6 +137,19 @@ def draw_disturbance(
     else:
         raise ValueError(f"disturbance: unknown kind {kind!r}; allowed: {[*KINDS, 'mixed']}")
     return kind
+
+
+@njit(cache=True)
+def _ou_knots(x0, z, a, b, planar, out):
+    # out[k] = x_k, x_{k+1} = a x_k + b z_k (z component 0 if planar)
+    x0_, x1_, x2_ = x0[0], x0[1], x0[2]
+    for k in range(out.shape[0]):
+        out[k, 0] = x0_
+        out[k, 1] = x1_
+        out[k, 2] = x2_
+        x0_ = a * x0_ + b * z[k, 0]
+        x1_ = a * x1_ + b * z[k, 1]
+        x2_ = 0.0 if planar else a * x2_ + b * z[k, 2]
 
 
 def evaluate_disturbance(P: DisturbanceParams, idx: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -36,12 +36,12 @@ def _spaces(cfg: TaskConfig) -> tuple[spaces.Box, spaces.Box]:
     return obs, act
 
 
-def _check_actions(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
-    a = np.asarray(actions, dtype=np.float64)
+def _check_shape(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
+    # the shape here; finiteness in the kernel, which refuses the step before it changes
+    # anything (SWMBatch.advance): one pass over the actions it reads anyway
+    a = actions if type(actions) is np.ndarray else np.asarray(actions, dtype=np.float64)
     if a.shape != shape:
         raise ValueError(f"action has shape {a.shape}, expected {shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"action contains non-finite values: {a.tolist()}")
     return a
 
 
@@ -160,16 +160,39 @@ class SWMEnv(gym.Env):
         self.render_mode = render_mode
         self._task = SWMBatch(self.cfg, 1)
         self.observation_space, self.action_space = _spaces(self.cfg)
+        self._action_shape = self.action_space.shape
+        self._bind_views()
+        self._trace: list[np.ndarray] = []
+        self._fig = None
+
+    _VIEWS = ("_action", "_obs", "_reward", "_info_items")
+
+    def _bind_views(self) -> None:
+        # views into the batch's arrays for the hot path (rebuilt after unpickling: a pickled
+        # view is a copy)
+        t = self._task
+        self._action = t.actions[0]  # env 0's row of the kernel's action buffer
+        self._obs = t.out.obs[0]
+        self._reward = t.out.reward
         # (key, view of env 0's value, is a vector) in the order of INFO_FIELDS; .item() gives
         # a Python float or int by the array's dtype
         self._info_items = [
-            (f.key, self._task.info_value(f.key)[0], True)
+            (f.key, t.info_value(f.key)[0], True)
             if f.shape != "scalar"
-            else (f.key, self._task.info_value(f.key)[0:1], False)
+            else (f.key, t.info_value(f.key)[0:1], False)
             for f in INFO_FIELDS
         ]
-        self._trace: list[np.ndarray] = []
+
+    def __getstate__(self) -> dict:
+        d = dict(self.__dict__)
+        for key in (*self._VIEWS, "_fig", "_im"):
+            d.pop(key, None)
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
         self._fig = None
+        self._bind_views()
 
     @property
     def nominal_params(self) -> SWMParams:
@@ -201,20 +224,19 @@ class SWMEnv(gym.Env):
         }
 
     def step(self, action):
-        a = _check_actions(action, self.action_space.shape)
-        t = self._task
-        out = t.step(a[None])
+        self._action[...] = _check_shape(action, self._action_shape)
+        self._task.advance()
         # info from the declared fields, through views bound once in __init__ (hot path)
         info: dict[str, Any] = {
             k: (v.copy() if vector else v.item()) for k, v, vector in self._info_items
         }
         code = info["termination"]
         if self.render_mode is not None:
-            self._trace.append(t.state.euler[0, :2].copy())
+            self._trace.append(self._task.state.euler[0, :2].copy())
             self._trace = self._trace[-1000:]
-        if self.render_mode == "human":
-            self.render()
-        return out.obs[0].astype(np.float32), float(out.reward[0]), code > 0, False, info
+            if self.render_mode == "human":
+                self.render()
+        return self._obs.astype(np.float32), self._reward.item(), code > 0, False, info
 
     def true_state(self) -> TrueState:
         """The true state (batch of 1; privileged: for analysis and metrics, not policies)."""
@@ -272,6 +294,7 @@ class SWMVectorEnv(VectorEnv):
         num_envs: int = 1,
         max_episode_steps: int = 2000,
         render_mode: str | None = None,
+        num_threads: int | str | None = None,
         **kwargs: Any,
     ):
         if render_mode is not None:
@@ -282,7 +305,7 @@ class SWMVectorEnv(VectorEnv):
         self.num_envs = num_envs
         self.max_episode_steps = int(max_episode_steps)
         self.render_mode = None
-        self._task = SWMBatch(self.cfg, num_envs)
+        self._task = SWMBatch(self.cfg, num_envs, num_threads)
         self.single_observation_space, self.single_action_space = _spaces(self.cfg)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -344,23 +367,28 @@ class SWMVectorEnv(VectorEnv):
         return self._task.observe(), {"spin_rate_cmd": self._task.out.spin_rate_cmd.copy()}
 
     def step(self, actions):
-        a = _check_actions(actions, (self.num_envs, self.single_action_space.shape[0]))
+        a = _check_shape(actions, self._task.actions.shape)
+        t = self._task
         done_idx = np.flatnonzero(self._autoreset)
         if len(done_idx):
-            self._task.reset(done_idx, [None] * len(done_idx))
+            if not np.isfinite(a).all():  # refused before the autoreset changes anything
+                raise ValueError(f"action contains non-finite values: {a.tolist()}")
+            t.reset(done_idx, [None] * len(done_idx))
             self._elapsed[done_idx] = 0
-        active = ~self._autoreset
-        t = self._task
-        out = t.step(a, active=active)
+        t.actions[...] = a
+        active = np.logical_not(self._autoreset, out=t.active)
+        out = t.advance()
         obs = out.obs.astype(np.float32)
-        reward = out.reward.copy()
-        terminated = out.termination > 0
         info = t.info()
-        self._elapsed[active] += 1
-        truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
-        reward = np.where(active, reward, 0.0)
-        terminated = terminated & active
-        truncated = truncated & active
+        self._elapsed += active
+        if len(done_idx):
+            reward = np.where(active, out.reward, 0.0)
+            terminated = (out.termination > 0) & active
+            truncated = (self._elapsed >= self.max_episode_steps) & active & ~terminated
+        else:
+            reward = out.reward.copy()
+            terminated = out.termination > 0
+            truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         self._autoreset = terminated | truncated
         return obs, reward, terminated, truncated, info
 

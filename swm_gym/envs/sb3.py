@@ -73,7 +73,7 @@ class SWMSB3VecEnv(VecEnv):
                 infos[i]["terminal_observation"] = obs[i].copy()
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i])
             task.reset(done_idx, [None] * len(done_idx))
-            obs[done_idx] = task.observe()[done_idx]
+            obs[done_idx] = task.observe(done_idx)
             self._elapsed[done_idx] = 0
         return obs, rewards, dones, infos
 

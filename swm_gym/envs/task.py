@@ -218,13 +218,6 @@ def check_warm_start(ws: WarmStart, params: SWMParams, level: int, switch_interv
         )
 
 
-def _small_tilt_quat(da: float, db: float) -> np.ndarray:
-    """q of Rx(da) Ry(db) (stator-frame tilt applied on the left)."""
-    qa = np.array([math.cos(da / 2), math.sin(da / 2), 0.0, 0.0])
-    qb = np.array([math.cos(db / 2), 0.0, math.sin(db / 2), 0.0])
-    return quat_multiply(qa, qb)
-
-
 def check_reset_options(options: dict | None, horizon: float) -> dict:
     """Validated reset options (see RESET_OPTIONS); ValueError naming the bad key."""
     if options is None:
@@ -262,7 +255,7 @@ class SWMBatch:
     """B motors running the task. ``reset(idx, seeds, options)`` and ``step(actions)``; the
     last step's results are ``self.out`` (:class:`~swm_gym.envs.task_kernel.StepOut`)."""
 
-    def __init__(self, config: TaskConfig, num_envs: int):
+    def __init__(self, config: TaskConfig, num_envs: int, num_threads: int | str | None = None):
         self.cfg = c = config
         self.B = B = num_envs
         p = c.params
@@ -371,18 +364,40 @@ class SWMBatch:
             external_torque=np.zeros((B, 3)),
             termination=np.zeros(B, dtype=i64),
             action_clipped=np.zeros(B, dtype=i64),
+            refused=np.zeros(1, dtype=i64),
         )
         self.horizon = c.horizon_steps * self.dt
         self.dist = DisturbanceParams.zeros(B, self.horizon)
         self.dist_kind: list[str | None] = [None] * B
         self.rngs = [np.random.default_rng() for _ in range(B)]
-        self._all = np.ones(B, dtype=np.bool_)
         self._budget = 0
-        # the kernel's arguments flat, built once (every array is updated in place)
+        # the step's inputs, written in place by the shells: the actions (B, n_act) and which
+        # envs advance (the others are observed only: a vector env's autoreset step)
+        self.actions = np.zeros((B, c.action_dim))
+        self.active = np.ones(B, dtype=np.bool_)
+        self._all_idx = np.arange(B, dtype=np.int64)
+        self.num_threads = num_threads
+        self._bind_kernel()
+
+    def _bind_kernel(self) -> None:
+        # the kernel's arguments, built once (every array is updated in place) and passed to
+        # its compiled entry point as one tuple (task_kernel.kernel_entry)
         self._flat = flat_args(
             self.consts, self.state, self.plant, self.target, self.drive, self.out
         )
-        self._kernel = kernel_entry(B)
+        self._args = (self.actions, self.active, *self._flat)
+        self._kernel = kernel_entry(self._args, self.num_threads)
+
+    def __getstate__(self) -> dict:
+        # the compiled entry points do not pickle: rebuilt from the arrays on unpickling
+        d = dict(self.__dict__)
+        for key in ("_flat", "_args", "_kernel"):
+            d.pop(key, None)
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
+        self._bind_kernel()
 
     # -- external torque override ------------------------------------------------------------
     @property
@@ -420,6 +435,7 @@ class SWMBatch:
             gamma0 = float(switching.row_detent_angles(p.geometry)[0])
             k_spin = round(opts["spin_start_s"] / self.dt)
             k_steady = k_spin + len(self.consts.ramp_rows)
+        warm_tilt: list[tuple[int, float, float]] = []
         for i, seed in zip(idx, seeds, strict=True):
             if seed is not None:
                 self.rngs[i] = np.random.default_rng(seed)
@@ -448,7 +464,7 @@ class SWMBatch:
                 st.coil_z[i] = p.electrical.resistance * self.consts.rows[0]
                 st.cmd_prev[i] = self.consts.rows[0]
             else:
-                st.quat[i] = quat_multiply(_small_tilt_quat(da, db), q_w)
+                warm_tilt.append((i, da, db))  # the quaternions below, batched
                 st.omega[i] = w_w
                 st.row0[i], st.k_spin[i], st.k_steady[i] = row_w, 0, 0
                 st.coil_i[i] = self.warm.coil_i
@@ -479,9 +495,17 @@ class SWMBatch:
                 c.disturbance_freq_hz,
             )
             st.k[i] = 0
-        idx = np.asarray(idx)
+        if warm_tilt:
+            # q = Rx(da) Ry(db) q_warm for all of them in one product (elementwise: the same
+            # numbers as one env at a time)
+            wi = np.array([w[0] for w in warm_tilt])
+            half = [(w[1] / 2, w[2] / 2) for w in warm_tilt]
+            qa = np.array([[math.cos(a), math.sin(a), 0.0, 0.0] for a, _ in half])
+            qb = np.array([[math.cos(b), 0.0, math.sin(b), 0.0] for _, b in half])
+            st.quat[wi] = quat_multiply(quat_multiply(qa, qb), q_w[None])
+        idx = np.asarray(idx, dtype=np.int64)
         self._refill(idx)
-        obs = self.observe()
+        obs = self._observe(idx).astype(np.float32)
         # sensing latency: until it has passed, the sensor shows the starting state
         st.obs_hist[idx] = obs[idx, None, :]
         st.gamma_prev[idx] = st.euler[idx, 2]
@@ -508,14 +532,30 @@ class SWMBatch:
 
     # -- step -------------------------------------------------------------------------------
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepOut:
-        """Advance all envs (or those with ``active``) one control period; returns
-        ``self.out`` (the arrays are reused by the next step: copy what you keep)."""
+        """Advance all envs (or those with ``active``) one control period on ``actions``
+        (B, n_act); returns ``self.out`` (the arrays are reused by the next step: copy what
+        you keep). ValueError for a wrong shape or a non-finite action (nothing changes)."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != self.actions.shape:
+            raise ValueError(f"actions have shape {a.shape}, expected {self.actions.shape}")
+        self.actions[...] = a
+        self.active[...] = True if active is None else active
+        return self.advance()
+
+    def advance(self) -> StepOut:
+        """:meth:`step` on the actions in ``self.actions`` for the envs with ``self.active``
+        (the shells write both in place: the fast path). A non-finite action refuses the
+        step before anything changes (the kernel checks): ValueError naming it."""
         self._budget -= 1
         if self._budget <= 0:  # some env may be at the end of its block (the obs reads j + 1)
             st = self.state
             self._refill(np.flatnonzero(st.k - st.block_start >= BLOCK - 1))
-        # the compiled entry point with the prebuilt flat arguments (task_kernel.kernel_entry)
-        self._kernel(actions, self._all if active is None else active, *self._flat)
+        self._kernel(self._args)
+        bad = self.out.refused[0]
+        if bad:
+            self._budget += 1
+            a = self.actions[bad - 1].tolist()
+            raise ValueError(f"action contains non-finite values: {a} (env {bad - 1})")
         return self.out
 
     def info(self) -> dict[str, np.ndarray]:
@@ -546,11 +586,16 @@ class SWMBatch:
         e = st.euler
         return TrueState(e[:, :3].copy(), e[:, 3:].copy(), self.targets(t), t.astype(float))
 
-    def observe(self) -> np.ndarray:
-        """Observations (B, obs_dim) float32 of the current state (also refreshes the Euler
-        state and ``out.spin_rate_cmd``). Fresh: with sensing latency the steps return the
-        delayed ones; right after a reset the two are the same."""
-        obs = np.empty((self.B, self.layout.dim))
+    def observe(self, idx: np.ndarray | None = None) -> np.ndarray:
+        """Observations float32 of the current state: (B, obs_dim), or (len(idx), obs_dim)
+        of the envs ``idx`` (also refreshes their Euler state and ``out.spin_rate_cmd``).
+        Fresh: with sensing latency the steps return the delayed ones; right after a reset
+        the two are the same."""
+        obs = self._observe(self._all_idx if idx is None else np.asarray(idx, dtype=np.int64))
+        return (obs if idx is None else obs[idx]).astype(np.float32)
+
+    def _observe(self, idx: np.ndarray) -> np.ndarray:
+        obs = np.zeros((self.B, self.layout.dim))
         task_observe(
             self.consts,
             self.state,
@@ -559,8 +604,9 @@ class SWMBatch:
             self.drive,
             obs,
             self.out.spin_rate_cmd,
+            idx,
         )
-        return obs.astype(np.float32)
+        return obs
 
     def nominal_params(self) -> SWMParams:
         return self.cfg.params

@@ -15,12 +15,22 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from swm_gym.envs.layout import SIGNAL_INDEX, SIGNALS
 from swm_gym.physics.allocation import bvls_one
-from swm_gym.physics.kernel import FASTMATH, _euler6, _rk4_one, _rk4_one_el, _rot, _torque_matrix
+from swm_gym.physics.kernel import (
+    FASTMATH,
+    _euler6,
+    _rk4_one,
+    _rk4_one_el,
+    _rot,
+    _torque_matrix,
+    _torque_matrix2,
+)
+from swm_gym.physics.threads import ThreadPolicy
 
 __all__ = [
     "Drive",
@@ -29,6 +39,7 @@ __all__ = [
     "Target",
     "TaskConsts",
     "TaskState",
+    "compiled_entry",
     "flat_args",
     "kernel_entry",
     "task_observe",
@@ -153,6 +164,7 @@ class StepOut(NamedTuple):
     external_torque: np.ndarray  # (B, 3) [N m]
     termination: np.ndarray  # (B,) int64 code (layout.TERMINATION_NAMES)
     action_clipped: np.ndarray  # (B,) int64
+    refused: np.ndarray  # (1,) int64: 1 + the env whose action was not finite (step refused)
 
 
 @njit(cache=True, inline="always")
@@ -319,13 +331,13 @@ def _target(tg, b, t, out):
 
 
 @njit(cache=True)
-def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out):
+def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx):
     R = np.empty((3, 3))
     target = np.empty(2)
     noise = np.empty(3)
     sig = np.empty(N_SIGNALS)
     n_rows = c.rows.shape[0]
-    for b in range(st.quat.shape[0]):
+    for b in idx:
         _euler6(st.quat[b], st.omega[b], R, st.euler[b])
         k = st.k[b]
         _target(tg, b, k * c.dt, target)
@@ -343,7 +355,9 @@ def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out):
 def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
     """The task step of env b (scratch arrays passed in)."""
     R, r, K, A, buf, Td, y, a, target, noise, du_acc, free, res, sig, vec, fresh = scratch[:16]
-    iwork, awork, asmall = scratch[16:]
+    iwork, awork, asmall, K0 = scratch[16:]
+    # the allocation's torque matrix at the true pose is also RK4's first stage (reused)
+    reuse_k0 = False
     cmd, lo_a, hi_a = vec[0], vec[1], vec[2]
     m_s = c.stator_axes.shape[0]
     rows = c.rows
@@ -392,9 +406,12 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                 _quant(es0[2] + drive.noise_block[b, jb0, 2] * plant.noise_sd[b], c.enc_q),
                 R,
             )
+            _torque_matrix(R, c.stator_axes, c.rotor_axes, c.table, 1.0, r, K)
         else:
+            # the nominal K (the driver's, unit scale) and the plant's (RK4's first stage)
             _rot(st.quat[b], R)
-        _torque_matrix(R, c.stator_axes, c.rotor_axes, c.table, 1.0, r, K)
+            _torque_matrix2(R, c.stator_axes, c.rotor_axes, c.table, plant.curve_scale[b], r, K, K0)
+            reuse_k0 = True
         if c.exact_allocation:
             # min |K du - Td|^2 + lam^2 |du|^2 in the bounds (torque.inverse_torque("exact"))
             for j in range(m_s):
@@ -488,6 +505,8 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                     r,
                     K,
                     buf,
+                    K0,
+                    reuse_k0,
                 )
             else:
                 _rk4_one(
@@ -507,7 +526,10 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                     r,
                     K,
                     buf,
+                    K0,
+                    reuse_k0,
                 )
+            reuse_k0 = False  # (the second segment starts elsewhere)
         for j in range(m_s):
             prev[j] = cmd[j]
         k += 1
@@ -569,34 +591,97 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
         _emit_obs(c, st, b, k, fresh, out.obs[b])
 
 
+@njit(cache=True, inline="always")
+def _take(fb, o, n0, n1):
+    # an (n0, n1) view of fb at offset o (the scratch of _task_chunk is one allocation)
+    return fb[o : o + n0 * n1].reshape((n0, n1)), o + n0 * n1
+
+
 @njit(cache=True)
 def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
-    # envs lo..hi-1 with their own scratch arrays. (Writes go through a function call, not
+    # envs lo..hi-1 with their own scratch arrays: views into three allocations (one per
+    # dtype; 20 separate ones cost ~0.4 us per call). (Writes go through a function call, not
     # straight from a prange body: numba 0.6x loses writes into NamedTuple fields there.)
     m_s = c.stator_axes.shape[0]
+    m_r = c.rotor_axes.shape[0]
+    n_act = actions.shape[1]
+    nobs = out.obs.shape[1]
+    fb = np.zeros(
+        9
+        + m_r * (3 + m_s)
+        + 3 * m_s
+        + 9
+        + 6 * (7 + 2 * m_s)
+        + 3
+        + 3
+        + n_act
+        + 2
+        + 3
+        + m_s
+        + 3
+        + N_SIGNALS
+        + 3 * m_s
+        + nobs
+        + 5 * m_s
+        + 48
+        + 3 * m_s
+    )
+    o = 0
+    R, o = _take(fb, o, 3, 3)
+    r, o = _take(fb, o, m_r, 3 + m_s)
+    K, o = _take(fb, o, 3, m_s)
+    A, o = _take(fb, o, 3, 3)
+    buf, o = _take(fb, o, 6, 7 + 2 * m_s)
+    Td, o = _take(fb, o, 1, 3)
+    y, o = _take(fb, o, 1, 3)
+    a, o = _take(fb, o, 1, n_act)
+    target, o = _take(fb, o, 1, 2)
+    noise, o = _take(fb, o, 1, 3)
+    du_acc, o = _take(fb, o, 1, m_s)
+    res, o = _take(fb, o, 1, 3)
+    sig, o = _take(fb, o, 1, N_SIGNALS)
+    vec, o = _take(fb, o, 3, m_s)
+    fresh, o = _take(fb, o, 1, nobs)
+    awork, o = _take(fb, o, m_s, 5)
+    asmall, o = _take(fb, o, 6, 8)
+    K0, o = _take(fb, o, 3, m_s)
     scratch = (
-        np.empty((3, 3)),
-        np.empty((c.rotor_axes.shape[0], 3 + m_s)),
-        np.empty((3, m_s)),
-        np.empty((3, 3)),
-        np.empty((6, 7 + 2 * m_s)),
-        np.zeros(3),
-        np.empty(3),
-        np.empty(actions.shape[1]),
-        np.empty(2),
-        np.empty(3),
-        np.empty(m_s),
+        R,
+        r,
+        K,
+        A,
+        buf,
+        Td[0],
+        y[0],
+        a[0],
+        target[0],
+        noise[0],
+        du_acc[0],
         np.empty(m_s, dtype=np.bool_),
-        np.empty(3),
-        np.empty(N_SIGNALS),
-        np.empty((3, m_s)),
-        np.empty(out.obs.shape[1]),
+        res[0],
+        sig[0],
+        vec,
+        fresh[0],
         np.empty((2, m_s), dtype=np.int64),
-        np.empty((m_s, 5)),
-        np.empty((6, 8)),
+        awork,
+        asmall,
+        K0,
     )
     for b in range(lo, hi):
         _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch)
+
+
+@njit(cache=True)
+def _refuse_non_finite(actions, out):
+    # the step is refused (nothing is changed) if an action is not finite: out.refused[0] =
+    # 1 + the first such env (0: accepted); the caller raises
+    out.refused[0] = 0
+    for b in range(actions.shape[0]):
+        for i in range(actions.shape[1]):
+            if not math.isfinite(actions[b, i]):
+                out.refused[0] = 1 + b
+                return True
+    return False
 
 
 # The entry points take the NamedTuples' fields flat (``*args``) and rebuild the NamedTuples
@@ -616,6 +701,7 @@ _J3 = _J2 + len(Plant._fields)
 _J4 = _J3 + len(Target._fields)
 _J5 = _J4 + len(Drive._fields)
 _J6 = _J5 + 1
+_J7 = _J6 + 1
 
 
 @njit(cache=True)
@@ -628,13 +714,15 @@ def _observe_flat(*args):
         Drive(*args[_J4:_J5]),
         args[_J5],
         args[_J6],
+        args[_J7],
     )
 
 
-def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out) -> None:
-    """Observations (B, nobs) of the current state into ``obs_out``, the Euler state into
-    ``st.euler`` and the commanded spin rate into ``spin_cmd_out`` (B,)."""
-    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out)
+def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx) -> None:
+    """Observations of the envs ``idx`` (int64 array) of the current state into the rows
+    ``idx`` of ``obs_out`` (B, nobs), their Euler state into ``st.euler`` and their commanded
+    spin rate into ``spin_cmd_out`` (B,)."""
+    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out, idx)
 
 
 # Two entry points (numba's cache keys on the function, not on ``parallel``, so one Python
@@ -642,6 +730,8 @@ def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out) -> None:
 @njit(cache=True)
 def _task_step_serial(*args):
     st = TaskState(*args[_I1:_I2])
+    if _refuse_non_finite(args[0], StepOut(*args[_I5:_I6])):
+        return
     _task_chunk(
         0,
         st.quat.shape[0],
@@ -664,6 +754,8 @@ def _task_step_parallel(*args):
     tg = Target(*args[_I3:_I4])
     drive = Drive(*args[_I4:_I5])
     out = StepOut(*args[_I5:_I6])
+    if _refuse_non_finite(args[0], out):
+        return
     B = st.quat.shape[0]
     n = min(B, 64)
     for i in prange(n):
@@ -676,7 +768,40 @@ def flat_args(c, st, plant, tg, drive, out) -> tuple:
     return (*c, *st, *plant, *tg, *drive, *out)
 
 
-def kernel_entry(num_envs: int):
-    """The compiled step for a batch of ``num_envs``: threaded from 64 envs on (identical
-    results either way). Call it as ``fn(actions, active, *flat_args(...))``."""
-    return _task_step_parallel if num_envs >= 64 else _task_step_serial
+def compiled_entry(dispatcher, args: tuple):
+    """The compiled entry point of the ``*args`` function ``dispatcher`` for the argument tuple
+    ``args``, called as ``fn(args)``; compiled (or loaded from numba's cache) without running.
+    It skips numba's dispatcher, which types every argument on every call (80 here: ~2 us per
+    call, a tenth of a single env's step); the arguments must keep their types (SWMBatch
+    updates its arrays in place). Falls back to the dispatcher if numba's API differs."""
+    sig = (numba.typeof(args),)
+    try:
+        dispatcher.compile(sig)
+        return dispatcher.overloads[sig].entry_point
+    except (AttributeError, KeyError, TypeError):  # pragma: no cover (another numba)
+        return lambda a: dispatcher(*a)
+
+
+class _LazyEntry:
+    """compiled_entry on first call (the threaded build is compiled only if the policy uses it)."""
+
+    def __init__(self, dispatcher, args: tuple):
+        self.dispatcher, self.args, self.fn = dispatcher, args, None
+
+    def __call__(self, a: tuple) -> None:
+        if self.fn is None:
+            self.fn = compiled_entry(self.dispatcher, self.args)
+        self.fn(a)
+
+
+def kernel_entry(args: tuple, num_threads: int | str | None = None) -> ThreadPolicy:
+    """The compiled step for the flat argument tuple ``(actions, active, *flat_args(...))``,
+    called as ``fn(args)``: the serial or the threaded build by the threading policy
+    (physics.threads; identical results either way)."""
+    B = args[0].shape[0]
+    return ThreadPolicy(
+        compiled_entry(_task_step_serial, args),
+        _LazyEntry(_task_step_parallel, args),
+        B,
+        num_threads,
+    )

@@ -128,9 +128,61 @@ def _torque_matrix(R, S, X, table, scale, r, K):
 
 
 @njit(cache=True, inline="always")
+def _torque_matrix2(R, S, X, table, scale, r, K1, Ks):
+    # _torque_matrix at unit scale (K1: the driver's nominal model) and at ``scale`` (Ks: the
+    # plant's) in one pass: the geometry, square roots and lookups are shared, and each is
+    # accumulated exactly as _torque_matrix accumulates it (same operations, same order), so
+    # K1 and Ks are bit-identical to two separate calls
+    m_r = X.shape[0]
+    m_s = S.shape[0]
+    n = table.shape[0]
+    for k in range(m_r):
+        r0 = R[0, 0] * X[k, 0] + R[0, 1] * X[k, 1] + R[0, 2] * X[k, 2]
+        r1 = R[1, 0] * X[k, 0] + R[1, 1] * X[k, 1] + R[1, 2] * X[k, 2]
+        r2 = R[2, 0] * X[k, 0] + R[2, 1] * X[k, 1] + R[2, 2] * X[k, 2]
+        r[k, 0] = r0
+        r[k, 1] = r1
+        r[k, 2] = r2
+        for j in range(m_s):
+            c = S[j, 0] * r0 + S[j, 1] * r1 + S[j, 2] * r2
+            r[k, 3 + j] = math.sqrt(max(1.0 - abs(c), 0.0)) * n
+    for j in range(m_s):
+        v0 = 0.0
+        v1 = 0.0
+        v2 = 0.0
+        w0 = 0.0
+        w1 = 0.0
+        w2 = 0.0
+        for k in range(m_r):
+            x = r[k, 3 + j]
+            i = min(int(x), n - 1)
+            x -= i
+            g1 = table[i, 0] + x * (table[i, 1] + x * (table[i, 2] + x * table[i, 3]))
+            gk = scale * g1
+            v0 += g1 * r[k, 0]
+            v1 += g1 * r[k, 1]
+            v2 += g1 * r[k, 2]
+            w0 += gk * r[k, 0]
+            w1 += gk * r[k, 1]
+            w2 += gk * r[k, 2]
+        K1[0, j] = -(S[j, 1] * v2 - S[j, 2] * v1)
+        K1[1, j] = -(S[j, 2] * v0 - S[j, 0] * v2)
+        K1[2, j] = -(S[j, 0] * v1 - S[j, 1] * v0)
+        Ks[0, j] = -(S[j, 1] * w2 - S[j, 2] * w1)
+        Ks[1, j] = -(S[j, 2] * w0 - S[j, 0] * w2)
+        Ks[2, j] = -(S[j, 0] * w1 - S[j, 1] * w0)
+
+
+@njit(cache=True, inline="always")
 def _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, dq, dw):
     _rot(q, R)
     _torque_matrix(R, S, X, table, scale, r, K)
+    _deriv_k(q, om, u, T_ext, inertia, friction, R, K, dq, dw)
+
+
+@njit(cache=True, inline="always")
+def _deriv_k(q, om, u, T_ext, inertia, friction, R, K, dq, dw):
+    # the derivatives with the torque matrix K at q given (R = R(q))
     T0 = T_ext[0]
     T1 = T_ext[1]
     T2 = T_ext[2]
@@ -162,12 +214,20 @@ def _rigid_body(q, om, R, T0, T1, T2, inertia, friction, dq, dw):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _rk4_one(q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R, r, K, buf):
+def _rk4_one(
+    q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R, r, K, buf, K0, use_k0
+):
+    # use_k0: K0 is the torque matrix at the starting q already (the task's allocation
+    # evaluated it): the first stage uses it instead of evaluating it again
     k1q, k2q, k3q, k4q = buf[0, :4], buf[1, :4], buf[2, :4], buf[3, :4]
     k1w, k2w, k3w, k4w = buf[0, 4:7], buf[1, 4:7], buf[2, 4:7], buf[3, 4:7]
     qt, wt = buf[4, :4], buf[4, 4:7]
-    for _ in range(n_sub):
-        _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k1q, k1w)
+    for sub in range(n_sub):
+        if sub == 0 and use_k0:
+            _rot(q, R)
+            _deriv_k(q, om, u, T_ext, inertia, friction, R, K0, k1q, k1w)
+        else:
+            _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k1q, k1w)
         for i in range(4):
             qt[i] = q[i] + 0.5 * h * k1q[i]
         for i in range(3):
@@ -198,9 +258,15 @@ def _rk4_one(q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R
 def _deriv_el(q, om, cur, z, cmd, T_ext, inertia, friction, el, S, X, table, scale, R, r, K, d):
     # electrical.derivatives for one rotor: d[0:4] dq, d[4:7] dw, d[7:7+m] di, d[7+m:7+2m] dz;
     # el = (R, L, w_c, V_s, voltage_mode)
-    m = cur.shape[0]
     _rot(q, R)
     _torque_matrix(R, S, X, table, scale, r, K)
+    _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, R, K, d)
+
+
+@njit(cache=True, inline="always")
+def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, R, K, d):
+    # _deriv_el with the torque matrix K at q given (R = R(q))
+    m = cur.shape[0]
     w0, w1, w2 = om[0], om[1], om[2]
     # omega in the stator frame (R omega)
     ws0 = R[0, 0] * w0 + R[0, 1] * w1 + R[0, 2] * w2
@@ -229,16 +295,36 @@ def _deriv_el(q, om, cur, z, cmd, T_ext, inertia, friction, el, S, X, table, sca
 
 @njit(cache=True, fastmath=FASTMATH)
 def _rk4_one_el(
-    q, om, cur, z, cmd, T_ext, inertia, friction, el, S, X, table, scale, n_sub, h, R, r, K, buf
+    q,
+    om,
+    cur,
+    z,
+    cmd,
+    T_ext,
+    inertia,
+    friction,
+    el,
+    S,
+    X,
+    table,
+    scale,
+    n_sub,
+    h,
+    R,
+    r,
+    K,
+    buf,
+    K0,
+    use_k0,
 ):
     """RK4 of the augmented state (q, omega, i, z) over n_sub substeps of h, command held
     (electrical.rk4_step). buf (6, 7 + 2 m): rows 0-3 the stages, 4 the stage state, 5 the
-    start state."""
+    start state. use_k0: K0 is the torque matrix at the starting q (used by the first stage)."""
     m = cur.shape[0]
     n = 7 + 2 * m
     x0 = buf[5]
     xt = buf[4]
-    for _ in range(n_sub):
+    for sub in range(n_sub):
         for i in range(4):
             x0[i] = q[i]
         for i in range(3):
@@ -254,6 +340,23 @@ def _rk4_one_el(
                 for i in range(n):
                     xt[i] = x0[i] + f * kp[i]
                 src = xt
+            if st == 0 and sub == 0 and use_k0:
+                _rot(src[0:4], R)
+                _deriv_el_k(
+                    src[0:4],
+                    src[4:7],
+                    src[7 : 7 + m],
+                    src[7 + m : n],
+                    cmd,
+                    T_ext,
+                    inertia,
+                    friction,
+                    el,
+                    R,
+                    K0,
+                    buf[st],
+                )
+                continue
             _deriv_el(
                 src[0:4],
                 src[4:7],
@@ -321,6 +424,8 @@ def _rk4_el_batch(
             r,
             K,
             buf,
+            K,
+            False,
         )
 
 
@@ -394,6 +499,8 @@ def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, ta
             r,
             K,
             buf,
+            K,
+            False,
         )
 
 

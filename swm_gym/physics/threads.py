@@ -1,0 +1,126 @@
+"""The threading policy of the compiled batch kernels (vector env, batched controllers).
+
+Every batched kernel has a serial and a threaded (numba ``prange``) build that give identical
+results (the envs of a batch are independent). Which one runs is a policy, set per object by a
+``num_threads`` argument or for the process by the environment variable ``SWM_GYM_THREADS``:
+
+- ``"auto"`` (default): serial below :data:`MIN_PARALLEL_BATCH` envs; from there the policy
+  times both builds on the live calls (alternating, :data:`PROBE_CALLS` each) and keeps the
+  faster, probing again every :data:`REPROBE_EVERY` calls. On a 2-core machine whose other
+  core is busy the threaded build loses to the serial one (measured 0.6-0.95x), and this is
+  how the policy never does (docs/benchmarks.md, "Threading").
+- an int ``n >= 1``: ``1`` is always serial; ``n > 1`` always threaded with ``n`` numba threads
+  (at most ``numba.config.NUMBA_NUM_THREADS``).
+
+The probe costs a ``perf_counter`` pair per call while probing (< 1 us against calls of
+hundreds of us at these batch sizes).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from typing import Any
+
+__all__ = [
+    "ENV_VAR",
+    "MIN_PARALLEL_BATCH",
+    "PROBE_CALLS",
+    "REPROBE_EVERY",
+    "ThreadPolicy",
+    "resolve_threads",
+]
+
+ENV_VAR = "SWM_GYM_THREADS"
+MIN_PARALLEL_BATCH = 64  # below this the threaded build never pays (thread start-up ~10 us)
+PROBE_CALLS = 4  # timed calls per build in a probe
+REPROBE_EVERY = 2000  # calls between probes (the machine's load changes)
+
+
+def resolve_threads(num_threads: int | str | None) -> int | str:
+    """``num_threads`` validated: "auto" or an int >= 1 (None: ``$SWM_GYM_THREADS`` or
+    "auto"). ValueError naming the setting otherwise."""
+    src = "num_threads"
+    if num_threads is None:
+        num_threads = os.environ.get(ENV_VAR, "auto") or "auto"
+        src = f"${ENV_VAR}"
+    if isinstance(num_threads, str):
+        s = num_threads.strip().lower()
+        if s == "auto":
+            return "auto"
+        try:
+            num_threads = int(s)
+        except ValueError:
+            raise ValueError(
+                f"{src}: must be 'auto' or a positive int, got {num_threads!r}"
+            ) from None
+    if isinstance(num_threads, bool) or not isinstance(num_threads, int) or num_threads < 1:
+        raise ValueError(f"{src}: must be 'auto' or a positive int, got {num_threads!r}")
+    import numba
+
+    if num_threads > numba.config.NUMBA_NUM_THREADS:
+        raise ValueError(
+            f"{src}: {num_threads} threads, numba has at most {numba.config.NUMBA_NUM_THREADS} "
+            "(NUMBA_NUM_THREADS)"
+        )
+    return num_threads
+
+
+class ThreadPolicy:
+    """Calls ``serial(*args)`` or ``parallel(*args)`` by the policy (module doc) for a batch
+    of ``batch`` envs. ``mode`` reads back the build the last call used."""
+
+    def __init__(
+        self,
+        serial: Callable[..., Any],
+        parallel: Callable[..., Any],
+        batch: int,
+        num_threads: int | str | None = None,
+    ):
+        self.serial, self.parallel = serial, parallel
+        self.setting = resolve_threads(num_threads)
+        self.batch = int(batch)
+        self._calls = 0
+        self._times = [float("inf"), float("inf")]  # best serial, best threaded of the probe
+        self._choice = 0  # 0 serial, 1 threaded
+        self._n = None  # numba threads of the threaded build (None: numba's default)
+        if self.setting == "auto":
+            self.fixed = None if self.batch >= MIN_PARALLEL_BATCH else 0
+        else:
+            self.fixed = 0 if self.setting == 1 else 1
+            if self.fixed:
+                self._n = int(self.setting)
+
+    @property
+    def mode(self) -> str:
+        """"serial" or "threaded": what the policy runs now."""
+        c = self._choice if self.fixed is None else self.fixed
+        return "threaded" if c else "serial"
+
+    def _run(self, which: int, args: tuple) -> Any:
+        if which == 0:
+            return self.serial(*args)
+        if self._n is not None:
+            import numba
+
+            numba.set_num_threads(self._n)
+        return self.parallel(*args)
+
+    def __call__(self, *args: Any) -> Any:
+        if self.fixed is not None:
+            return self._run(self.fixed, args)
+        k = self._calls % REPROBE_EVERY
+        self._calls += 1
+        if k >= 2 * PROBE_CALLS:
+            return self._run(self._choice, args)
+        if k == 0:
+            self._times = [float("inf"), float("inf")]
+        which = k % 2
+        t0 = time.perf_counter()
+        res = self._run(which, args)
+        dt = time.perf_counter() - t0
+        self._times[which] = min(self._times[which], dt)
+        if k == 2 * PROBE_CALLS - 1:
+            self._choice = 1 if self._times[1] < self._times[0] else 0
+        return res
