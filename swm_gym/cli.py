@@ -163,26 +163,27 @@ def _paper_numbers(_args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-
-    res = run_bench(Path(args.out), steps=args.steps, repeat=args.repeat)
-    print(f"SWM-v0 single env   : {res['swm_single_steps_per_s']:>12,.0f} steps/s")
-    print(
-        f"Pendulum-v1 (same run): {res['pendulum_single_steps_per_s']:>10,.0f} steps/s "
-        f"-> ratio {res['single_ratio_to_pendulum']:.2f} (target >= 0.5)"
+    res = run_bench(
+        Path(args.out), steps=args.steps, repeat=args.repeat, controllers=not args.no_controllers
     )
-    for n, v in res["vector_steps_per_s"].items():
-        print(f"SWM-v0 vector N={n:<5}: {v:>12,.0f} env-steps/s")
+    print(
+        f"SWM-v0 single env {res['swm_single_steps_per_s']:,.0f} steps/s, Pendulum-v1 (same "
+        f"run) {res['pendulum_single_steps_per_s']:,.0f}"
+    )
+    for n, v in res["vector_ratio_to_anchor"].items():
+        print(
+            f"vector N={n}: {v['env_steps_per_s']:,.0f} env-steps/s, limit anchor "
+            f"{v['anchor_steps_per_s']:,.0f}"
+        )
     b = res["breakdown"]
     print(
         f"single step {b['single_step_us']:.1f} us = compiled task kernel "
         f"{b['task_kernel_us']:.1f} us ({b['substeps_per_period']} RK4 substeps) + Python and "
         f"wrappers {b['python_and_wrappers_us']:.1f} us"
     )
-    for name, v in res["variants_vector_64"].items():
-        print(
-            f"vector N=64 {name:<28}: {v['steps_per_s']:>10,.0f} env-steps/s "
-            f"({v['ratio_to_default']:.2f}x the default)"
-        )
+    print("ratios (measured | target):")
+    for key, (v, target) in res["targets"].items():
+        print(f"  {key:<36} {'-' if v is None else f'{v:.2f}':>6} | {target}")
     print(f"wrote {Path(args.out) / 'bench.json'}")
     return 0
 
@@ -297,10 +298,15 @@ def main(argv: list[str] | None = None) -> int:
     bm.add_argument("--out", required=True)
     bm.add_argument("--trust-pickle", action="store_true", help="as for evaluate")
     bm.set_defaults(func=_benchmark)
-    b = sub.add_parser("bench", help="env throughput vs Pendulum-v1 (writes DIR/bench.json)")
+    b = sub.add_parser(
+        "bench", help="env, controllers and harness speed as ratios (writes DIR/bench.json)"
+    )
     b.add_argument("--out", required=True)
     b.add_argument("--steps", type=int, default=5000)
     b.add_argument("--repeat", type=int, default=7)
+    b.add_argument(
+        "--no-controllers", action="store_true", help="skip the controllers and the harness"
+    )
     b.set_defaults(func=_bench)
     t = sub.add_parser("train", help="train a PPO agent (configs/ppo_swm*.yaml; train extra)")
     t.add_argument("--config", required=True, help="YAML, e.g. configs/ppo_swm.yaml")

@@ -87,3 +87,108 @@ def test_batched_reset_tilt_equals_one_env_at_a_time():
         env = gym.make("SWM-v0")
         env.reset(seed=40 + i)
         assert np.array_equal(env.unwrapped._task.state.quat[0], q[i])
+
+
+def test_limit_anchor_is_the_env_step_physics():
+    """The bench's limit anchor (an independent transcription) steps a rotor as the env does."""
+    import gymnasium as gym
+
+    import swm_gym  # noqa: F401
+    from swm_gym.experiments.limit_anchor import LimitAnchor
+
+    env = gym.make("SWM-v0", disturbance=None)
+    env.reset(seed=5)
+    env.unwrapped.set_external_torque(np.array([0.02, -0.01, 0.0]))
+    t = env.unwrapped._task
+    anchor = LimitAnchor(env.unwrapped.cfg.params, 1)
+    anchor.quat[:] = t.state.quat
+    anchor.omega[:] = t.state.omega
+    anchor.row[:] = t.state.row0 % len(t.consts.rows)
+    a = np.array([[0.3, -0.7]])
+    anchor.step(a)
+    env.step(a[0])
+    np.testing.assert_allclose(anchor.quat, t.state.quat, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(anchor.omega, t.state.omega, rtol=0, atol=1e-9)
+
+
+# -- the opt-in fast fidelity -------------------------------------------------------------------
+def test_fast_fidelity_halves_the_substeps_and_stays_within_its_stated_error():
+    import gymnasium as gym
+    import pytest
+
+    import swm_gym  # noqa: F401
+
+    assert gym.make("SWM-v0", fidelity="fast").unwrapped.cfg.n_sub == 2
+    assert gym.make("SWM-v0").unwrapped.cfg.n_sub == 4
+    # the coil model's electrical bound is kept: no fewer substeps there
+    assert gym.make("SWMPhysical-v0", fidelity="fast").unwrapped.cfg.n_sub == 7
+    with pytest.raises(ValueError, match="fidelity"):
+        gym.make("SWM-v0", fidelity="fastest")
+    runs = {}
+    for fid in ("default", "fast"):
+        env = gym.make_vec("SWM-v0", num_envs=4, fidelity=fid, disturbance="step")
+        env.reset(seed=9)
+        tilt = []
+        for _ in range(1000):  # 1 s, zero inclination action: the spin law alone
+            env.step(np.zeros((4, 2)))
+            tilt.append(env.unwrapped._task.state.euler[:, :2].copy())
+        runs[fid] = np.array(tilt)
+    err = np.abs(runs["fast"] - runs["default"]).max()
+    assert 0 < err < 2e-4  # docs/model.md section 8: measured 4e-5 rad with pd-tuned
+
+
+# -- the threading policy -----------------------------------------------------------------------
+def test_threading_policy_settings_and_choice(monkeypatch):
+    import time
+
+    import pytest
+
+    from swm_gym.physics import threads
+
+    calls = []
+
+    def slow(*a):
+        calls.append("s")
+        time.sleep(0.002)
+
+    def fast(*a):
+        calls.append("t")
+
+    assert threads.ThreadPolicy(slow, fast, 16).mode == "serial"  # below 64: serial
+    assert threads.ThreadPolicy(slow, fast, 16).direct() is slow
+    assert threads.ThreadPolicy(slow, fast, 4096, 1).mode == "serial"
+    p = threads.ThreadPolicy(slow, fast, 4096)
+    for _ in range(2 * threads.PROBE_CALLS + 5):
+        p()
+    assert p.mode == "threaded"  # the faster build wins the probe
+    assert calls[: 2 * threads.PROBE_CALLS] == ["s", "t"] * threads.PROBE_CALLS
+    assert calls[2 * threads.PROBE_CALLS :] == ["t"] * 5
+    q = threads.ThreadPolicy(fast, slow, 4096)  # now the serial one is faster
+    for _ in range(2 * threads.PROBE_CALLS + 1):
+        q()
+    assert q.mode == "serial"
+    monkeypatch.setenv(threads.ENV_VAR, "1")
+    assert threads.ThreadPolicy(slow, fast, 4096).mode == "serial"
+    for bad in ("0", "two", "-3"):
+        monkeypatch.setenv(threads.ENV_VAR, bad)
+        with pytest.raises(ValueError, match=threads.ENV_VAR):
+            threads.ThreadPolicy(slow, fast, 4096)
+    with pytest.raises(ValueError, match="num_threads"):
+        threads.ThreadPolicy(slow, fast, 64, 10**6)
+
+
+def test_threaded_and_serial_vector_envs_are_bit_identical():
+    import gymnasium as gym
+
+    import swm_gym  # noqa: F401
+
+    out = []
+    for n in (1, 2):
+        env = gym.make_vec("SWM-v0", num_envs=70, num_threads=n, max_episode_steps=40)
+        obs, _ = env.reset(seed=1)
+        acts = np.random.default_rng(2).uniform(-1, 1, (60, 70, 2))
+        rec = [obs]
+        for a in acts:
+            rec.append(env.step(a)[0])
+        out.append(np.array(rec))
+    assert np.array_equal(out[0], out[1])

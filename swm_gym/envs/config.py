@@ -29,6 +29,8 @@ RANDOMIZE_DEFAULTS = {"inertia": 0.1, "friction": 0.3, "curve_scale": 0.1, "sens
 # latency bounds [control periods]: 32 periods (32 ms at 1 ms) is far beyond any drive's
 MAX_DELAY = 32
 SPIN_UP_MODES = ("free", "tilt_locked")
+# "fast": half the RK4 substeps (opt-in; its error: docs/model.md section 8)
+FIDELITIES = ("default", "fast")
 # the disturbance timeline's length bound: 1e6 periods (1000 s at 1 ms; 4.8 MB of OU knots
 # per env)
 MAX_HORIZON_STEPS = 1_000_000
@@ -82,6 +84,7 @@ class TaskConfig:
     observe_currents: bool | None = None
     spin_up: str = "free"
     allocator: str = "exact"
+    fidelity: str = "default"
 
     def __post_init__(self) -> None:
         given: Any = self.params
@@ -153,6 +156,11 @@ class TaskConfig:
             self.allocator in ALLOCATORS,
             "allocator",
             f"must be one of {ALLOCATORS}, got {self.allocator!r}",
+        )
+        req(
+            self.fidelity in FIDELITIES,
+            "fidelity",
+            f"must be one of {FIDELITIES}, got {self.fidelity!r}",
         )
         req(
             self.spin_up in SPIN_UP_MODES,
@@ -313,6 +321,7 @@ class TaskConfig:
             friction_scale=1.0 + r.get("friction", 0.0),
             curve_scale=1.0 + r.get("curve_scale", 0.0),
             coil_dynamics=self.coil_dynamics,
+            fidelity=self.fidelity,
         )
 
     @property

@@ -138,7 +138,9 @@ class SWMEnv(gym.Env):
     actuation_delay (0: control periods, may be fractional), sensing_delay (0: whole periods),
     encoder_resolution_deg (0: exact), spin_up ("free" or "tilt_locked": the warm start's
     spin-up with the tilt held at zero), allocator ("exact" or "redistribute"),
-    privileged_allocation (False: the orientation mode's driver allocates at the sensed pose).
+    privileged_allocation (False: the orientation mode's driver allocates at the sensed pose),
+    fidelity ("default"; "fast": half the RK4 substeps, opt-in, its error in docs/model.md
+    section 8).
     Episode length: ``gym.make(..., max_episode_steps=N)`` (2000); set ``horizon_steps``
     to N too if the disturbance events should be spread over an episode of another length.
     Unknown keywords raise TypeError; impossible values ValueError (docs/reliability.md).
@@ -285,6 +287,9 @@ class SWMVectorEnv(VectorEnv):
     first observation with reward 0. Sub-env i reset with ``seed=s`` equals
     ``SWMEnv.reset(seed=s + i)``. With SB3, wrap it with an adapter that exposes SB3's
     VecEnv API (docs/envs.md) or use ``make_vec_env(lambda: gym.make("SWM-v0"), n_envs)``.
+    ``num_threads`` ("auto", or an int; default ``$SWM_GYM_THREADS`` or "auto"): the kernel's
+    threading policy (physics.threads: serial below 64 envs, else the faster of serial and
+    threaded, re-measured as the machine's load changes; identical results either way).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012

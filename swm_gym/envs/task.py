@@ -387,11 +387,12 @@ class SWMBatch:
         )
         self._args = (self.actions, self.active, *self._flat)
         self._kernel = kernel_entry(self._args, self.num_threads)
+        self._call = self._kernel.direct()
 
     def __getstate__(self) -> dict:
         # the compiled entry points do not pickle: rebuilt from the arrays on unpickling
         d = dict(self.__dict__)
-        for key in ("_flat", "_args", "_kernel"):
+        for key in ("_flat", "_args", "_kernel", "_call", "_info_arrays"):
             d.pop(key, None)
         return d
 
@@ -550,7 +551,7 @@ class SWMBatch:
         if self._budget <= 0:  # some env may be at the end of its block (the obs reads j + 1)
             st = self.state
             self._refill(np.flatnonzero(st.k - st.block_start >= BLOCK - 1))
-        self._kernel(self._args)
+        self._call(self._args)
         bad = self.out.refused[0]
         if bad:
             self._budget += 1
@@ -560,7 +561,10 @@ class SWMBatch:
 
     def info(self) -> dict[str, np.ndarray]:
         """Info arrays of the last step (copies), keys as declared in envs.layout."""
-        return {f.key: self.info_value(f.key).copy() for f in INFO_FIELDS}
+        items = self.__dict__.get("_info_arrays")
+        if items is None:  # (key, array) bound once: the arrays are updated in place
+            items = self._info_arrays = [(f.key, self.info_value(f.key)) for f in INFO_FIELDS]
+        return {k: v.copy() for k, v in items}
 
     def info_value(self, key: str) -> np.ndarray:
         """The (B, ...) array behind info key ``key`` (a view)."""

@@ -1,11 +1,22 @@
-"""``swm-gym bench``: environment throughput, measured against Pendulum-v1 in the same run.
+"""``swm-gym bench``: the env, the controllers and the harness as ratios measured in one run.
 
-Writes ``DIR/bench.json``: swm_single_steps_per_s, pendulum_single_steps_per_s (both through
-``gymnasium.make`` with its default wrappers), vector_steps_per_s for N = 1, 64, 1024
-(env-steps per second of the native vector env), the ratio to the targets and a breakdown
-of where a single-env step spends its time, and the plant / driver options (VARIANTS) as ratios
-to the default on the vector env. Best of ``repeat`` timed runs each; the two
-single envs are timed alternately.
+Writes ``DIR/bench.json`` (docs/benchmarks.md reads it):
+
+- ``single_ratio_to_pendulum``: SWM-v0 against Pendulum-v1, both through ``gymnasium.make``
+  with its default wrappers, random actions, timed alternately (target >= 0.85);
+- ``vector_ratio_to_anchor``: the native vector env (random torque actions, autoresets) against
+  the limit anchor (experiments.limit_anchor: the env step's physics and nothing else) at
+  N = 16 and N = 1024, both under the threading policy (targets >= 0.8 and >= 1.0);
+- ``threading``: the policy ("auto") against serial and threaded at N = 64 and 1024;
+- ``fidelity_fast``: ``fidelity="fast"`` (half the RK4 substeps) against the default;
+- ``controllers``: every classical controller's act against the env step at N = 16 and 1024
+  (experiments.bench_controllers; target <= 1), and ``evaluate --policies pid`` against
+  ``spin-only`` on the same episodes (target <= 1.5);
+- ``variants_vector_64``: the plant / driver options against the default (N = 64);
+- ``breakdown``: where a single-env step spends its time.
+
+Best of ``repeat`` timed runs each; the two sides of a ratio are timed alternately so that
+both see the same machine load (this machine is shared: compare ratios, not rates).
 """
 
 from __future__ import annotations
@@ -60,7 +71,7 @@ def _single_rates(steps: int, repeat: int) -> tuple[float, float]:
     return steps / t_swm, steps / t_pend
 
 
-def _vector_rate(num_envs: int, steps: int, repeat: int, env_id: str = "SWM-v0", **kwargs) -> float:
+def _vector_runner(num_envs: int, steps: int, env_id: str = "SWM-v0", **kwargs):
     venv = gym.make_vec(env_id, num_envs=num_envs, **kwargs)
     venv.reset(seed=0)
     shape = venv.action_space.shape[1:]  # type: ignore[index]
@@ -70,8 +81,81 @@ def _vector_rate(num_envs: int, steps: int, repeat: int, env_id: str = "SWM-v0",
         for a in acts:
             venv.step(a)
 
+    run()  # warm-up (compilation, the threading policy's first probe)
+    return run
+
+
+def _vector_rate(num_envs: int, steps: int, repeat: int, env_id: str = "SWM-v0", **kwargs) -> float:
+    return num_envs * steps / _best(_vector_runner(num_envs, steps, env_id, **kwargs), repeat)
+
+
+def _anchor_runner(num_envs: int, steps: int, num_threads=None):
+    from swm_gym.experiments.limit_anchor import LimitAnchor
+    from swm_gym.physics.params import default
+    from swm_gym.physics.threads import ThreadPolicy
+
+    anchor = LimitAnchor(default(), num_envs)
+    acts = np.random.default_rng(0).uniform(-1, 1, (steps, num_envs, 2))
+    policy = ThreadPolicy(
+        lambda a: anchor.step(a, False), lambda a: anchor.step(a, True), num_envs, num_threads
+    )
+
+    def run():
+        for a in acts:
+            policy(a)
+
     run()
-    return num_envs * steps / _best(run, repeat)
+    return run
+
+
+def _ratio(a, b, repeat: int) -> tuple[float, float]:
+    """Best times of the runners a and b, timed alternately."""
+    ta = tb = float("inf")
+    for _ in range(repeat):
+        ta = min(ta, _best(a, 1))
+        tb = min(tb, _best(b, 1))
+    return ta, tb
+
+
+def _vector_vs_anchor(sizes, steps: int, repeat: int) -> dict:
+    out = {}
+    for n in sizes:
+        k = max(10, steps // n)
+        t_env, t_anchor = _ratio(_vector_runner(n, k), _anchor_runner(n, k), repeat)
+        out[str(n)] = {
+            "env_steps_per_s": n * k / t_env,
+            "anchor_steps_per_s": n * k / t_anchor,
+            "ratio": t_anchor / t_env,
+        }
+    return out
+
+
+def _threading(sizes, steps: int, repeat: int) -> dict:
+    out = {}
+    for n in sizes:
+        k = max(10, steps // n)
+        runs = {m: _vector_runner(n, k, num_threads=m) for m in ("auto", 1, 2)}
+        best = dict.fromkeys(runs, float("inf"))
+        for _ in range(repeat):
+            for m, r in runs.items():
+                best[m] = min(best[m], _best(r, 1))
+        out[str(n)] = {
+            "auto_steps_per_s": n * k / best["auto"],
+            "serial_steps_per_s": n * k / best[1],
+            "threaded_steps_per_s": n * k / best[2],
+            "auto_over_serial": best[1] / best["auto"],
+            "auto_over_threaded": best[2] / best["auto"],
+        }
+    return out
+
+
+def _fidelity(steps: int, repeat: int) -> dict:
+    out = {}
+    for n in (1, 64):
+        k = max(10, steps // n)
+        t_fast, t_def = _ratio(_vector_runner(n, k, fidelity="fast"), _vector_runner(n, k), repeat)
+        out[str(n)] = {"speedup": t_def / t_fast}
+    return out
 
 
 def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
@@ -79,20 +163,18 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     env = gym.make("SWM-v0")
     env.reset(seed=0)
     t = env.unwrapped._task  # type: ignore[attr-defined]  # the bench times the kernel call alone: it reaches inside
-    a = np.zeros((1, 2))
-    args = (a, t._all, *t._flat)  # the env's own call: the compiled entry, flat arguments
-    kernel = t._kernel
+    kernel, args = t._kernel, t._args  # the env's own call: the compiled entry, its arguments
+    acts = np.random.default_rng(1).uniform(-1, 1, (steps, 2))
 
     def kernel_only():
-        for _ in range(steps):
+        for a in acts:
             t.state.k[0] = 0
-            kernel(*args)
-
-    zero = np.zeros(2, dtype=np.float32)
+            t.actions[0] = a
+            kernel(args)
 
     def whole():
-        for _ in range(steps):
-            env.step(zero)
+        for a in acts:
+            env.step(a)
             if env.unwrapped._task.state.k[0] >= 1990:
                 env.reset()
 
@@ -128,7 +210,7 @@ def _variants(steps: int, repeat: int) -> dict[str, dict[str, float]]:
     return {k: {"steps_per_s": v, "ratio_to_default": v / base} for k, v in rates.items()}
 
 
-def run_bench(out: Path, steps: int = 5000, repeat: int = 7) -> dict:
+def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool = True) -> dict:
     res: dict = {
         "machine": platform.machine(),
         "cpus": os.cpu_count(),
@@ -136,21 +218,39 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7) -> dict:
         "numpy": np.__version__,
         "command": f"swm-gym bench --out {out}",
     }
-    res["swm_single_steps_per_s"], res["pendulum_single_steps_per_s"] = _single_rates(steps, repeat)
-    res["single_ratio_to_pendulum"] = (
-        res["swm_single_steps_per_s"] / res["pendulum_single_steps_per_s"]
-    )
-    res["vector_steps_per_s"] = {
-        str(n): _vector_rate(n, max(20, steps // n), repeat) for n in (1, 64, 1024)
-    }
-    res["targets"] = {
-        "single_ratio_to_pendulum": 0.5,
-        "vector_steps_per_s_1024": 1_000_000,
-        "single_met": res["single_ratio_to_pendulum"] >= 0.5,
-        "vector_met": res["vector_steps_per_s"]["1024"] >= 1_000_000,
-    }
+    swm, pend = _single_rates(steps, repeat)
+    res["swm_single_steps_per_s"], res["pendulum_single_steps_per_s"] = swm, pend
+    res["single_ratio_to_pendulum"] = swm / pend
+    res["vector_ratio_to_anchor"] = _vector_vs_anchor((16, 1024), 4 * steps, repeat)
+    res["threading"] = _threading((64, 1024), 4 * steps, max(3, repeat // 2))
+    res["fidelity_fast"] = _fidelity(steps, repeat)
     res["breakdown"] = _kernel_share(steps, repeat)
     res["variants_vector_64"] = _variants(max(20, steps // 64), repeat)
+    if controllers:
+        from swm_gym.experiments.bench_controllers import controller_costs, evaluate_ratio
+
+        res["controllers"] = controller_costs(repeat=max(3, repeat // 2))
+        res["evaluate_pid_over_spin_only"] = evaluate_ratio()
+    worst_ctl = (
+        max(v["ratio"] for c in res["controllers"]["controllers"].values() for v in c.values())
+        if controllers
+        else None
+    )
+    va = res["vector_ratio_to_anchor"]
+    res["targets"] = {
+        "single_ratio_to_pendulum": [res["single_ratio_to_pendulum"], ">= 0.85"],
+        "vector_16_ratio_to_anchor": [va["16"]["ratio"], ">= 0.8"],
+        "vector_1024_ratio_to_anchor": [va["1024"]["ratio"], ">= 1.0"],
+        "threading_auto_over_serial_min": [
+            min(v["auto_over_serial"] for v in res["threading"].values()),
+            ">= 1.0 (within the noise)",
+        ],
+        "worst_controller_act_over_env_step": [worst_ctl, "<= 1.0"],
+        "evaluate_pid_over_spin_only": [
+            res.get("evaluate_pid_over_spin_only", {}).get("ratio"),
+            "<= 1.5",
+        ],
+    }
     out.mkdir(parents=True, exist_ok=True)
     (out / "bench.json").write_text(json.dumps(res, indent=1))
     return res

@@ -149,6 +149,7 @@ def substeps_for(
     friction_scale: float = 1.0,
     curve_scale: float = 1.0,
     coil_dynamics: bool = False,
+    fidelity: str = "default",
 ) -> int:
     """RK4 substeps per control period for ``params`` at ``spin_rate`` [rad/s]: the timing's
     rule (Timing.substeps: the base substep, the pole passing at high spin), raised where the
@@ -156,6 +157,10 @@ def substeps_for(
     (h lambda <= RK4_MARGIN), for plants scaled by the given factors (domain randomization's
     extremes), and with ``coil_dynamics`` where the fastest electrical rate would exceed
     ELECTRICAL_MARGIN (accuracy, not only stability: the current is the torque).
+    ``fidelity="fast"`` halves the mechanical rule (rounded up; the electrical bound stays):
+    the opt-in fast mode. The stability bound is a bound with a margin (RK4_MARGIN on the
+    magnetic rate's upper bound), so half of it still integrates the plants we measured
+    stably; docs/model.md §8 states the measured error.
     ValueError if that needs more than MAX_SUBSTEPS."""
     tm = params.timing
     n = tm.substeps(spin_rate)
@@ -164,10 +169,12 @@ def substeps_for(
     i_min = float(np.min(inertia))
     osc = stiffness_rate_bound(params, curve_scale) / np.sqrt(inertia_scale)
     need = int(np.ceil(tm.control_period * max(damp, osc) / RK4_MARGIN - 1e-9))
+    n = max(n, need)
+    if fidelity == "fast":
+        n = -(-n // 2)
     if coil_dynamics:
         el = params.electrical.fastest_rate
-        need = max(need, int(np.ceil(tm.control_period * el / ELECTRICAL_MARGIN - 1e-9)))
-    n = max(n, need)
+        n = max(n, int(np.ceil(tm.control_period * el / ELECTRICAL_MARGIN - 1e-9)))
     if n > MAX_SUBSTEPS:
         raise ValueError(
             f"friction {np.max(params.rotor.friction_axes) * friction_scale:g} N m s/rad with "

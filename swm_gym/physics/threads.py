@@ -92,6 +92,11 @@ class ThreadPolicy:
             if self.fixed:
                 self._n = int(self.setting)
 
+    def direct(self) -> Callable[..., Any]:
+        """The build to call when the policy is fixed to serial (below MIN_PARALLEL_BATCH or
+        ``num_threads=1``): one Python call less per step; else the policy itself."""
+        return self.serial if self.fixed == 0 else self
+
     @property
     def mode(self) -> str:
         """"serial" or "threaded": what the policy runs now."""
