@@ -374,7 +374,7 @@ class SWMVectorEnv(VectorEnv):
     def step(self, actions):
         a = _check_shape(actions, self._task.actions.shape)
         t = self._task
-        done_idx = np.flatnonzero(self._autoreset)
+        done_idx = np.flatnonzero(self._autoreset) if self._autoreset.any() else ()
         if len(done_idx):
             if not np.isfinite(a).all():  # refused before the autoreset changes anything
                 raise ValueError(f"action contains non-finite values: {a.tolist()}")
