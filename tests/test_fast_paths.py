@@ -192,3 +192,13 @@ def test_threaded_and_serial_vector_envs_are_bit_identical():
             rec.append(env.step(a)[0])
         out.append(np.array(rec))
     assert np.array_equal(out[0], out[1])
+
+
+def test_python_hamilton_product_equals_quat_multiply_bit_for_bit():
+    from swm_gym.envs.task import _hamilton
+    from swm_gym.physics.geometry import quat_multiply
+
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        a, b = rng.normal(size=4), rng.normal(size=4)
+        assert np.array_equal(np.array(_hamilton(a.tolist(), b.tolist())), quat_multiply(a, b))

@@ -30,7 +30,7 @@ from swm_gym.envs.task_kernel import (
 from swm_gym.physics import switching
 from swm_gym.physics.allocation import default_max_iter
 from swm_gym.physics.dynamics import make_state
-from swm_gym.physics.geometry import quat_from_euler_xyz, quat_multiply
+from swm_gym.physics.geometry import quat_from_euler_xyz
 from swm_gym.physics.kernel import (
     electrical_params_array,
     euler_state,
@@ -216,6 +216,18 @@ def check_warm_start(ws: WarmStart, params: SWMParams, level: int, switch_interv
             f"{math.degrees(ws.max_lag):.1f} deg > {math.degrees(math.pi / sym.p):.0f} deg); "
             "docs/spin_map.md lists the held levels (a longer switch_interval or ramp holds)"
         )
+
+
+def _hamilton(a, b) -> tuple[float, float, float, float]:
+    """geometry.quat_multiply of two quaternions (4-sequences of floats), in Python floats."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 def check_reset_options(options: dict | None, horizon: float) -> dict:
@@ -497,13 +509,13 @@ class SWMBatch:
             )
             st.k[i] = 0
         if warm_tilt:
-            # q = Rx(da) Ry(db) q_warm for all of them in one product (elementwise: the same
-            # numbers as one env at a time)
-            wi = np.array([w[0] for w in warm_tilt])
-            half = [(w[1] / 2, w[2] / 2) for w in warm_tilt]
-            qa = np.array([[math.cos(a), math.sin(a), 0.0, 0.0] for a, _ in half])
-            qb = np.array([[math.cos(b), 0.0, math.sin(b), 0.0] for _, b in half])
-            st.quat[wi] = quat_multiply(quat_multiply(qa, qb), q_w[None])
+            # q = Rx(da) Ry(db) q_warm in Python floats: the same operations in the same order
+            # as geometry.quat_multiply, without numpy's per-call cost (tested bit for bit)
+            qw = q_w.tolist()
+            for i, da, db in warm_tilt:
+                qa = (math.cos(da / 2), math.sin(da / 2), 0.0, 0.0)
+                qb = (math.cos(db / 2), 0.0, math.sin(db / 2), 0.0)
+                st.quat[i] = _hamilton(_hamilton(qa, qb), qw)
         idx = np.asarray(idx, dtype=np.int64)
         self._refill(idx)
         obs = self._observe(idx).astype(np.float32)
