@@ -34,6 +34,7 @@ __all__ = [
     "feedforward_torque",
     "model_torque",
     "nominal_torque_matrix",
+    "obs_batch",
     "require_modes",
     "spin_row_currents",
     "to_action",
@@ -91,19 +92,28 @@ class Obs(NamedTuple):
     theta: np.ndarray  # (B,) electrical angle of the next switching row [rad]
 
 
+def obs_batch(obs: np.ndarray, mode: str, dim: int | None = None) -> np.ndarray:
+    """Observations as a C-contiguous float64 batch (B, dim), checked against observation mode
+    ``mode`` (the mode's entries come first; observed coil currents, layout(mode, m_s), may
+    follow). ``dim``: the mode's entry count if known (layout(mode).dim)."""
+    o = np.ascontiguousarray(obs, dtype=np.float64)
+    if o.ndim != 2:
+        raise ValueError(f"obs: expected a batch (B, obs_dim), got shape {o.shape}")
+    if dim is None:
+        dim = layout(mode).dim
+    if o.shape[1] < dim:
+        raise ValueError(
+            f"obs: observation_mode={mode!r} has {dim} entries (then the coil currents, "
+            f"if observed), got {o.shape[1]}"
+        )
+    return o
+
+
 def unpack_obs(obs: np.ndarray, mode: str) -> Obs:
     """Observations (B, dim) of observation mode ``mode`` by name (envs.layout; entries after
     the mode's, the observed coil currents, are not unpacked)."""
-    o = np.asarray(obs, dtype=float)
+    o = obs_batch(obs, mode)
     lay = layout(mode)
-    if o.ndim != 2:
-        raise ValueError(f"obs: expected a batch (B, obs_dim), got shape {o.shape}")
-    # the mode's entries come first; observed coil currents (layout(mode, m_s)) may follow
-    if o.shape[1] < lay.dim:
-        raise ValueError(
-            f"obs: observation_mode={mode!r} has {lay.dim} entries (then the coil currents, "
-            f"if observed), got {o.shape[1]}"
-        )
 
     def col(name: str) -> np.ndarray:
         return o[:, lay.index(name)]

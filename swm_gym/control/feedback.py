@@ -7,6 +7,10 @@ Q_fb = [M(q) (v, 0)]_{alpha, beta}. Paper structure (``predictive=False``): T = 
 the target pose + torque_for_moments(Q_fb, alpha). Predictive (beyond the paper): the total
 moments at mid-period, spin currents included, are made equal to Q_fb
 (:func:`predictive_torque`).
+
+Backends: ``backend="compiled"`` (default) runs the whole act in one compiled call
+(control.compiled.PDKernel); ``backend="numpy"`` runs the functions below, the reference it is
+tested against (tests/test_controllers_compiled.py).
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from swm_gym.control.compiled import PDKernel, check_backend
 from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
@@ -96,7 +101,8 @@ class PD:
     """PD (eq. 15) on top of the OL feed-forward; optional integral action (``ki`` > 0),
     rates from the high-gain observer (``observer=True``, orientation-only observations) and
     the predictive torque of :func:`predictive_torque` (``predictive=True``). Immutable:
-    ``act(obs, state) -> (actions, state)``."""
+    ``act(obs, state) -> (actions, state)``. ``backend``: "compiled" (default) or "numpy" (the
+    reference); ``num_threads``: the compiled build's threading (physics.threads)."""
 
     def __init__(
         self,
@@ -111,6 +117,8 @@ class PD:
         observer_params: dict | None = None,
         anti_windup: bool = False,
         eso: bool = False,
+        backend: str = "compiled",
+        num_threads: int | str | None = None,
     ):
         for key, v in (("kp", kp), ("kd", kd), ("ki", ki), ("integral_limit", integral_limit)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
@@ -139,6 +147,9 @@ class PD:
             "action_mode": "torque",
             "observation_mode": "orientation" if observer else "full",
         }
+        self.backend = check_backend(backend)
+        self.num_threads = num_threads
+        self._kernel = PDKernel(self, num_threads=num_threads) if backend == "compiled" else None
 
     def with_context(self, ctx: ControllerContext) -> PD:
         """The same controller with another context (e.g. the drive's spin command now)."""
@@ -154,6 +165,8 @@ class PD:
             self.observer_params,
             self.anti_windup,
             self.eso,
+            self.backend,
+            self.num_threads,
         )
 
     def init_state(self, num_envs: int) -> PDState:
@@ -170,6 +183,9 @@ class PD:
         return PDState(integral, ob)
 
     def act(self, obs: np.ndarray, state: PDState) -> tuple[np.ndarray, PDState]:
+        if self._kernel is not None:
+            a, integral, ob_new, _ = self._kernel.act(obs, state.integral, state.observer)
+            return a, PDState(integral, ob_new)
         ctx = self.ctx
         o = unpack_obs(obs, ctx.observation_mode)
         q, gamma, target, theta = o.angles, o.gamma, o.target, o.theta

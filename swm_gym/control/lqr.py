@@ -15,7 +15,8 @@ solved by ``control.dlqr`` with Bryson's weights from the same physical limits a
 and an acceleration of half the torque range (torque_scale / (2 I_t)), w_ref =
 control.scheduled.schedule(ctx).w (so the weights, not hand-tuned gains, carry the limits). The
 lag state is not measured: the controller integrates it from its own commands. Reference
-shaping and anti-windup as in ``pid-scheduled``.
+shaping and anti-windup as in ``pid-scheduled``. ``backend="compiled"`` (default) runs the act
+in one compiled call (control.compiled.LQRKernel); ``backend="numpy"`` is the reference.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from swm_gym.control.compiled import LQRKernel, check_backend
 from swm_gym.control.context import (
     ControllerContext,
     require_modes,
@@ -36,7 +38,9 @@ from swm_gym.control.feedback import predictive_torque
 from swm_gym.control.scheduled import E_LIN, Shaper, schedule
 from swm_gym.physics.lagrangian import mass_matrix
 
-__all__ = ["LQR", "LQRState", "lqr_design"]
+__all__ = ["INTEGRAL_LIMIT", "LQR", "LQRState", "lqr_design"]
+
+INTEGRAL_LIMIT = 0.05  # |int e dt| bound [rad s] (as PD's integral_limit)
 
 
 def lqr_design(ctx: ControllerContext) -> dict:
@@ -92,19 +96,31 @@ class LQRState(NamedTuple):
 class LQR:
     """``lqr``: v = -K [e, e', int e (, a)] on the predictive-torque structure (module doc)."""
 
-    def __init__(self, ctx: ControllerContext, name: str = "lqr"):
+    def __init__(
+        self,
+        ctx: ControllerContext,
+        name: str = "lqr",
+        backend: str = "compiled",
+        num_threads: int | str | None = None,
+    ):
         require_modes(ctx, "torque", "full")
         self.ctx = ctx
         self.name = name
         self.design = lqr_design(ctx)
         g = schedule(ctx)
         self.shaper = Shaper(v_max=g.w * E_LIN, a_max=g.w * g.w * E_LIN)
+        self.integral_limit = INTEGRAL_LIMIT
         self.env_overrides = {"action_mode": "torque", "observation_mode": "full"}
+        self.backend = check_backend(backend)
+        self.num_threads = num_threads
+        self._kernel = LQRKernel(self, num_threads) if self.backend == "compiled" else None
 
     def with_context(self, ctx: ControllerContext) -> LQR:
         new = LQR.__new__(LQR)
         new.__dict__.update(self.__dict__)
         new.ctx = ctx
+        if self.backend == "compiled":
+            new._kernel = LQRKernel(new, self.num_threads)
         return new
 
     def init_state(self, num_envs: int) -> LQRState:
@@ -119,6 +135,9 @@ class LQR:
         return state._replace(started=started, integral=integral, accel=accel)
 
     def act(self, obs: np.ndarray, state: LQRState):
+        if self._kernel is not None:
+            a, fields = self._kernel.act(obs, state)
+            return a, LQRState(*fields)
         ctx = self.ctx
         o = unpack_obs(obs, ctx.observation_mode)
         assert o.rates is not None and o.spin_rate is not None
@@ -128,7 +147,7 @@ class LQR:
         rd = np.where(state.started[:, None], state.ref_rate, 0.0)
         ref, rd = self.shaper.step(ref, rd, o.target, ctx.dt)
         e = q - ref
-        integral = np.clip(state.integral + e * ctx.dt, -0.05, 0.05)
+        integral = np.clip(state.integral + e * ctx.dt, -self.integral_limit, self.integral_limit)
         d = self.design
         K = d["K"]
         x = [e, o.rates - rd, integral]

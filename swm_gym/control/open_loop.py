@@ -7,7 +7,8 @@ fitted Fourier-series closed form.
   Fourier law (eq. 14) at the target's ZYZ angles; current actions. Coefficients are package
   data (``swm_gym/data/ol_fourier.json``, scripts/fit_inclination_law.py).
 
-Both are stateless: their state is the empty tuple.
+Both are stateless: their state is the empty tuple. ``backend="compiled"`` (default) runs the
+act in one compiled call (control.compiled); ``backend="numpy"`` is the reference.
 """
 
 from __future__ import annotations
@@ -17,10 +18,11 @@ import json
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
+from swm_gym.control.compiled import FourierKernel, OpenLoopKernel, check_backend
 from swm_gym.control.context import (
     ControllerContext,
     feedforward_torque,
@@ -59,12 +61,19 @@ class OpenLoop(_Stateless):
 
     ctx: ControllerContext
     name: str = "ol"
+    backend: str = "compiled"
+    num_threads: int | str | None = None
+    _kernel: Any = dataclasses.field(default=None, init=False, repr=False, compare=False)
     env_overrides: ClassVar[dict] = {"action_mode": "torque"}
 
     def __post_init__(self) -> None:
         require_modes(self.ctx, "torque", None)
+        if check_backend(self.backend) == "compiled":
+            object.__setattr__(self, "_kernel", OpenLoopKernel(self.ctx, self.num_threads))
 
     def act(self, obs: np.ndarray, state: tuple) -> tuple[np.ndarray, tuple]:
+        if self._kernel is not None:
+            return self._kernel.act(obs), state
         o = unpack_obs(obs, self.ctx.observation_mode)
         return to_action(self.ctx, feedforward_torque(self.ctx, o.target, o.gamma, o.theta)), state
 
@@ -161,12 +170,20 @@ class OpenLoopFourier(_Stateless):
     ctx: ControllerContext
     law: FourierLaw = dataclasses.field(default_factory=lambda: load_fourier_law())
     name: str = "ol-fourier"
+    backend: str = "compiled"
+    num_threads: int | str | None = None
+    _kernel: Any = dataclasses.field(default=None, init=False, repr=False, compare=False)
     env_overrides: ClassVar[dict] = {"action_mode": "current"}
 
     def __post_init__(self) -> None:
         require_modes(self.ctx, "current", None)
+        if check_backend(self.backend) == "compiled":
+            kernel = FourierKernel(self.ctx, self.law, self.num_threads)
+            object.__setattr__(self, "_kernel", kernel)
 
     def act(self, obs: np.ndarray, state: tuple) -> tuple[np.ndarray, tuple]:
+        if self._kernel is not None:
+            return self._kernel.act(obs), state
         target = unpack_obs(obs, self.ctx.observation_mode).target
         zyz = xyz_to_zyz(np.concatenate([target, np.zeros((target.shape[0], 1))], axis=1))
         u_ab = self.law(zyz[:, 0], zyz[:, 1])

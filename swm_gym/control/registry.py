@@ -1,8 +1,10 @@
 """Controllers by name (the names ``swm-gym evaluate --policies`` accepts).
 
-Each entry: a factory ``(ctx, name) -> controller``, the env options the controller needs
-(``action_mode``, ``observation_mode``; the harness applies them) and a one-line description.
-A new controller is one entry here (and its module).
+Each entry: a factory ``(ctx, name, **options) -> controller``, the env options the controller
+needs (``action_mode``, ``observation_mode``; the harness applies them) and a one-line
+description. Every factory takes the options ``backend`` ("compiled", the default, or "numpy",
+the reference: control.compiled) and ``num_threads`` (physics.threads). A new controller is one
+entry here (and its module).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ __all__ = ["CONTROLLERS", "ControllerSpec", "make_controller"]
 
 
 class ControllerSpec(NamedTuple):
-    factory: Callable[[ControllerContext, str], Any]
+    factory: Callable[..., Any]
     env_overrides: dict
     description: str
 
@@ -30,18 +32,18 @@ _FULL = {"action_mode": "torque", "observation_mode": "full"}
 _ORIENT = {"action_mode": "torque", "observation_mode": "orientation"}
 
 
-def _pd(**kw: Any) -> Callable[[ControllerContext, str], PD]:
-    return lambda ctx, name: PD(ctx, name=name, **kw)
+def _pd(**kw: Any) -> Callable[..., PD]:
+    return lambda ctx, name, **opt: PD(ctx, name=name, **kw, **opt)
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
     "ol": ControllerSpec(
-        lambda ctx, name: OpenLoop(ctx, name),
+        lambda ctx, name, **opt: OpenLoop(ctx, name, **opt),
         OpenLoop.env_overrides,
         "open loop, exact inverse torque model at the target pose (eqs. 10-12)",
     ),
     "ol-fourier": ControllerSpec(
-        lambda ctx, name: OpenLoopFourier(ctx, name=name),
+        lambda ctx, name, **opt: OpenLoopFourier(ctx, name=name, **opt),
         OpenLoopFourier.env_overrides,
         "open loop, the paper's fitted Fourier-series law (eqs. 13-14)",
     ),
@@ -68,26 +70,27 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         "tuned PID, predictive torque, on the high-gain observer (orientation only)",
     ),
     "pd-torque-level": ControllerSpec(
-        lambda ctx, name: PD(
-            ctx, kp=23.0 / ctx.params.rotor.I_t, kd=1.0 / ctx.params.rotor.I_t, name=name
+        lambda ctx, name, **opt: PD(
+            ctx, kp=23.0 / ctx.params.rotor.I_t, kd=1.0 / ctx.params.rotor.I_t, name=name, **opt
         ),
         _FULL,
         "OL + PD with the paper's gains read at torque level (23 N m/rad, 1 N m s/rad; needs "
         "a control period <= 50 us: Table 8's readings)",
     ),
     "pd-torque-level-observer": ControllerSpec(
-        lambda ctx, name: PD(
+        lambda ctx, name, **opt: PD(
             ctx,
             kp=23.0 / ctx.params.rotor.I_t,
             kd=1.0 / ctx.params.rotor.I_t,
             observer=True,
             name=name,
+            **opt,
         ),
         _ORIENT,
         "the torque-level PD on the paper's high-gain observer",
     ),
     "lqr": ControllerSpec(
-        lambda ctx, name: LQR(ctx, name),
+        lambda ctx, name, **opt: LQR(ctx, name, **opt),
         _FULL,
         "LQI from the linearization (gyroscopic coupling, actuation lag; python-control), "
         "predictive torque, shaped reference",
@@ -113,25 +116,31 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         "tuned PID on the extended-state observer (orientation only)",
     ),
     "pid-scheduled": ControllerSpec(
-        lambda ctx, name: ScheduledPID(ctx, name),
+        lambda ctx, name, **opt: ScheduledPID(ctx, name, **opt),
         _FULL,
         "predictive PID, gains scheduled from the model and options, shaped reference, anti-windup",
     ),
     "pid-scheduled-observer": ControllerSpec(
-        lambda ctx, name: ScheduledPID(ctx, name, observer=True),
+        lambda ctx, name, **opt: ScheduledPID(ctx, name, observer=True, **opt),
         _ORIENT,
         "pid-scheduled on the high-gain observer (orientation only)",
     ),
     "spin-drive-voltage": ControllerSpec(
-        lambda ctx, name: SpinDrive(ctx, name),
+        lambda ctx, name, **opt: SpinDrive(ctx, name, **opt),
         SpinDrive.env_overrides,
         "voltage mode: digital PI current loop on the spin currents, no inclination",
     ),
 }
 
 
-def make_controller(name: str, ctx: ControllerContext) -> Any:
-    """A controller by name (see :data:`CONTROLLERS`)."""
+def make_controller(
+    name: str,
+    ctx: ControllerContext,
+    backend: str = "compiled",
+    num_threads: int | str | None = None,
+) -> Any:
+    """A controller by name (see :data:`CONTROLLERS`); ``backend`` "compiled" (default) or
+    "numpy" (the reference), ``num_threads`` the compiled build's threading (physics.threads)."""
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
-    return CONTROLLERS[name].factory(ctx, name)
+    return CONTROLLERS[name].factory(ctx, name, backend=backend, num_threads=num_threads)

@@ -11,6 +11,9 @@ Q = M(q) v) with
   acceleration (:class:`Shaper`), so a large step asks for torques inside the drive's range;
 - **anti-windup**: the integral is frozen while the torque request saturates.
 
+``backend="compiled"`` (default) runs the shaper and the PID in one compiled call
+(control.compiled.PDKernel with the shaper); ``backend="numpy"`` is the reference.
+
 The bandwidth is the smallest of three bounds, each from a physical limit:
 
 1. sampling: w dt <= W_DT (1.5: the predictive PID's tuning at 1 ms on SWM-v0, pid's 1500 rad/s);
@@ -34,6 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from swm_gym.control.compiled import PDKernel, check_backend
 from swm_gym.control.context import ControllerContext, unpack_obs
 from swm_gym.control.feedback import PD, PDState
 from swm_gym.envs.layout import layout
@@ -158,7 +162,14 @@ class ScheduledPID:
     at w e_lin (a ramp's tracking error of a loop of bandwidth w is then about e_lin) and
     accelerate at w^2 e_lin."""
 
-    def __init__(self, ctx: ControllerContext, name: str = "pid-scheduled", observer=False):
+    def __init__(
+        self,
+        ctx: ControllerContext,
+        name: str = "pid-scheduled",
+        observer: bool = False,
+        backend: str = "compiled",
+        num_threads: int | str | None = None,
+    ):
         self.ctx = ctx
         self.name = name
         self.gains = schedule(ctx)
@@ -172,16 +183,26 @@ class ScheduledPID:
             predictive=True,
             anti_windup=True,
             name=name,
+            backend="numpy",  # the compiled act is the fused one below
         )
         self.shaper = Shaper(v_max=gn.w * E_LIN, a_max=gn.w * gn.w * E_LIN)
         self.env_overrides = self.inner.env_overrides
         self._observer = observer
+        self.backend = check_backend(backend)
+        self.num_threads = num_threads
+        self._kernel = self._make_kernel()
+
+    def _make_kernel(self) -> PDKernel | None:
+        if self.backend == "numpy":
+            return None
+        return PDKernel(self.inner, shaper=self.shaper, num_threads=self.num_threads)
 
     def with_context(self, ctx: ControllerContext) -> ScheduledPID:
         new = ScheduledPID.__new__(ScheduledPID)
         new.__dict__.update(self.__dict__)
         new.ctx = ctx
         new.inner = self.inner.with_context(ctx)
+        new._kernel = new._make_kernel()
         return new
 
     def init_state(self, num_envs: int) -> ShapedState:
@@ -194,6 +215,12 @@ class ScheduledPID:
         return state._replace(started=started, inner=self.inner.restart(state.inner, idx))
 
     def act(self, obs: np.ndarray, state: ShapedState):
+        if self._kernel is not None:
+            inner = state.inner
+            shaped = (state.ref, state.ref_rate, state.started)
+            a, integral, ob, sh = self._kernel.act(obs, inner.integral, inner.observer, shaped)
+            assert sh is not None
+            return a, ShapedState(sh[0], sh[1], sh[2], PDState(integral, ob))
         ctx = self.ctx
         obs = np.array(obs, dtype=float, copy=True)
         o = unpack_obs(obs, ctx.observation_mode)

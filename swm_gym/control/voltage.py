@@ -13,7 +13,9 @@ anti-windup clamps the integrator to the supply. Defaults: deadbeat, no integral
 SWMPhysical-v0 (4 episodes, clean, zero target; docs/controllers.md) the integral made the
 current error slower and excited the marginal tilt mode (tilt RMS 0.02 deg at (0, 0), 0.11 at
 (0, 0.1), 1.4 at (0.2, 0.3)). It commands no inclination: the baseline an agent in voltage
-mode must improve on (it holds the spin; the tilt is left to the plant).
+mode must improve on (it holds the spin; the tilt is left to the plant). ``backend="compiled"``
+(default) runs the act in one compiled call (control.compiled.SpinDriveKernel);
+``backend="numpy"`` is the reference.
 """
 
 from __future__ import annotations
@@ -21,10 +23,11 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
+from swm_gym.control.compiled import SpinDriveKernel, check_backend
 from swm_gym.control.context import ControllerContext, require_modes, spin_row_currents
 from swm_gym.envs.layout import layout
 
@@ -39,6 +42,9 @@ class SpinDrive:
     name: str = "spin-drive-voltage"
     pole: float = 0.0
     integral: float = 0.0
+    backend: str = "compiled"
+    num_threads: int | str | None = None
+    _kernel: Any = dataclasses.field(default=None, init=False, repr=False, compare=False)
     # voltage actions need the coil model on (SWMPhysical-v0, or coil_dynamics=True)
     env_overrides: ClassVar[dict] = {"action_mode": "voltage"}
 
@@ -46,6 +52,8 @@ class SpinDrive:
         require_modes(self.ctx, "voltage", None)
         if not (0.0 <= self.pole < 1.0 and 0.0 <= self.integral < 1.0):
             raise ValueError("SpinDrive: pole and integral must be in [0, 1)")
+        if check_backend(self.backend) == "compiled":
+            object.__setattr__(self, "_kernel", SpinDriveKernel(self, self.num_threads))
 
     @property
     def gains(self) -> tuple[float, float]:
@@ -76,6 +84,8 @@ class SpinDrive:
                 f"SpinDrive: observations must have {lay.dim} entries (the mode's and the "
                 f"coil currents: observe_currents=True), got {o.shape[1]}"
             )
+        if self._kernel is not None:
+            return self._kernel.act(o, state)
         i0 = lay.index("coil_current_0")
         cur = o[:, i0 : i0 + m]
         theta = np.arctan2(o[:, lay.index("sin_field")], o[:, lay.index("cos_field")])

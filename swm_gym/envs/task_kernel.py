@@ -13,7 +13,7 @@ disturbance and noise blocks) and :class:`StepOut` (what a step returns, read by
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -786,7 +786,8 @@ class _LazyEntry:
     """compiled_entry on first call (the threaded build is compiled only if the policy uses it)."""
 
     def __init__(self, dispatcher, args: tuple):
-        self.dispatcher, self.args, self.fn = dispatcher, args, None
+        self.dispatcher, self.args = dispatcher, args
+        self.fn: Any = None
 
     def __call__(self, a: tuple) -> None:
         if self.fn is None:

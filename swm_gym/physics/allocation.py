@@ -69,6 +69,7 @@ __all__ = [
     "allocation_workspace",
     "bounded_allocation",
     "bvls_one",
+    "bvls_warm",
     "default_max_iter",
 ]
 
@@ -219,7 +220,6 @@ def bvls_one(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
     m = K.shape[1]
     state = iwork[0]  # 0 free, -1 at lo, +1 at hi
     idx = iwork[1]
-    lam2 = lam * lam
     for j in range(m):
         state[j] = 0
     _subspace_min(K, T, lam, u, state, idx, work, small)
@@ -239,6 +239,31 @@ def bvls_one(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
             u[j] = zj
     if inside:
         return n_iter, True
+    return _active_set(K, T, lo, hi, lam, max_iter, u, state, idx, work, small, n_iter)
+
+
+@njit(cache=True, inline="always")
+def bvls_warm(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
+    """:func:`bvls_one` started where a previous call (with the same K, lo, hi and scratch)
+    ended: its working set (``iwork[0]``) and its currents (``u``, feasible), for another T.
+
+    The minimizer is unique, and the result is a function of the final working set alone
+    (the free currents are that set's subspace minimizer, the others sit at their bounds), so
+    a warm start ends with the same currents as a cold one, bit for bit, whenever it ends on
+    the same working set (always, but for degenerate data whose multipliers sit within
+    rounding of zero); it needs fewer subproblem solves when T moved little (the fixed-point
+    iterations of control.feedback.predictive_torque). Returns (n_iter, converged) as
+    :func:`bvls_one` (n_iter counts this call's solves).
+    """
+    return _active_set(K, T, lo, hi, lam, max_iter, u, iwork[0], iwork[1], work, small, 0)
+
+
+@njit(cache=True, inline="always")
+def _active_set(K, T, lo, hi, lam, max_iter, u, state, idx, work, small, n_iter):
+    # the primal active-set iterations (module doc) from a feasible u whose currents with
+    # state != 0 sit at those bounds; n_iter: the solves so far
+    m = K.shape[1]
+    lam2 = lam * lam
     while n_iter < max_iter:
         n = _subspace_min(K, T, lam, u, state, idx, work, small)
         n_iter += 1

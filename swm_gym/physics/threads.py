@@ -59,10 +59,10 @@ def resolve_threads(num_threads: int | str | None) -> int | str:
         raise ValueError(f"{src}: must be 'auto' or a positive int, got {num_threads!r}")
     import numba
 
-    if num_threads > numba.config.NUMBA_NUM_THREADS:
+    most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    if num_threads > most:
         raise ValueError(
-            f"{src}: {num_threads} threads, numba has at most {numba.config.NUMBA_NUM_THREADS} "
-            "(NUMBA_NUM_THREADS)"
+            f"{src}: {num_threads} threads, numba has at most {most} (NUMBA_NUM_THREADS)"
         )
     return num_threads
 
@@ -99,7 +99,7 @@ class ThreadPolicy:
 
     @property
     def mode(self) -> str:
-        """"serial" or "threaded": what the policy runs now."""
+        """ "serial" or "threaded": what the policy runs now."""
         c = self._choice if self.fixed is None else self.fixed
         return "threaded" if c else "serial"
 
