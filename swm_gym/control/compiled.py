@@ -126,7 +126,7 @@ class Model(NamedTuple):
     stator_axes: np.ndarray  # (m_s, 3)
     rotor_axes: np.ndarray  # (m_r, 3)
     table: np.ndarray  # (cells, 4) spline of g (physics.kernel.g_table)
-    cols: np.ndarray  # (_N_COLS,) int64 observation columns (-1: not in the mode)
+    cols: np.ndarray  # (11,) int64 observation columns (-1: not in the mode)
 
 
 # kernel_params per parameter object (with_context rebuilds controllers every period in
