@@ -7,8 +7,9 @@ What is compiled, one function per formula, composed per controller:
 - the model pieces of control.context: the nominal torque matrix at XYZ angles
   (:func:`_torque_matrix_at`: envs.task_kernel._rot_xyz, then physics.kernel._torque_matrix),
   the env's allocator on the increments (:func:`_allocate`: physics.allocation.bvls_one for
-  ``allocator="exact"``, :func:`_redistribute` for ``"redistribute"``), the feed-forward torque
-  (:func:`_feedforward_torque`) and the spin row (:func:`_spin_row`);
+  ``allocator="exact"``, physics.allocation.redistribute_one for ``"redistribute"``, the
+  env kernel's own two), the feed-forward torque (:func:`_feedforward_torque`) and the spin
+  row (:func:`_spin_row`);
 - the predictive torque of control.feedback (:func:`_predictive_torque`);
 - the high-gain / extended-state observer of control.observer: the measurement and correction
   (:func:`_observer_update`) and the RK4 prediction of the nominal Lagrangian model
@@ -57,9 +58,9 @@ from numba import njit, prange
 from swm_gym.control.context import obs_batch
 from swm_gym.control.observer import ObserverState
 from swm_gym.envs.layout import layout
-from swm_gym.envs.task_kernel import _min_eig_sym3, _rot_xyz, _solve_sym3
+from swm_gym.envs.task_kernel import _rot_xyz
 from swm_gym.physics import switching
-from swm_gym.physics.allocation import bvls_one, bvls_warm, default_max_iter
+from swm_gym.physics.allocation import bvls_one, bvls_warm, default_max_iter, redistribute_one
 from swm_gym.physics.kernel import KernelParams, _torque_matrix, kernel_params
 from swm_gym.physics.lagrangian_kernel import (
     generalized_force_one,
@@ -247,49 +248,6 @@ def _torque_matrix_at(m, a, b, g, R, r, K):
     _torque_matrix(R, m.stator_axes, m.rotor_axes, m.table, 1.0, r, K)
 
 
-@njit(cache=True, inline="always")
-def _redistribute(K, T, lo, hi, sigma_min, damping, du, free, res, A, y):
-    """torque.inverse_torque(method="redistribute") for one sample: the damped minimum-norm
-    increments, the ones beyond a bound clipped and fixed, solved again with the free ones
-    (at most m_s rounds). The same transcription as envs.task_kernel._task_one's."""
-    m_s = K.shape[1]
-    for j in range(m_s):
-        du[j] = 0.0
-        free[j] = True
-    for _it in range(m_s):
-        for i in range(3):
-            res[i] = T[i]
-            for j in range(m_s):
-                res[i] -= K[i, j] * du[j]
-        for i in range(3):
-            for jj in range(3):
-                s = 0.0
-                for j in range(m_s):
-                    if free[j]:
-                        s += K[i, j] * K[jj, j]
-                A[i, jj] = s
-        smin = math.sqrt(max(_min_eig_sym3(A), 0.0))
-        ratio = min(max(smin / sigma_min, 0.0), 1.0)
-        lam2 = damping * damping * (1.0 - ratio * ratio)
-        for i in range(3):
-            A[i, i] += lam2
-        _solve_sym3(A, res, y)
-        hit = False
-        any_free = False
-        for j in range(m_s):
-            if free[j]:
-                v = du[j] + K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
-                if v < lo[j] or v > hi[j]:
-                    free[j] = False
-                    hit = True
-                    v = min(max(v, lo[j]), hi[j])
-                else:
-                    any_free = True
-                du[j] = v
-        if not hit or not any_free:
-            break
-
-
 @njit(cache=True, fastmath=FASTMATH)
 def _allocate(
     K, T, u_spin, u_sat, exact, lam, max_iter, sigma_min, damping, warm, du, lo, hi, free,
@@ -298,7 +256,7 @@ def _allocate(
     """The env's allocator (context.allocate_currents before the clip): the increments du
     (m_s,) for the inclination torque T at K, in the bounds -u_sat - u_spin, u_sat - u_spin;
     ``exact``: physics.allocation.bvls_one (damping lam, iteration cap max_iter), else
-    :func:`_redistribute`; the rest is scratch. ``warm``: the last call had the same K and
+    allocation.redistribute_one; the rest is scratch. ``warm``: the last call had the same K and
     u_spin, and its result is still in du and iwork: the exact allocator starts from its
     working set (allocation.bvls_warm: the same minimizer, fewer solves). Not inlined (the two
     allocators are the biggest blocks), so its arguments are arrays and scalars: NamedTuple
@@ -312,7 +270,7 @@ def _allocate(
     elif exact:
         bvls_one(K, T, lo, hi, lam, max_iter, du, iwork, awork, asmall)
     else:
-        _redistribute(K, T, lo, hi, sigma_min, damping, du, free, res, A, y)
+        redistribute_one(K, T, lo, hi, sigma_min, damping, du, free, res, A, y)
 
 
 @njit(cache=True, inline="always")

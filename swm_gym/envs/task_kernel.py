@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 from swm_gym.envs.layout import SIGNAL_INDEX, SIGNALS
-from swm_gym.physics.allocation import bvls_one
+from swm_gym.physics.allocation import bvls_one, redistribute_one
 from swm_gym.physics.kernel import (
     FASTMATH,
     _euler6,
@@ -165,45 +165,6 @@ class StepOut(NamedTuple):
     termination: np.ndarray  # (B,) int64 code (layout.TERMINATION_NAMES)
     action_clipped: np.ndarray  # (B,) int64
     refused: np.ndarray  # (1,) int64: 1 + the env whose action was not finite (step refused)
-
-
-@njit(cache=True, inline="always")
-def _min_eig_sym3(A):
-    # smallest eigenvalue of a symmetric 3x3 matrix (trigonometric method)
-    p1 = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
-    q = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
-    if p1 == 0.0:
-        return min(A[0, 0], min(A[1, 1], A[2, 2]))
-    p2 = (A[0, 0] - q) ** 2 + (A[1, 1] - q) ** 2 + (A[2, 2] - q) ** 2 + 2.0 * p1
-    p = math.sqrt(p2 / 6.0)
-    b00, b11, b22 = (A[0, 0] - q) / p, (A[1, 1] - q) / p, (A[2, 2] - q) / p
-    b01, b02, b12 = A[0, 1] / p, A[0, 2] / p, A[1, 2] / p
-    r = 0.5 * (
-        b00 * (b11 * b22 - b12 * b12)
-        - b01 * (b01 * b22 - b12 * b02)
-        + b02 * (b01 * b12 - b11 * b02)
-    )
-    r = min(max(r, -1.0), 1.0)
-    phi = math.acos(r) / 3.0
-    return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
-
-
-@njit(cache=True, inline="always")
-def _solve_sym3(A, b, y):
-    # y = A^-1 b for a symmetric positive-definite 3x3 A by Cholesky (backward stable: A may be
-    # nearly singular, regularized by a tiny damping; cofactors would lose ~12 digits there)
-    l00 = math.sqrt(A[0, 0])
-    l10 = A[1, 0] / l00
-    l20 = A[2, 0] / l00
-    l11 = math.sqrt(A[1, 1] - l10 * l10)
-    l21 = (A[2, 1] - l20 * l10) / l11
-    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
-    z0 = b[0] / l00
-    z1 = (b[1] - l10 * z0) / l11
-    z2 = (b[2] - l20 * z0 - l21 * z1) / l22
-    y[2] = z2 / l22
-    y[1] = (z1 - l21 * y[2]) / l11
-    y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
 
 
 @njit(cache=True, inline="always")
@@ -422,42 +383,9 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
             # the redistributed pseudo-inverse (torque.inverse_torque("redistribute")): clip,
             # fix the currents at a bound, solve again with the free ones
             for j in range(m_s):
-                du_acc[j] = 0.0
-                free[j] = True
-            for _it in range(m_s):
-                for i in range(3):
-                    res[i] = Td[i]
-                    for j in range(m_s):
-                        res[i] -= K[i, j] * du_acc[j]
-                for i in range(3):
-                    for jj in range(3):
-                        s = 0.0
-                        for j in range(m_s):
-                            if free[j]:
-                                s += K[i, j] * K[jj, j]
-                        A[i, jj] = s
-                smin = math.sqrt(max(_min_eig_sym3(A), 0.0))
-                ratio = min(max(smin / c.sigma_min, 0.0), 1.0)
-                lam2 = c.damping * c.damping * (1.0 - ratio * ratio)
-                for i in range(3):
-                    A[i, i] += lam2
-                _solve_sym3(A, res, y)
-                hit = False
-                any_free = False
-                for j in range(m_s):
-                    if free[j]:
-                        v = du_acc[j] + K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
-                        lo = -c.u_sat - rows[row, j]
-                        hi = c.u_sat - rows[row, j]
-                        if v < lo or v > hi:
-                            free[j] = False
-                            hit = True
-                            v = min(max(v, lo), hi)
-                        else:
-                            any_free = True
-                        du_acc[j] = v
-                if not hit or not any_free:
-                    break
+                lo_a[j] = -c.u_sat - rows[row, j]
+                hi_a[j] = c.u_sat - rows[row, j]
+            redistribute_one(K, Td, lo_a, hi_a, c.sigma_min, c.damping, du_acc, free, res, A, y)
         for j in range(m_s):
             cmd[j] = min(max(rows[row, j] + du_acc[j], -c.u_sat), c.u_sat)
     else:

@@ -71,6 +71,9 @@ __all__ = [
     "bvls_one",
     "bvls_warm",
     "default_max_iter",
+    "min_eig_sym3",
+    "redistribute_one",
+    "solve_sym3",
 ]
 
 _EPS = float(np.finfo(np.float64).eps)
@@ -256,6 +259,91 @@ def bvls_warm(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
     :func:`bvls_one` (n_iter counts this call's solves).
     """
     return _active_set(K, T, lo, hi, lam, max_iter, u, iwork[0], iwork[1], work, small, 0)
+
+
+@njit(cache=True, inline="always")
+def min_eig_sym3(A):
+    # smallest eigenvalue of a symmetric 3x3 matrix (trigonometric method)
+    p1 = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
+    q = (A[0, 0] + A[1, 1] + A[2, 2]) / 3.0
+    if p1 == 0.0:
+        return min(A[0, 0], min(A[1, 1], A[2, 2]))
+    p2 = (A[0, 0] - q) ** 2 + (A[1, 1] - q) ** 2 + (A[2, 2] - q) ** 2 + 2.0 * p1
+    p = math.sqrt(p2 / 6.0)
+    b00, b11, b22 = (A[0, 0] - q) / p, (A[1, 1] - q) / p, (A[2, 2] - q) / p
+    b01, b02, b12 = A[0, 1] / p, A[0, 2] / p, A[1, 2] / p
+    r = 0.5 * (
+        b00 * (b11 * b22 - b12 * b12)
+        - b01 * (b01 * b22 - b12 * b02)
+        + b02 * (b01 * b12 - b11 * b02)
+    )
+    r = min(max(r, -1.0), 1.0)
+    phi = math.acos(r) / 3.0
+    return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+
+
+@njit(cache=True, inline="always")
+def solve_sym3(A, b, y):
+    # y = A^-1 b for a symmetric positive-definite 3x3 A by Cholesky (backward stable: A may be
+    # nearly singular, regularized by a tiny damping; cofactors would lose ~12 digits there)
+    l00 = math.sqrt(A[0, 0])
+    l10 = A[1, 0] / l00
+    l20 = A[2, 0] / l00
+    l11 = math.sqrt(A[1, 1] - l10 * l10)
+    l21 = (A[2, 1] - l20 * l10) / l11
+    l22 = math.sqrt(A[2, 2] - l20 * l20 - l21 * l21)
+    z0 = b[0] / l00
+    z1 = (b[1] - l10 * z0) / l11
+    z2 = (b[2] - l20 * z0 - l21 * z1) / l22
+    y[2] = z2 / l22
+    y[1] = (z1 - l21 * y[2]) / l11
+    y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
+
+
+@njit(cache=True, inline="always")
+def redistribute_one(K, T, lo, hi, sigma_min, damping, du, free, res, A, y):
+    """torque.inverse_torque(method="redistribute") for one sample, in place: du (m,) the
+    damped minimum-norm increments for the torque T at K (3, m), those beyond their bound
+    lo/hi clipped there and fixed, solved again with the free ones (at most m rounds). The
+    damping is damping^2 (1 - (s_min / sigma_min)^2) below sigma_min (s_min: the smallest
+    singular value of the free columns), as torque._damped_min_norm. Scratch: free (m,) bool,
+    res (3,), A (3, 3), y (3,). The env kernel and the compiled controllers both call this."""
+    m = K.shape[1]
+    for j in range(m):
+        du[j] = 0.0
+        free[j] = True
+    for _it in range(m):
+        for i in range(3):
+            res[i] = T[i]
+            for j in range(m):
+                res[i] -= K[i, j] * du[j]
+        for i in range(3):
+            for jj in range(3):
+                s = 0.0
+                for j in range(m):
+                    if free[j]:
+                        s += K[i, j] * K[jj, j]
+                A[i, jj] = s
+        smin = math.sqrt(max(min_eig_sym3(A), 0.0))
+        ratio = min(max(smin / sigma_min, 0.0), 1.0)
+        lam2 = damping * damping * (1.0 - ratio * ratio)
+        for i in range(3):
+            A[i, i] += lam2
+        solve_sym3(A, res, y)
+        hit = False
+        any_free = False
+        for j in range(m):
+            if free[j]:
+                v = du[j] + K[0, j] * y[0] + K[1, j] * y[1] + K[2, j] * y[2]
+                if v < lo[j] or v > hi[j]:
+                    free[j] = False
+                    hit = True
+                    v = min(max(v, lo[j]), hi[j])
+                else:
+                    any_free = True
+                du[j] = v
+        if not hit or not any_free:
+            break
 
 
 @njit(cache=True, inline="always")
