@@ -5,9 +5,21 @@ harness metrics and paper numbers as the 0.1.0 layout, recorded before the move 
 Tolerances: the kernel allows FMA contraction, and two runs of the *same* code in two
 processes differ by up to ~1e-9 in the last digits (array alignment decides which operations
 contract; measured: rollouts 5e-10 absolute, metrics 1e-11 relative). The checks below allow
-1e-7 on rollouts and 1e-6 relative on metrics, far below any physical effect (1e-7 rad =
-6e-6 deg) and far above that noise. Fig. 8 is the exception, stated in its test: it now runs
-through the env instead of a second numpy simulation loop.
+1e-7 on rollouts, far below any physical effect (1e-7 rad = 6e-6 deg) and far above that noise.
+Fig. 8 is the exception, stated in its test: it now runs through the env instead of a second
+numpy simulation loop.
+
+The harness metrics are closed-loop statistics over 300 control periods (maxima and means of
+steady-state errors in degrees, some of them near zero), and two last-bit sources feed them
+that the rollouts above do not see: numba's cache-loaded code differs from freshly compiled code
+in the last bit under the fast-math flags (docs/benchmarks.md, issue 14), and the classical
+controllers' default backend is now the compiled act (control.compiled, equal to the numpy
+reference to 1e-9 per act, tested in test_controllers_compiled.py). Closed loops grow those
+bits. Measured against the reference with cache-loaded code (the worse case): at most 2.8e-5
+relative on a 6e-4 deg offset (1.6e-8 deg absolute), 5.4e-7 deg absolute on any metric. The
+harness check therefore allows 1e-7 deg plus 1e-5 relative, still far below sensor noise
+(0.01 deg here) and any physical effect; the measured spread uses at most 0.29 of it (the
+PPO-residual agent's mean offset on paper_fig9).
 """
 
 from __future__ import annotations
@@ -57,7 +69,7 @@ def test_vector_env_rollout_unchanged():
 
 @pytest.mark.slow
 def test_harness_metrics_unchanged():
-    _close(R.harness_metrics(), REF["harness"], rtol=1e-6, atol=1e-9)
+    _close(R.harness_metrics(), REF["harness"], rtol=1e-5, atol=1e-7)
 
 
 @pytest.mark.slow
