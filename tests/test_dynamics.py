@@ -75,32 +75,56 @@ def test_external_torque_is_in_the_stator_frame(params):
 
 @pytest.mark.slow
 def test_torque_free_conservation_1500rpm(params):
-    """10 s of a frictionless, torque-free rotor at 1500 rpm, tilted 10 deg and wobbling."""
+    """A frictionless, torque-free rotor at 1500 rpm, tilted 10 deg and wobbling: 10 s through
+    the compiled kernel (physics.kernel.rk4_period, the env's integrator), 0.5 s through the
+    numpy reference (dynamics.rk4_step, ~50x slower; 10 s of it took 4 min of the suite), and
+    the two agree where they overlap."""
+    from swm_gym.physics import kernel
+
     p = _frictionless(params)
     w = 1500 * math.pi / 30
     st = RotorState(
         quat_from_euler_xyz(np.array([[math.radians(10), 0.0, 0.0]])), np.array([[8.0, -5.0, w]])
     )
     E0, L0 = kinetic_energy(st, p), angular_momentum_stator(st, p)
+
+    def drift(s):
+        dE = abs(kinetic_energy(s, p)[0] / E0[0] - 1)
+        dL = np.linalg.norm(angular_momentum_stator(s, p) - L0) / np.linalg.norm(L0)
+        return dE, dL
+
     n_sub = 20  # a 50 us substep; at the default rule (4) the drift is ~6e-10 per second
     u, T = np.zeros((1, 10)), np.zeros((1, 3))
-    h = p.timing.control_period / n_sub
+    dt = p.timing.control_period
+    h = dt / n_sub
     worst_q = 0.0
-    for k in range(10_000):
-        if k % 500 == 0:
+    ref = st
+    for k in range(500):
+        if k % 50 == 0:
             # rk4_step renormalizes the quaternion, which would hide a q_dot with a radial part:
             # one RK4 substep without the renormalization keeps |q| = 1 to O((h w)^5)
-            q, w = st.quat, st.omega_body
-            k1q, k1w = derivatives(q, w, u, T, p)
-            k2q, k2w = derivatives(q + 0.5 * h * k1q, w + 0.5 * h * k1w, u, T, p)
-            k3q, k3w = derivatives(q + 0.5 * h * k2q, w + 0.5 * h * k2w, u, T, p)
-            k4q, _ = derivatives(q + h * k3q, w + h * k3w, u, T, p)
+            q, om = ref.quat, ref.omega_body
+            k1q, k1w = derivatives(q, om, u, T, p)
+            k2q, k2w = derivatives(q + 0.5 * h * k1q, om + 0.5 * h * k1w, u, T, p)
+            k3q, k3w = derivatives(q + 0.5 * h * k2q, om + 0.5 * h * k2w, u, T, p)
+            k4q, _ = derivatives(q + h * k3q, om + h * k3w, u, T, p)
             q1 = q + (h / 6) * (k1q + 2 * k2q + 2 * k3q + k4q)
             worst_q = max(worst_q, abs(float(np.linalg.norm(q1)) - 1.0))
-        st = rk4_step(st, u, T, p, n_sub)
-    assert abs(kinetic_energy(st, p)[0] / E0[0] - 1) < 1e-9
-    assert np.linalg.norm(angular_momentum_stator(st, p) - L0) / np.linalg.norm(L0) < 1e-9
+        ref = rk4_step(ref, u, T, p, n_sub)
+    assert max(drift(ref)) < 1e-10  # measured 3e-15 (energy), 9e-13 (momentum) after 0.5 s
     assert worst_q < 1e-11  # measured ~1e-13; a radial q_dot part would give ~h |w| = 8e-3
+
+    kp = kernel.kernel_params(p)
+    quat, omega = st.quat.copy(), st.omega_body.copy()
+    inertia = np.array([[p.rotor.I_t, p.rotor.I_t, p.rotor.I_a]])
+    friction, scale = np.zeros((1, 3)), np.ones(1)
+    for k in range(10_000):
+        kernel.rk4_period(quat, omega, u, T, inertia, friction, scale, kp, n_sub, dt)
+        if k == 499:  # the same 0.5 s as the reference (same formulas; measured 5e-15, 2e-14)
+            np.testing.assert_allclose(quat, ref.quat, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(omega, ref.omega_body, rtol=0, atol=1e-10)
+    dE, dL = drift(RotorState(quat, omega))
+    assert dE < 1e-9 and dL < 1e-9  # measured 5e-14, 8e-13 after 10 s
 
 
 def test_lagrangian_agrees_with_quaternion_integration(params, rng):

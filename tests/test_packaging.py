@@ -1,6 +1,6 @@
 """Package boundaries (issue 9): layers import only downwards, the library never imports the RL
-package, and a wheel installed outside the checkout serves gym.make, named scenarios, the
-shipped agents, ``swm-gym evaluate`` and ``swm-gym reproduce``."""
+package, and a wheel installed outside the checkout holds every module and data file of the
+checkout and serves gym.make, named scenarios, the shipped agents and ``swm-gym evaluate``."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import ast
 import os
 import subprocess
 import sys
+import tomllib
 import venv
 from pathlib import Path
 
@@ -86,15 +87,29 @@ def test_wheel_outside_the_checkout(tmp_path):
     out = run(
         str(py),
         "-c",
-        "import swm_gym, gymnasium as gym; gym.make('SWM-v0').reset(seed=0); "
+        "import swm_gym, swm_baselines, gymnasium as gym; gym.make('SWM-v0').reset(seed=0); "
         "from swm_gym.experiments.scenarios import scenario_names; print(scenario_names()); "
-        "print(swm_gym.__file__)",
+        "print(swm_gym.__file__); print(swm_baselines.__file__)",
     )
     assert "paper_fig9" in out and str(ROOT) not in out
+    # every module and package-data file of the checkout is in the installed packages (the
+    # jobs that read them, reproduce and benchmark included, are tested in the checkout)
+    lib, rl = (Path(line).parent for line in out.strip().splitlines()[-2:])
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    for pkg, src, dst in (
+        ("swm_gym", ROOT / "swm_gym", lib),
+        ("swm_baselines", ROOT / "baselines", rl),
+    ):
+        wanted = {f for f in src.rglob("*.py") if "__pycache__" not in f.parts}
+        for pattern in data["package-data"][pkg]:
+            wanted |= set(src.glob(pattern))
+        missing = sorted(
+            str(f.relative_to(src)) for f in wanted if not (dst / f.relative_to(src)).is_file()
+        )
+        assert not missing, f"{pkg}: not in the wheel: {missing}"
     out = run(
         str(exe), "evaluate", "--scenario", "paper_fig9", "--policies", "pid,ppo",
         "--episodes", "1", "--out", str(work / "ev"),
     )  # fmt: skip
     assert "| pid |" in out and "| ppo |" in out
-    run(str(exe), "reproduce", "--fast", "--out", str(work / "paper"))
-    assert (work / "paper" / "paper.json").is_file()
+    assert "--fast" in run(str(exe), "reproduce", "--help")

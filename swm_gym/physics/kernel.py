@@ -403,6 +403,7 @@ def _rk4_el_batch(
     r = np.empty((X.shape[0], 3 + m))
     K = np.empty((3, m))
     buf = np.empty((6, 7 + 2 * m))
+    no_k0 = n_sub < 0  # False, typed bool: see _rk4_chunk
     for b in range(quat.shape[0]):
         _rk4_one_el(
             quat[b],
@@ -425,7 +426,7 @@ def _rk4_el_batch(
             K,
             buf,
             K,
-            False,
+            no_k0,
         )
 
 
@@ -481,6 +482,9 @@ def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, ta
     r = np.empty((X.shape[0], 3 + S.shape[0]))
     K = np.empty((3, S.shape[0]))
     buf = np.empty((5, 7))
+    # False, but typed bool: a literal False would compile _rk4_one (and _rk4_one_el above) a
+    # second time for the Literal[bool] type, besides the task kernel's bool (~10 s cold)
+    no_k0 = n_sub < 0
     for b in range(lo, hi):
         _rk4_one(
             quat[b],
@@ -500,7 +504,7 @@ def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, ta
             K,
             buf,
             K,
-            False,
+            no_k0,
         )
 
 
