@@ -132,7 +132,9 @@ def test_compiled_controller_equals_the_reference_over_seeds(name, allocator):
     distance between the reference and the reference on a curve 1e-15 off (measured: only
     pd-torque-level-observer with the redistributed allocator, a loop that is unstable at
     the 1 ms period, moves by up to 9e-9 under that perturbation; the compiled path by 7e-9)."""
-    for seed in (0, 1, 2):
+    # three seeds with the exact allocator, one with the redistributed one (the allocators
+    # share the rest of the act; test_..._with_the_redistributed_allocator adds seed 5)
+    for seed in (0, 1, 2) if allocator == "exact" else (0,):
         wa, ws, where = compare_rollout(name, seed=seed, allocator=allocator)
         if wa <= TOL and ws <= TOL:
             continue

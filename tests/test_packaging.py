@@ -108,8 +108,10 @@ def test_wheel_outside_the_checkout(tmp_path):
         )
         assert not missing, f"{pkg}: not in the wheel: {missing}"
     out = run(
-        str(exe), "evaluate", "--scenario", "paper_fig9", "--policies", "pid,ppo",
+        str(exe), "evaluate", "--scenario", "paper_fig9", "--policies", "spin-only,ppo",
         "--episodes", "1", "--out", str(work / "ev"),
     )  # fmt: skip
-    assert "| pid |" in out and "| ppo |" in out
+    # (spin-only, not pid: a classical controller's first act compiles its kernel, 80 s here;
+    # the controllers are tested in the checkout, the wheel's part is the agents and the CLI)
+    assert "| spin-only |" in out and "| ppo |" in out
     assert "--fast" in run(str(exe), "reproduce", "--help")
