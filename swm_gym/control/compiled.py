@@ -18,8 +18,10 @@ What is compiled, one function per formula, composed per controller:
 - per controller, the act of one env: :func:`_pd_one` (the PD family: pd, pd-tuned, pid, the
   observer and ESO variants, pd-torque-level, pid-scheduled with its shaper and anti-windup),
   :func:`_lqr_one`, :func:`_ol_one`, :func:`_fourier_one`, :func:`_spin_drive_one`;
-- per controller a serial and a threaded (``prange`` over chunks) entry point, picked by
-  physics.threads.ThreadPolicy (identical results: the envs are independent).
+- per controller one compiled function of a range of envs, with the GIL released
+  (:func:`_pd_range`, ...): the serial build calls it for the whole batch, the threaded one
+  for ranges on threads (physics.threads.run_in_ranges), picked by
+  physics.threads.ThreadPolicy (identical results: the same code, the envs independent).
 
 The curve: the torque matrix reads g(c) from the kernels' cubic-spline table
 (physics.kernel.g_table), as the env's own actuator model does, not the closed form of
@@ -49,11 +51,12 @@ are never written: the new state goes into fresh arrays, so the controllers stay
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from swm_gym.control.context import obs_batch
 from swm_gym.control.observer import ObserverState
@@ -67,7 +70,7 @@ from swm_gym.physics.lagrangian_kernel import (
     lagrangian_accel_one,
     mass_times_one,
 )
-from swm_gym.physics.threads import ThreadPolicy
+from swm_gym.physics.threads import ThreadPolicy, run_in_ranges
 from swm_gym.physics.torque import ALLOC_DAMPING, DAMPING, SIGMA_MIN
 
 __all__ = [
@@ -591,36 +594,26 @@ def _pd_chunk(lo, hi, obs, m, g, mi, mo, actions):
         _pd_one(b, obs, m, g, mi, mo, actions, sc)
 
 
-_PD1 = 1 + len(Model._fields)  # args: obs, Model, PDConsts, PDMemory in, out, actions
+_PD1 = 3 + len(Model._fields)  # args: lo, hi, obs, Model, PDConsts, PDMemory in, out, actions
 _PD2 = _PD1 + len(PDConsts._fields)
 _PD3 = _PD2 + len(PDMemory._fields)
 _PD4 = _PD3 + len(PDMemory._fields)
 
 
-@njit(cache=True)
-def _pd_serial(*args):
+@njit(cache=True, nogil=True)
+def _pd_range(*args):
+    # envs args[0]..args[1]-1 (the serial build: all of them; the threaded one: ranges on
+    # threads, physics.threads.run_in_ranges)
     _pd_chunk(
-        0,
-        args[0].shape[0],
         args[0],
-        Model(*args[1:_PD1]),
+        args[1],
+        args[2],
+        Model(*args[3:_PD1]),
         PDConsts(*args[_PD1:_PD2]),
         PDMemory(*args[_PD2:_PD3]),
         PDMemory(*args[_PD3:_PD4]),
         args[_PD4],
     )
-
-
-@njit(cache=True, parallel=True)
-def _pd_parallel(*args):
-    m = Model(*args[1:_PD1])
-    g = PDConsts(*args[_PD1:_PD2])
-    mi = PDMemory(*args[_PD2:_PD3])
-    mo = PDMemory(*args[_PD3:_PD4])
-    B = args[0].shape[0]
-    n = min(B, 64)
-    for i in prange(n):
-        _pd_chunk(i * B // n, (i + 1) * B // n, args[0], m, g, mi, mo, args[_PD4])
 
 
 # -- LQR (control.lqr.LQR) --------------------------------------------------------------------
@@ -706,36 +699,24 @@ def _lqr_chunk(lo, hi, obs, m, g, mi, mo, actions):
         _lqr_one(b, obs, m, g, mi, mo, actions, sc)
 
 
-_LQ1 = 1 + len(Model._fields)
+_LQ1 = 3 + len(Model._fields)  # args: lo, hi, obs, Model, LQRConsts, LQRMemory in, out, a
 _LQ2 = _LQ1 + len(LQRConsts._fields)
 _LQ3 = _LQ2 + len(LQRMemory._fields)
 _LQ4 = _LQ3 + len(LQRMemory._fields)
 
 
-@njit(cache=True)
-def _lqr_serial(*args):
+@njit(cache=True, nogil=True)
+def _lqr_range(*args):
     _lqr_chunk(
-        0,
-        args[0].shape[0],
         args[0],
-        Model(*args[1:_LQ1]),
+        args[1],
+        args[2],
+        Model(*args[3:_LQ1]),
         LQRConsts(*args[_LQ1:_LQ2]),
         LQRMemory(*args[_LQ2:_LQ3]),
         LQRMemory(*args[_LQ3:_LQ4]),
         args[_LQ4],
     )
-
-
-@njit(cache=True, parallel=True)
-def _lqr_parallel(*args):
-    m = Model(*args[1:_LQ1])
-    g = LQRConsts(*args[_LQ1:_LQ2])
-    mi = LQRMemory(*args[_LQ2:_LQ3])
-    mo = LQRMemory(*args[_LQ3:_LQ4])
-    B = args[0].shape[0]
-    n = min(B, 64)
-    for i in prange(n):
-        _lqr_chunk(i * B // n, (i + 1) * B // n, args[0], m, g, mi, mo, args[_LQ4])
 
 
 # -- open loop (control.open_loop) ------------------------------------------------------------
@@ -763,21 +744,12 @@ def _ol_chunk(lo, hi, obs, m, actions):
         _ol_one(b, obs, m, actions, sc)
 
 
-_OL1 = 1 + len(Model._fields)  # args: obs, Model, actions
+_OL1 = 3 + len(Model._fields)  # args: lo, hi, obs, Model, actions
 
 
-@njit(cache=True)
-def _ol_serial(*args):
-    _ol_chunk(0, args[0].shape[0], args[0], Model(*args[1:_OL1]), args[_OL1])
-
-
-@njit(cache=True, parallel=True)
-def _ol_parallel(*args):
-    m = Model(*args[1:_OL1])
-    B = args[0].shape[0]
-    n = min(B, 64)
-    for i in prange(n):
-        _ol_chunk(i * B // n, (i + 1) * B // n, args[0], m, args[_OL1])
+@njit(cache=True, nogil=True)
+def _ol_range(*args):
+    _ol_chunk(args[0], args[1], args[2], Model(*args[3:_OL1]), args[_OL1])
 
 
 @njit(cache=True)
@@ -803,15 +775,9 @@ def _fourier_one(b, obs, at, bt, A, Bc, C0, D, E, actions):
         actions[b, j] = _clip1(f1 * (C0[j] + s2) / 2.0)
 
 
-@njit(cache=True)
-def _fourier_serial(obs, at, bt, A, Bc, C0, D, E, actions):
-    for b in range(obs.shape[0]):
-        _fourier_one(b, obs, at, bt, A, Bc, C0, D, E, actions)
-
-
-@njit(cache=True, parallel=True)
-def _fourier_parallel(obs, at, bt, A, Bc, C0, D, E, actions):
-    for b in prange(obs.shape[0]):
+@njit(cache=True, nogil=True)
+def _fourier_range(lo, hi, obs, at, bt, A, Bc, C0, D, E, actions):
+    for b in range(lo, hi):
         _fourier_one(b, obs, at, bt, A, Bc, C0, D, E, actions)
 
 
@@ -837,32 +803,36 @@ def _spin_drive_chunk(lo, hi, obs, m, i0, sf, cf, kp, ki, res, vs, z_in, z_out, 
         _spin_drive_one(b, obs, m, i0, sf, cf, kp, ki, res, vs, z_in, z_out, actions)
 
 
-_SD1 = 1 + len(Model._fields)  # args: obs, Model, i0, sf, cf, kp, ki, res, vs, z_in, out, a
+_SD1 = 3 + len(Model._fields)  # args: lo, hi, obs, Model, i0, sf, cf, kp, ki, res, vs, z_in,
+# out, a
 
 
-@njit(cache=True)
-def _spin_drive_serial(*args):
-    _spin_drive_chunk(0, args[0].shape[0], args[0], Model(*args[1:_SD1]), *args[_SD1:])
-
-
-@njit(cache=True, parallel=True)
-def _spin_drive_parallel(*args):
-    m = Model(*args[1:_SD1])
-    B = args[0].shape[0]
-    n = min(B, 64)
-    for i in prange(n):
-        _spin_drive_chunk(i * B // n, (i + 1) * B // n, args[0], m, *args[_SD1:])
+@njit(cache=True, nogil=True)
+def _spin_drive_range(*args):
+    _spin_drive_chunk(args[0], args[1], args[2], Model(*args[3:_SD1]), *args[_SD1:])
 
 
 # -- Python side ------------------------------------------------------------------------------
 
 
-class _Batched:
-    """A kernel's serial and threaded entry points, with a ThreadPolicy per batch size (a
-    policy that is serial for good is bypassed: one Python call less per act)."""
+class _Ranges:
+    """The threaded build of a range kernel for a batch of ``batch`` envs."""
 
-    def __init__(self, serial: Any, parallel: Any, num_threads: int | str | None):
-        self.serial, self.parallel, self.num_threads = serial, parallel, num_threads
+    def __init__(self, fn: Any, batch: int):
+        self.fn, self.batch = fn, batch
+
+    def __call__(self, *args: Any) -> None:
+        fn = self.fn
+        run_in_ranges(lambda lo, hi: fn(lo, hi, *args), self.batch)
+
+
+class _Batched:
+    """A range kernel (``fn(lo, hi, *args)``, nogil) as a serial build (the whole batch in one
+    call) and a threaded one (ranges on threads), with a ThreadPolicy per batch size (a policy
+    that is serial for good is bypassed: one Python call less per act)."""
+
+    def __init__(self, fn: Any, num_threads: int | str | None):
+        self.fn, self.num_threads = fn, num_threads
         self._policies: dict[int, ThreadPolicy] = {}
         self._fns: dict[int, Any] = {}
 
@@ -870,10 +840,11 @@ class _Batched:
         """The callable for a batch of ``batch`` envs (call it with the kernel's arguments)."""
         fn = self._fns.get(batch)
         if fn is None:
+            serial = functools.partial(self.fn, 0, batch)
             pol = self._policies[batch] = ThreadPolicy(
-                self.serial, self.parallel, batch, self.num_threads
+                serial, _Ranges(self.fn, batch), batch, self.num_threads
             )
-            fn = self._fns[batch] = self.serial if pol.fixed == 0 else pol
+            fn = self._fns[batch] = serial if pol.fixed == 0 else pol
         return fn
 
     def __getstate__(self) -> dict:
@@ -920,7 +891,7 @@ class PDKernel:
             v_max=float(shaper.v_max) if shaper is not None else 0.0,
             a_max=float(shaper.a_max) if shaper is not None else 0.0,
         )
-        self._fn = _Batched(_pd_serial, _pd_parallel, num_threads)
+        self._fn = _Batched(_pd_range, num_threads)
         self._const = (*self.model, *self.consts)  # the arguments that never change
 
     def act(self, obs: np.ndarray, integral: np.ndarray, ob: Any, shaped: tuple | None = None):
@@ -982,7 +953,7 @@ class LQRKernel:
             v_max=float(lqr.shaper.v_max),
             a_max=float(lqr.shaper.a_max),
         )
-        self._fn = _Batched(_lqr_serial, _lqr_parallel, num_threads)
+        self._fn = _Batched(_lqr_range, num_threads)
         self._const = (*self.model, *self.consts)
 
     def act(self, obs: np.ndarray, state: Any) -> tuple[np.ndarray, tuple]:
@@ -1004,7 +975,7 @@ class OpenLoopKernel:
         self.model = model_consts(ctx)
         self.mode = ctx.observation_mode
         self.dim = layout(self.mode).dim
-        self._fn = _Batched(_ol_serial, _ol_parallel, num_threads)
+        self._fn = _Batched(_ol_range, num_threads)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         o = obs_batch(obs, self.mode, self.dim)
@@ -1023,7 +994,7 @@ class FourierKernel:
         self.cols = (lay.index("alpha_target"), lay.index("beta_target"))
         self.coef = tuple(_c(np.asarray(x, dtype=np.float64)) for x in (law.a, law.b, law.c0))
         self.coef += tuple(_c(np.asarray(x, dtype=np.float64)) for x in (law.d, law.e))
-        self._fn = _Batched(_fourier_serial, _fourier_parallel, num_threads)
+        self._fn = _Batched(_fourier_range, num_threads)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         o = obs_batch(obs, self.mode, self.dim)
@@ -1051,7 +1022,7 @@ class SpinDriveKernel:
             float(ep.resistance),
             float(ep.supply_voltage),
         )
-        self._fn = _Batched(_spin_drive_serial, _spin_drive_parallel, num_threads)
+        self._fn = _Batched(_spin_drive_range, num_threads)
 
     def act(self, obs: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         o = np.ascontiguousarray(obs, dtype=np.float64)

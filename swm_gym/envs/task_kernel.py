@@ -4,8 +4,8 @@ random draws, blocks). Everything here transcribes formulas that have a numpy re
 elsewhere (switching, torque.inverse_torque, dynamics, geometry, envs.layout); tests check the
 fused step against them.
 
-Inputs and outputs are NamedTuples of arrays and scalars (numba passes them to ``njit`` and
-``prange`` code unchanged): :class:`TaskConsts` (fixed per batch), :class:`TaskState`,
+Inputs and outputs are NamedTuples of arrays and scalars (numba passes them to ``njit`` code
+unchanged): :class:`TaskConsts` (fixed per batch), :class:`TaskState`,
 :class:`Plant`, :class:`Target` (per env, updated in place), :class:`Drive` (this step's
 disturbance and noise blocks) and :class:`StepOut` (what a step returns, read by name).
 """
@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from swm_gym.envs.layout import SIGNAL_INDEX, SIGNALS
 from swm_gym.physics.allocation import bvls_one, redistribute_one
@@ -30,7 +30,7 @@ from swm_gym.physics.kernel import (
     _torque_matrix,
     _torque_matrix2,
 )
-from swm_gym.physics.threads import ThreadPolicy
+from swm_gym.physics.threads import ThreadPolicy, run_in_ranges
 
 __all__ = [
     "Drive",
@@ -528,8 +528,7 @@ def _take(fb, o, n0, n1):
 @njit(cache=True)
 def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
     # envs lo..hi-1 with their own scratch arrays: views into three allocations (one per
-    # dtype; 20 separate ones cost ~0.4 us per call). (Writes go through a function call, not
-    # straight from a prange body: numba 0.6x loses writes into NamedTuple fields there.)
+    # dtype; 20 separate ones cost ~0.4 us per call).
     m_s = c.stator_axes.shape[0]
     m_r = c.rotor_axes.shape[0]
     n_act = actions.shape[1]
@@ -623,6 +622,8 @@ _I3 = _I2 + len(Plant._fields)
 _I4 = _I3 + len(Target._fields)
 _I5 = _I4 + len(Drive._fields)
 _I6 = _I5 + len(StepOut._fields)
+_R0, _R1, _R2, _R3, _R4, _R5, _R6 = (i + 2 for i in (_I0, _I1, _I2, _I3, _I4, _I5, _I6))
+# (_task_step_range: the same after lo, hi)
 _J1 = len(TaskConsts._fields)  # task_observe: consts, state, plant, target, drive, obs, cmd
 _J2 = _J1 + len(TaskState._fields)
 _J3 = _J2 + len(Plant._fields)
@@ -674,20 +675,23 @@ def _task_step_serial(*args):
     )
 
 
-@njit(cache=True, parallel=True)
-def _task_step_parallel(*args):
-    c = TaskConsts(*args[_I0:_I1])
-    st = TaskState(*args[_I1:_I2])
-    plant = Plant(*args[_I2:_I3])
-    tg = Target(*args[_I3:_I4])
-    drive = Drive(*args[_I4:_I5])
-    out = StepOut(*args[_I5:_I6])
-    if _refuse_non_finite(args[0], out):
-        return
-    B = st.quat.shape[0]
-    n = min(B, 64)
-    for i in prange(n):
-        _task_chunk(i * B // n, (i + 1) * B // n, args[0], args[1], c, st, plant, tg, drive, out)
+@njit(cache=True, nogil=True)
+def _task_step_range(*args):
+    # envs args[0]..args[1]-1 of the step, the GIL released: the threaded build runs these
+    # ranges on Python threads (_ThreadedEntry). The same _task_chunk as the serial build, so
+    # the results are identical, and no parallel=True build to compile (that took ~2.5 min).
+    _task_chunk(
+        args[0],
+        args[1],
+        args[2],
+        args[3],
+        TaskConsts(*args[_R0:_R1]),
+        TaskState(*args[_R1:_R2]),
+        Plant(*args[_R2:_R3]),
+        Target(*args[_R3:_R4]),
+        Drive(*args[_R4:_R5]),
+        StepOut(*args[_R5:_R6]),
+    )
 
 
 def flat_args(c, st, plant, tg, drive, out) -> tuple:
@@ -710,17 +714,26 @@ def compiled_entry(dispatcher, args: tuple):
         return lambda a: dispatcher(*a)
 
 
-class _LazyEntry:
-    """compiled_entry on first call (the threaded build is compiled only if the policy uses it)."""
+class _ThreadedEntry:
+    """The threaded step: the non-finite check, then _task_step_range over ranges of the batch
+    on threads (physics.threads.run_in_ranges; the GIL released). Its entry is compiled on
+    first call (only if the policy uses it)."""
 
-    def __init__(self, dispatcher, args: tuple):
-        self.dispatcher, self.args = dispatcher, args
+    def __init__(self, args: tuple):
         self.fn: Any = None
+        self.B = args[0].shape[0]
+        self.refused = args[_I6 - 1]  # StepOut.refused
 
     def __call__(self, a: tuple) -> None:
+        bad = ~np.isfinite(a[0]).all(axis=1)
+        if bad.any():  # refused before anything changes, as the serial build
+            self.refused[0] = 1 + int(np.flatnonzero(bad)[0])
+            return
+        self.refused[0] = 0
         if self.fn is None:
-            self.fn = compiled_entry(self.dispatcher, self.args)
-        self.fn(a)
+            self.fn = compiled_entry(_task_step_range, (0, self.B, *a))
+        fn = self.fn
+        run_in_ranges(lambda lo, hi: fn((lo, hi, *a)), self.B)
 
 
 def kernel_entry(args: tuple, num_threads: int | str | None = None) -> ThreadPolicy:
@@ -730,7 +743,7 @@ def kernel_entry(args: tuple, num_threads: int | str | None = None) -> ThreadPol
     B = args[0].shape[0]
     return ThreadPolicy(
         compiled_entry(_task_step_serial, args),
-        _LazyEntry(_task_step_parallel, args),
+        _ThreadedEntry(args),
         B,
         num_threads,
     )

@@ -1,7 +1,12 @@
 """The threading policy of the compiled batch kernels (vector env, batched controllers).
 
-Every batched kernel has a serial and a threaded (numba ``prange``) build that give identical
-results (the envs of a batch are independent). Which one runs is a policy, set per object by a
+The env's step and the compiled controllers are each one compiled function of a range of
+envs that releases the GIL (``nogil=True``). The serial build runs the whole batch in one
+call; the threaded build splits the batch into numba's thread count of contiguous ranges, run
+at once on a thread pool (:func:`run_in_ranges`). Both run the same compiled code, so their
+results are identical (the envs of a batch are independent), and there is no
+``parallel=True`` build to compile (for the env's step that took ~2.5 min cold; the bench's
+limit anchor keeps its own ``prange`` build). Which one runs is a policy, set per object by a
 ``num_threads`` argument or for the process by the environment variable ``SWM_GYM_THREADS``:
 
 - ``"auto"`` (default): serial below :data:`MIN_PARALLEL_BATCH` envs; from there the policy
@@ -30,6 +35,7 @@ __all__ = [
     "REPROBE_EVERY",
     "ThreadPolicy",
     "resolve_threads",
+    "run_in_ranges",
 ]
 
 ENV_VAR = "SWM_GYM_THREADS"
@@ -65,6 +71,32 @@ def resolve_threads(num_threads: int | str | None) -> int | str:
             f"{src}: {num_threads} threads, numba has at most {most} (NUMBA_NUM_THREADS)"
         )
     return num_threads
+
+
+_POOL: Any = None  # the worker threads of the threaded builds (created on first use)
+
+
+def run_in_ranges(call: Callable[[int, int], Any], batch: int) -> None:
+    """``call(lo, hi)`` for numba's thread count (``numba.get_num_threads()``, which
+    :class:`ThreadPolicy` sets) of contiguous ranges covering ``0..batch``, one on this thread
+    and the others on a thread pool at the same time (``call`` must release the GIL to gain:
+    a ``nogil`` compiled function). Returns when all are done; re-raises their errors."""
+    global _POOL
+    import numba
+
+    n = max(1, min(int(numba.get_num_threads()), batch))
+    cuts = [i * batch // n for i in range(n + 1)]
+    if n == 1:
+        call(0, batch)
+        return
+    if _POOL is None or _POOL._max_workers < n - 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOL = ThreadPoolExecutor(max_workers=n - 1, thread_name_prefix="swm-gym")
+    futs = [_POOL.submit(call, cuts[i], cuts[i + 1]) for i in range(1, n)]
+    call(cuts[0], cuts[1])
+    for f in futs:
+        f.result()
 
 
 class ThreadPolicy:
