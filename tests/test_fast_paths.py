@@ -194,6 +194,30 @@ def test_threaded_and_serial_vector_envs_are_bit_identical():
     assert np.array_equal(out[0], out[1])
 
 
+def _threaded_rollout():
+    import gymnasium as gym
+
+    import swm_gym  # noqa: F401
+
+    env = gym.make_vec("SWM-v0", num_envs=8, num_threads=2, max_episode_steps=40)
+    obs, _ = env.reset(seed=4)
+    for a in np.random.default_rng(5).uniform(-1, 1, (20, 8, 2)):
+        obs = env.step(a)[0]
+    return obs
+
+
+def test_threaded_step_after_a_fork():
+    """The thread pool does not survive a fork (the child has none of the parent's threads:
+    a copied pool would wait forever for them); a child forked after threaded steps steps
+    threaded again, with the parent's results."""
+    import multiprocessing as mp
+
+    parent = _threaded_rollout()  # creates the pool
+    with mp.get_context("fork").Pool(1) as pool:
+        child = pool.apply_async(_threaded_rollout).get(timeout=60)
+    assert np.array_equal(parent, child)
+
+
 def test_python_hamilton_product_equals_quat_multiply_bit_for_bit():
     from swm_gym.envs.task import _hamilton
     from swm_gym.physics.geometry import quat_multiply

@@ -76,6 +76,16 @@ def resolve_threads(num_threads: int | str | None) -> int | str:
 _POOL: Any = None  # the worker threads of the threaded builds (created on first use)
 
 
+def _forget_pool() -> None:
+    # a forked child has none of the parent's threads: a pool copied with the process would
+    # queue the ranges for workers that do not exist and wait forever
+    global _POOL
+    _POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_pool)
+
+
 def run_in_ranges(call: Callable[[int, int], Any], batch: int) -> None:
     """``call(lo, hi)`` for numba's thread count (``numba.get_num_threads()``, which
     :class:`ThreadPolicy` sets) of contiguous ranges covering ``0..batch``, one on this thread
