@@ -27,11 +27,13 @@ demo: $(VENV)/.dev            ## the open-loop spin demo (187.5 rpm)
 reproduce: $(VENV)/.dev       ## the paper's tables and figures (out/paper, about 4 min)
 	$(VENV)/bin/swm-gym reproduce --out out/paper
 
-test: $(VENV)/.dev            ## the whole test suite (what CI runs)
-	$(PY) -m pytest -q
+TEST_WORKERS ?= 2  # pytest-xdist workers: this machine's two cores (cold numba compiles are serial)
+
+test: $(VENV)/.dev            ## the whole test suite (what CI runs), on TEST_WORKERS processes
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal --durations=25
 
 test-fast: $(VENV)/.dev       ## everything but the slow physics runs and end-to-end jobs
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal -m "not slow"
 
 lint: $(VENV)/.dev           ## ruff (lint + format) and mypy on the library
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/mypy
