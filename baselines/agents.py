@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from swm_baselines.registry import PRETRAINED, pretrained_names
 from swm_baselines.safe_format import load_policy
@@ -34,6 +34,7 @@ from swm_gym.envs.layout import layout
 
 __all__ = [
     "KINDS",
+    "ConcatVecEnv",
     "Preprocess",
     "PreprocessState",
     "PreprocessVecEnv",
@@ -41,6 +42,7 @@ __all__ = [
     "TimedVecEnv",
     "load_agent",
     "pretrained_names",
+    "scenario_context",
 ]
 
 KINDS = ("ppo", "residual", "orientation")
@@ -194,6 +196,88 @@ class TimedVecEnv(VecEnvWrapper):
         return out
 
 
+class ConcatVecEnv(VecEnv):
+    """Several SB3 VecEnvs side by side as one: envs ``[lo_k, hi_k)`` are ``venvs[k]``'s.
+    The training mixture (``env_mixture``): each part runs its own env options (spin rate,
+    disturbance, plant randomization...) and its own preprocessing (a residual base
+    controller scheduled for that part's spin rate and control period). The parts must
+    agree on the observation and action shapes; the observation bounds are their union."""
+
+    def __init__(self, venvs: list):
+        import gymnasium as gym
+
+        if not venvs:
+            raise ValueError("ConcatVecEnv: no envs")
+        shapes = {(v.observation_space.shape, v.action_space.shape) for v in venvs}
+        if len(shapes) != 1:
+            raise ValueError(
+                f"env_mixture: the parts have different observation / action shapes {shapes}"
+            )
+        high = np.max([v.observation_space.high for v in venvs], axis=0)
+        obs_space = gym.spaces.Box(-high, high, high.shape, np.float32)
+        self.venvs = list(venvs)
+        self.bounds = np.cumsum([0, *(v.num_envs for v in venvs)])
+        super().__init__(sum(v.num_envs for v in venvs), obs_space, venvs[0].action_space)
+
+    def _parts(self):
+        return zip(self.venvs, self.bounds[:-1], self.bounds[1:], strict=True)
+
+    def reset(self):
+        return np.concatenate([v.reset() for v in self.venvs])
+
+    def step_async(self, actions):
+        for v, lo, hi in self._parts():
+            v.step_async(actions[lo:hi])
+
+    def step_wait(self):
+        outs = [v.step_wait() for v in self.venvs]
+        obs = np.concatenate([o[0] for o in outs])
+        rew = np.concatenate([o[1] for o in outs])
+        dones = np.concatenate([o[2] for o in outs])
+        infos = [i for o in outs for i in o[3]]
+        return obs, rew, dones, infos
+
+    def close(self):
+        for v in self.venvs:
+            v.close()
+
+    def _where(self, indices) -> list[tuple[Any, int]]:
+        if indices is None:
+            idx = list(range(self.num_envs))
+        elif isinstance(indices, int):
+            idx = [indices]
+        else:
+            idx = list(indices)
+        out = []
+        for i in idx:
+            k = int(np.searchsorted(self.bounds, i, side="right")) - 1
+            if not 0 <= k < len(self.venvs):
+                raise IndexError(f"env index {i} out of range [0, {self.num_envs})")
+            out.append((self.venvs[k], int(i - self.bounds[k])))
+        return out
+
+    def get_attr(self, attr_name, indices=None):
+        return [v.get_attr(attr_name, j)[0] for v, j in self._where(indices)]
+
+    def set_attr(self, attr_name, value, indices=None):
+        for v, j in self._where(indices):
+            v.set_attr(attr_name, value, j)
+
+    def env_method(self, method_name, *args, indices=None, **kwargs):
+        return [v.env_method(method_name, *args, indices=j, **kwargs)[0]
+                for v, j in self._where(indices)]  # fmt: skip
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [v.env_is_wrapped(wrapper_class, j)[0] for v, j in self._where(indices)]
+
+    def seed(self, seed=None):
+        """Env i of the whole is seeded ``seed + i`` (SB3's convention; PPO calls this)."""
+        out = []
+        for v, lo, _ in self._parts():
+            out += v.seed(None if seed is None else seed + int(lo))
+        return out
+
+
 class RLPolicy:
     """A trained agent as a harness :class:`swm_gym.evaluation.Policy` (deterministic)."""
 
@@ -233,13 +317,32 @@ def _check_meta(meta: Any, where: str) -> dict:
     return dict(meta)
 
 
+def scenario_context(scenario, kind: str):
+    """(controller context, observation size) of a scenario's env as an agent of ``kind``
+    sees it (torque actions; orientation-only observations for that kind); SWM-v0's
+    defaults for ``scenario=None``."""
+    import gymnasium as gym
+
+    env_kwargs = {} if scenario is None else dict(scenario.env_kwargs)
+    env_kwargs.pop("horizon_steps", None)
+    for k in ("target_deg", "disturbance_freq_hz"):
+        if env_kwargs.get(k) is not None:
+            env_kwargs[k] = tuple(env_kwargs[k])
+    env_id = "SWM-v0" if scenario is None else scenario.env_id
+    mode = "orientation" if kind == "orientation" else "full"
+    env = gym.make(env_id, **{**env_kwargs, "action_mode": "torque", "observation_mode": mode})
+    try:
+        return context_from_env(env), int(env.observation_space.shape[0])
+    finally:
+        env.close()
+
+
 def load_agent(name_or_path: str, scenario=None, trust_pickle: bool = False):
     """An agent by pretrained name (``pretrained/NAME.pt`` + ``NAME.json``) or by path to its
     weights (``.pt``, safe: swm_baselines.safe_format) with the ``.json`` beside it. An SB3
     ``.zip`` is loaded only with ``trust_pickle=True``: SB3 unpickles parts of it, which runs
     whatever code the file carries. Clear ValueErrors for a missing, corrupt or mismatched
     file."""
-    import gymnasium as gym
 
     p = Path(name_or_path)
     if p.suffix not in (".pt", ".zip"):
@@ -279,16 +382,8 @@ def load_agent(name_or_path: str, scenario=None, trust_pickle: bool = False):
             f"agent {name_or_path!r}: the model expects observations of shape {got}, its "
             f"metadata says ({want},): mismatched files"
         )
-    env_kwargs = {} if scenario is None else dict(scenario.env_kwargs)
-    env_kwargs.pop("horizon_steps", None)
-    if "target_deg" in env_kwargs and env_kwargs["target_deg"] is not None:
-        env_kwargs["target_deg"] = tuple(env_kwargs["target_deg"])
-    env_id = "SWM-v0" if scenario is None else scenario.env_id
-    mode = "orientation" if meta["kind"] == "orientation" else "full"
-    env = gym.make(env_id, **{**env_kwargs, "action_mode": "torque", "observation_mode": mode})
-    obs_dim = env.observation_space.shape[0] * int(meta.get("frame_stack", 1))
-    ctx = context_from_env(env)
-    env.close()
+    ctx, env_obs = scenario_context(scenario, meta["kind"])
+    obs_dim = env_obs * int(meta.get("frame_stack", 1))
     if obs_dim != want:
         raise ValueError(
             f"agent {name_or_path!r}: trained on {want} observation entries, the scenario's "

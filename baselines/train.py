@@ -23,13 +23,13 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from swm_baselines.safe_format import load_checkpoint_state, save_checkpoint_state, save_policy
-from swm_gym.control.feedback import PDState
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.config import task_config
 from swm_gym.experiments.scenarios import scenario_names
@@ -39,6 +39,9 @@ __all__ = ["DEFAULTS", "load_config", "train"]
 DEFAULTS: dict[str, Any] = {
     "agent": "ppo",  # ppo | residual | orientation (swm_baselines.agents.KINDS)
     "env_kwargs": {},  # SWM-v0 options (docs/envs.md); action/observation mode set by agent
+    # the training distribution as a mixture: a list of env-option mappings, each applied over
+    # env_kwargs to an equal share of the n_envs (empty: every env runs env_kwargs)
+    "env_mixture": [],
     "n_envs": 16,
     "n_timesteps": 1_000_000,
     "policy": "MlpPolicy",
@@ -64,8 +67,14 @@ DEFAULTS: dict[str, Any] = {
     "eval_episodes": 8,
     "eval_seed": 100_000,
     "eval_scenario": "random_torques",
+    # periodic validation on a suite instead (its scenarios of the training env id; the mean
+    # over them is logged), optionally only some scenarios (patterns, as benchmark --scenarios)
+    "eval_suite": None,
+    "eval_suite_only": None,
     "checkpoint_freq": 250_000,
     "torch_threads": 1,
+    "tensorboard": True,  # SB3's TensorBoard output in DIR/tb (tensorboard --logdir DIR/tb)
+    "progress_bar": True,  # SB3's progress bar (tqdm + rich; off when quiet)
 }
 POLICY_KWARGS = {"net_arch", "log_std_init", "activation_fn", "ortho_init"}
 ACTIVATIONS = ("tanh", "relu")
@@ -135,11 +144,11 @@ def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
     bad = {"action_mode", "observation_mode"} & set(out["env_kwargs"])
     if bad:
         raise ValueError(f"{p}: env_kwargs {sorted(bad)} are set by the agent kind")
-    _check_values(p, out)
+    _check_values(p, out, env_id)
     return env_id, out
 
 
-def _check_values(p: Path, out: dict[str, Any]) -> None:
+def _check_values(p: Path, out: dict[str, Any], env_id: str) -> None:
     """The values' ranges and choices (ValueError naming the key and what is allowed)."""
 
     def bad(key: str, allowed: str) -> ValueError:
@@ -166,7 +175,7 @@ def _check_values(p: Path, out: dict[str, Any]) -> None:
         and out["target_kl"] > 0
     ):
         raise bad("target_kl", "null or a finite number > 0")
-    for key in ("normalize_obs",):
+    for key in ("normalize_obs", "tensorboard", "progress_bar"):
         if not isinstance(out[key], bool):
             raise bad(key, "true or false")
     if out["batch_size"] > out["n_steps"] * out["n_envs"]:
@@ -191,48 +200,90 @@ def _check_values(p: Path, out: dict[str, Any]) -> None:
         raise ValueError(f"{p}: policy_kwargs.log_std_init must be a finite number, got {lsi!r}")
     if "ortho_init" in pk and not isinstance(pk["ortho_init"], bool):
         raise ValueError(f"{p}: policy_kwargs.ortho_init must be true or false")
-    try:  # the env options, as the env would check them
-        task_config(_env_kwargs(out))
-    except ValueError as e:
-        raise ValueError(f"{p}: env_kwargs: {e}") from None
+    mix = out["env_mixture"]
+    if not (isinstance(mix, list) and all(isinstance(m, dict) for m in mix)):
+        raise bad("env_mixture", "a list of env-option mappings")
+    if mix and out["n_envs"] % len(mix):
+        raise bad("n_envs", f"a multiple of the {len(mix)} env_mixture parts")
+    for i, m in enumerate(mix):
+        clash = {"action_mode", "observation_mode"} & set(m)
+        if clash:
+            raise ValueError(f"{p}: env_mixture[{i}]: {sorted(clash)} are set by the agent kind")
+    for i, kw in enumerate(_part_kwargs(out)):  # the env options, as the env would check them
+        where = f"env_mixture[{i}]" if mix else "env_kwargs"
+        try:
+            task_config(kw)
+        except ValueError as e:
+            raise ValueError(f"{p}: {where}: {e}") from None
+    if out["eval_suite"] is not None:
+        from swm_gym.experiments.suite import load_suite
+
+        if not isinstance(out["eval_suite"], str):
+            raise bad("eval_suite", "null or a suite name / YAML path")
+        try:
+            _, scs = load_suite(out["eval_suite"], out["eval_suite_only"])
+        except ValueError as e:
+            raise ValueError(f"{p}: eval_suite: {e}") from None
+        if not [s for s in scs if s.env_id == env_id]:
+            raise bad("eval_suite", f"a suite with scenarios of {env_id}")
+    elif out["eval_suite_only"] is not None:
+        raise bad("eval_suite_only", "null without an eval_suite")
 
 
-def _env_kwargs(cfg: dict) -> dict:
-    kw = dict(cfg["env_kwargs"])
+def _env_kwargs(cfg: dict, part: dict | None = None) -> dict:
+    kw = {**cfg["env_kwargs"], **(part or {})}
     kw["action_mode"] = "torque"
     kw["observation_mode"] = "orientation" if cfg["agent"] == "orientation" else "full"
-    if "target_deg" in kw and kw["target_deg"] is not None:
-        kw["target_deg"] = tuple(kw["target_deg"])
+    for k in ("target_deg", "disturbance_freq_hz"):
+        if kw.get(k) is not None:
+            kw[k] = tuple(kw[k])
     return kw
 
 
+def _part_kwargs(cfg: dict) -> list[dict]:
+    """The env options of each part of the training mixture (one part without a mixture)."""
+    return [_env_kwargs(cfg, m) for m in (cfg["env_mixture"] or [{}])]
+
+
+class Chain(NamedTuple):
+    """One part of the training env: its envs, their timing and their preprocessing."""
+
+    pre: Any  # PreprocessVecEnv
+    timed: Any  # TimedVecEnv
+    base: Any  # SWMSB3VecEnv
+
+
 def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
-    """The training VecEnv: native batched SWM envs -> timing -> agent preprocessing ->
-    VecMonitor (episode statistics)."""
+    """The training VecEnv and its parts: per part of the mixture, native batched SWM envs ->
+    timing -> agent preprocessing; the parts side by side (ConcatVecEnv) -> VecMonitor
+    (episode statistics). Env i of the whole (parts in order) is seeded ``seed + i``."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from swm_baselines.agents import Preprocess, PreprocessVecEnv, TimedVecEnv
+    from swm_baselines.agents import ConcatVecEnv, Preprocess, PreprocessVecEnv, TimedVecEnv
     from swm_gym.control.context import context_from_env
     from swm_gym.envs.sb3 import SWMSB3VecEnv
 
-    kw = _env_kwargs(cfg)
-    max_steps = gym.spec(env_id).max_episode_steps or 2000
-    base = SWMSB3VecEnv(n_envs, max_episode_steps=max_steps, **kw)
     if env_id == "SWMTrack-v0":
         raise ValueError("training on SWMTrack-v0 is not supported yet (the adapter is SWM-v0's)")
-    base.seed(seed)
-    timed = TimedVecEnv(base)
-    ctx = context_from_env(base.venv)
-    pre = Preprocess(
-        cfg["agent"],
-        ctx,
-        cfg["frame_stack"],
-        cfg["residual_base"],
-        cfg["residual_scale"],
-        bool(cfg["normalize_obs"]),
-    )
-    return VecMonitor(PreprocessVecEnv(timed, pre)), timed
+    max_steps = gym.spec(env_id).max_episode_steps or 2000
+    parts = _part_kwargs(cfg)
+    per = n_envs // len(parts)
+    chains = []
+    for k, kw in enumerate(parts):
+        base = SWMSB3VecEnv(per, max_episode_steps=max_steps, **kw)
+        base.seed(seed + k * per)
+        timed = TimedVecEnv(base)
+        pre = Preprocess(
+            cfg["agent"],
+            context_from_env(base.venv),
+            cfg["frame_stack"],
+            cfg["residual_base"],
+            cfg["residual_scale"],
+            bool(cfg["normalize_obs"]),
+        )
+        chains.append(Chain(PreprocessVecEnv(timed, pre), timed, base))
+    return VecMonitor(ConcatVecEnv([c.pre for c in chains])), chains
 
 
 def _meta(cfg: dict, obs_dim: int, extra: dict) -> dict:
@@ -281,30 +332,75 @@ def _appending_csv(filename: str):
     return AppendingCSV(filename)
 
 
-def _wrappers(venv):
-    """(VecMonitor, PreprocessVecEnv, TimedVecEnv, SWMSB3VecEnv) of make_env's chain."""
-    pre = venv.venv
-    timed = pre.venv
-    return venv, pre, timed, timed.venv
+def _chains(venv) -> tuple[Any, list[Chain]]:
+    """(VecMonitor, the parts) of make_env's VecEnv."""
+    return venv, [Chain(p, p.venv, p.venv.venv) for p in venv.venv.venvs]
+
+
+def _prefix(k: int, n: int) -> str:
+    # one part: the keys of the single-part format (swm-checkpoint-v1 as before mixtures)
+    return "" if n == 1 else f"part{k}."
+
+
+def _flatten_state(st: Any, key: str, out: dict[str, np.ndarray]) -> None:
+    """A controller's state (nested NamedTuples of arrays, None for unused parts) as flat
+    arrays ``key.field[.sub]`` (the PID's integral: ``pre.base.integral``)."""
+    if st is None or (isinstance(st, tuple) and not hasattr(st, "_fields") and not st):
+        return
+    if isinstance(st, np.ndarray):
+        out[key] = st.copy()
+    elif isinstance(st, tuple) and hasattr(st, "_fields"):
+        for f in st._fields:
+            _flatten_state(getattr(st, f), f"{key}.{f}", out)
+    else:
+        raise ValueError(f"checkpoint: cannot save a controller state of {type(st).__name__}")
+
+
+def _unflatten_state(template: Any, key: str, arrays: dict[str, np.ndarray]) -> Any:
+    """The inverse of :func:`_flatten_state` on the fresh state ``template`` (popping the
+    arrays it uses); ValueError for a missing or mis-shaped array."""
+    if template is None or (isinstance(template, tuple) and not hasattr(template, "_fields")):
+        return template
+    if isinstance(template, np.ndarray):
+        if key not in arrays:
+            raise ValueError(f"resume: the checkpoint has no {key} (another residual base?)")
+        a = arrays.pop(key)
+        if a.shape != template.shape:
+            raise ValueError(f"resume: {key} has shape {a.shape}, expected {template.shape}")
+        return a.astype(template.dtype)
+    return template._replace(
+        **{
+            f: _unflatten_state(getattr(template, f), f"{key}.{f}", arrays)
+            for f in template._fields
+        }
+    )
 
 
 def _get_train_state(model, venv) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Everything besides the weights that decides how training continues: the envs, the
     wrappers' memory, PPO's last observation and episode starts, numpy's global RNG (PPO's
     minibatch shuffling) and the episode statistics."""
-    mon, pre, timed, base = _wrappers(venv)
-    arrays, values = base.get_state()
+    mon, chains = _chains(venv)
+    arrays: dict[str, np.ndarray] = {}
+    values: dict[str, Any] = {}
+    part_values = []
+    for k, ch in enumerate(chains):
+        pf = _prefix(k, len(chains))
+        a, v = ch.base.get_state()
+        arrays.update({pf + key: x for key, x in a.items()})
+        part_values.append(v)
+        st = ch.pre.state
+        arrays[pf + "pre.stack"] = st.stack.copy()
+        arrays[pf + "pre.raw"] = st.raw.copy()
+        _flatten_state(st.base, pf + "pre.base", arrays)
+    if len(chains) == 1:
+        values.update(part_values[0])
+    else:
+        values["parts"] = part_values
     arrays["ppo.last_obs"] = np.asarray(model._last_obs).copy()
     arrays["ppo.last_episode_starts"] = np.asarray(model._last_episode_starts).copy()
     arrays["monitor.episode_returns"] = mon.episode_returns.copy()
     arrays["monitor.episode_lengths"] = mon.episode_lengths.copy()
-    st = pre.state
-    arrays["pre.stack"] = st.stack.copy()
-    arrays["pre.raw"] = st.raw.copy()
-    if st.base is not None:
-        if st.base.observer is not None:
-            raise ValueError("checkpoints of a residual agent on an observer base: unsupported")
-        arrays["pre.base.integral"] = st.base.integral.copy()
     # SB3's rollout buffer shuffles minibatches with numpy's legacy global RNG
     kind, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002
     arrays["numpy.mt19937"] = np.asarray(keys)
@@ -315,9 +411,9 @@ def _get_train_state(model, venv) -> tuple[dict[str, np.ndarray], dict[str, Any]
         n_updates=int(model._n_updates),
         num_timesteps=int(model.num_timesteps),
         episode_num=int(model._episode_num),
-        env_time_s=float(timed.env_time),
-        env_steps=int(timed.steps),
-        base_time_s=float(pre.base_time),
+        env_time_s=[float(c.timed.env_time) for c in chains],
+        env_steps=[int(c.timed.steps) for c in chains],
+        base_time_s=[float(c.pre.base_time) for c in chains],
     )
     return arrays, values
 
@@ -327,28 +423,48 @@ def _set_train_state(model, venv, arrays: dict, values: dict) -> None:
 
     from swm_baselines.agents import PreprocessState
 
-    mon, pre, timed, base = _wrappers(venv)
+    mon, chains = _chains(venv)
     arrays = dict(arrays)
     model._last_obs = arrays.pop("ppo.last_obs")
     model._last_episode_starts = arrays.pop("ppo.last_episode_starts")
     mon.episode_returns[:] = arrays.pop("monitor.episode_returns")
     mon.episode_lengths[:] = arrays.pop("monitor.episode_lengths")
     mon.episode_count = values["episode_count"]
-    stack, raw = arrays.pop("pre.stack"), arrays.pop("pre.raw")
-    base_state = None
-    if "pre.base.integral" in arrays:
-        base_state = PDState(arrays.pop("pre.base.integral"), None)
-    pre.state = PreprocessState(stack, raw, base_state)
     kind, pos, has_gauss, cached = values["numpy_rng"]
     np.random.set_state((kind, arrays.pop("numpy.mt19937"), pos, has_gauss, cached))  # noqa: NPY002
-    base.set_state(arrays, values)
+    n = len(chains)
+    part_values = [values] if n == 1 else values.get("parts")
+    if not isinstance(part_values, list) or len(part_values) != n:
+        raise ValueError(f"resume: the checkpoint's env has another number of parts than {n}")
+    for k, ch in enumerate(chains):
+        pf = _prefix(k, n)
+        if n == 1:
+            mine = dict(arrays)
+        else:
+            mine = {key[len(pf) :]: x for key, x in arrays.items() if key.startswith(pf)}
+        stack, raw = mine.pop("pre.stack"), mine.pop("pre.raw")
+        ctrl = ch.pre.pre.base  # the residual base controller (None for the other kinds)
+        template = ctrl.init_state(ch.base.num_envs) if ctrl is not None else None
+        base_state = _unflatten_state(template, "pre.base", mine)
+        ch.pre.state = PreprocessState(stack, raw, base_state)
+        ch.base.set_state(mine, part_values[k])
     model.ep_info_buffer = deque(values["ep_info_buffer"], maxlen=model._stats_window_size)
     model.ep_success_buffer = deque(maxlen=model._stats_window_size)
     model._n_updates = values["n_updates"]
     model.num_timesteps = values["num_timesteps"]
     model._episode_num = values["episode_num"]
-    timed.env_time, timed.steps = values["env_time_s"], values["env_steps"]
-    pre.base_time = values["base_time_s"]
+
+    def per_part(v):  # swm-checkpoint-v1 before mixtures kept one number
+        return v if isinstance(v, list) else [v]
+
+    for ch, t, st, bt in zip(
+        chains,
+        per_part(values["env_time_s"]),
+        per_part(values["env_steps"]),
+        per_part(values["base_time_s"]),
+        strict=True,
+    ):
+        ch.timed.env_time, ch.timed.steps, ch.pre.base_time = t, st, bt
 
 
 def _save_checkpoint(model, venv, stem: Path, meta: dict, schedule: dict) -> Path:
@@ -391,19 +507,17 @@ def train(
     resume: str | Path | None = None,
     quiet: bool = False,
     trust_pickle: bool = False,
+    on_eval: Callable[[dict], None] | None = None,
 ) -> dict:
     """Train (or resume) an agent; see the module docstring. Resuming a safe checkpoint
     (``checkpoints/model_N.pt``) continues exactly: weights, optimizer, RNGs, env states and
     the evaluation / checkpoint schedule. The logs are appended to, never truncated. SIGINT
-    finishes the current update, saves a checkpoint and stops (a second SIGINT quits)."""
+    finishes the current update, saves a checkpoint and stops (a second SIGINT quits).
+    ``on_eval(row)`` is called with each periodic evaluation's row (a sweep reports it)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.logger import Logger
-
-    from swm_baselines.agents import RLPolicy
-    from swm_gym.control.context import context_from_env
-    from swm_gym.experiments.harness import evaluate, load_scenario
 
     env_id, cfg = load_config(config)
     out = Path(out)
@@ -420,14 +534,9 @@ def train(
         raise ValueError(f"resume: {ckpt} is neither a checkpoint .pt nor an SB3 .zip")
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg["torch_threads"])
-    venv, timed = make_env(env_id, cfg, cfg["n_envs"], cfg["seed"])
+    venv, chains = make_env(env_id, cfg, cfg["n_envs"], cfg["seed"])
     obs_dim = venv.observation_space.shape[0]
-    scenario = load_scenario(cfg["eval_scenario"])
-    import gymnasium as gym
-
-    eval_env = gym.make(env_id, **_env_kwargs(cfg))
-    ctx = context_from_env(eval_env)
-    eval_env.close()
+    validate = Validation.from_config(env_id, cfg)
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
     pk = dict(cfg["policy_kwargs"])
     pk["activation_fn"] = act[pk["activation_fn"]]
@@ -472,7 +581,10 @@ def train(
             f"resume: {ckpt} is at {model.num_timesteps:,} steps, already n_timesteps = "
             f"{cfg['n_timesteps']:,}: nothing to train (raise n_timesteps in the config)"
         )
-    model.set_logger(Logger(str(out), [_appending_csv(str(out / "progress.csv"))]))
+    formats = [_appending_csv(str(out / "progress.csv"))]
+    if cfg["tensorboard"]:
+        formats.append(_tensorboard(out / "tb"))
+    model.set_logger(Logger(str(out), formats))
     evals_path = out / "evaluations.csv"
     t_start = time.perf_counter()
     meta_extra = {"env_id": env_id, "config": cfg, "config_file": str(config)}
@@ -498,17 +610,6 @@ def train(
             n = self.num_timesteps
             if stop["requested"] and stop["saved"] is not None:
                 return False
-            if not quiet and (time.perf_counter() - self.t_last > 5 or n >= cfg["n_timesteps"]):
-                self.t_last = time.perf_counter()
-                frac = min(1.0, n / cfg["n_timesteps"])
-                el = time.perf_counter() - t_start
-                bar = "#" * int(30 * frac)
-                print(
-                    f"\r[{bar:<30}] {n:,}/{cfg['n_timesteps']:,} steps, {el:.0f} s",
-                    end="",
-                    file=sys.stderr,
-                    flush=True,
-                )
             if n >= schedule["next_eval"]:
                 schedule["next_eval"] += cfg["eval_freq"]
                 self.evaluate(n)
@@ -519,27 +620,15 @@ def train(
                 return
             schedule["last_eval"] = n
             t0 = time.perf_counter()
-            pol = RLPolicy(model, _meta(cfg, obs_dim, {}), ctx, name="agent")
-            res = evaluate([pol], scenario, cfg["eval_episodes"], cfg["eval_seed"])
-            m = res["policies"]["agent"]
-            row = {
-                "timesteps": n,
-                "wall_s": time.perf_counter() - t_start,
-                **{
-                    k: m[k]
-                    for k in ("rms_error_deg", "max_ss_error_deg", "rms_current_a", "failure_rate")
-                },
-            }
+            m = validate(model, _meta(cfg, obs_dim, {}))
+            row = {"timesteps": n, "wall_s": time.perf_counter() - t_start, **m["mean"]}
             for k, v in row.items():
                 if k != "timesteps":
                     model.logger.record(f"eval/{k}", v)
-            write_header = not evals_path.exists()
-            with evals_path.open("a", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=list(row))
-                if write_header:
-                    w.writeheader()
-                w.writerow(row)
+            _append_row(evals_path, row)
             self.eval_time += time.perf_counter() - t0
+            if on_eval is not None:
+                on_eval(row)
 
     def on_sigint(signum, frame):
         stop["requested"] = True
@@ -556,7 +645,12 @@ def train(
     if in_main:
         signal.signal(signal.SIGINT, on_sigint)
     try:
-        model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
+        model.learn(
+            total_timesteps=remaining,
+            callback=cb,
+            reset_num_timesteps=False,
+            progress_bar=bool(cfg["progress_bar"]) and not quiet,
+        )
     finally:
         if in_main:
             signal.signal(signal.SIGINT, old_handler)
@@ -572,21 +666,27 @@ def train(
             "env_share": None,
         }
     cb.evaluate(model.num_timesteps)
-    if not quiet:
-        print(file=sys.stderr)
     wall = time.perf_counter() - t_start
+    env_time = sum(c.timed.env_time for c in chains)
     extra = {
         **meta_extra,
         "timesteps": int(model.num_timesteps),
         "wall_time_s": wall,
         "eval_time_s": cb.eval_time,
         # the residual agents' base controller runs in the preprocessing, outside the env
-        "base_controller_time_s": venv.venv.base_time,
-        "env_time_s": timed.env_time,
+        "base_controller_time_s": sum(c.pre.base_time for c in chains),
+        "env_time_s": env_time,
         # the env's share of PPO's own time (wall time less the periodic evaluations)
-        "env_share": timed.env_time / (wall - cb.eval_time) if wall > cb.eval_time else None,
+        "env_share": env_time / (wall - cb.eval_time) if wall > cb.eval_time else None,
+        # the residual base controller's share of the same
+        "base_share": (
+            sum(c.pre.base_time for c in chains) / (wall - cb.eval_time)
+            if wall > cb.eval_time
+            else None
+        ),
         "hardware": _hardware(),
         "torch": torch.__version__,
+        "versions": versions(),
         "command": f"swm-gym train --config {config} --out {out}"
         + (f" --resume {resume}" if resume else ""),
         "resumed_from": str(resume) if resume else None,
@@ -596,6 +696,83 @@ def train(
     venv.close()
     _plot_curves(out)
     return extra
+
+
+def versions() -> dict[str, str]:
+    """The versions of what decides a run's numbers (saved in every model's metadata)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": platform.python_version()}
+    for pkg in ("swm-gym", "stable-baselines3", "torch", "numpy", "numba", "gymnasium", "scipy"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def _tensorboard(folder: Path):
+    try:
+        from stable_baselines3.common.logger import TensorBoardOutputFormat
+
+        return TensorBoardOutputFormat(str(folder))
+    except (ImportError, AssertionError) as e:  # SB3 asserts that SummaryWriter imported
+        raise ValueError(
+            "tensorboard: true needs the tensorboard package (in the train extra); set "
+            f"tensorboard: false to train without it ({e})"
+        ) from None
+
+
+class Validation:
+    """The periodic (and final) evaluation of an agent through the harness: one scenario
+    (``eval_scenario``) or a suite's scenarios of the training env id (``eval_suite``,
+    ``eval_suite_only``), ``eval_episodes`` episodes from ``eval_seed`` each. Calling it
+    returns ``{"mean": {metric: mean over scenarios}, "scenarios": {name: harness
+    summary}}``; the metrics are the harness's (``rms_error_penalized_deg`` counts
+    failures)."""
+
+    METRICS = (
+        "rms_error_penalized_deg",
+        "rms_error_deg",
+        "max_ss_error_deg",
+        "rms_feedback_torque_nm",
+        "rms_torque_rate_nm",
+        "rms_current_a",
+        "failure_rate",
+    )
+
+    def __init__(self, scenarios: list, kind: str, episodes: int, seed: int):
+        from swm_baselines.agents import scenario_context
+
+        self.scenarios = scenarios
+        self.contexts = [scenario_context(sc, kind)[0] for sc in scenarios]
+        self.episodes, self.seed = episodes, seed
+
+    @classmethod
+    def from_config(cls, env_id: str, cfg: dict) -> Validation:
+        from swm_gym.experiments.harness import load_scenario
+        from swm_gym.experiments.suite import load_suite
+
+        if cfg["eval_suite"] is not None:
+            _, scs = load_suite(cfg["eval_suite"], cfg["eval_suite_only"])
+            scs = [s for s in scs if s.env_id == env_id]
+        else:
+            scs = [load_scenario(cfg["eval_scenario"])]
+        return cls(scs, cfg["agent"], cfg["eval_episodes"], cfg["eval_seed"])
+
+    def __call__(self, model, meta: dict) -> dict:
+        from swm_baselines.agents import RLPolicy
+        from swm_gym.experiments.harness import evaluate
+
+        per: dict[str, dict] = {}
+        for sc, ctx in zip(self.scenarios, self.contexts, strict=True):
+            pol = RLPolicy(model, meta, ctx, name="agent")
+            per[sc.name] = evaluate([pol], sc, self.episodes, self.seed)["policies"]["agent"]
+        mean = {}
+        for k in self.METRICS:
+            vals = [m.get(k) for m in per.values()]
+            mean[k] = float(np.mean(vals)) if vals and None not in vals else None
+        return {"mean": mean, "scenarios": per}
 
 
 def _save(model, path: Path, cfg: dict, obs_dim: int, extra: dict) -> None:
@@ -635,6 +812,25 @@ def _plot_curves(out: Path) -> None:
     fig.tight_layout()
     fig.savefig(out / "learning_curve.png", dpi=110)
     plt.close(fig)
+
+
+def _append_row(path: Path, row: dict) -> None:
+    """Append a row to a CSV; a row with new columns rewrites the file with the union of the
+    columns (old rows keep their values, empty in the new columns): never a shifted column."""
+    old = _rows(path) if path.exists() and path.stat().st_size else []
+    fields = list(old[0]) if old else []
+    new = [k for k in row if k not in fields]
+    if old and not new:
+        with path.open("a", newline="") as f:
+            csv.DictWriter(f, fieldnames=fields).writerow(row)
+        return
+    fields += new
+    tmp = path.with_suffix(".tmp")
+    with tmp.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        w.writerows([*old, row])
+    tmp.replace(path)
 
 
 def _rows(path: Path) -> list[dict]:

@@ -4,6 +4,7 @@ swm-gym demo [--level 1] [--switch-interval-ms 8] [--duration 2.5] [--out out/de
 swm-gym evaluate --policies ol,pd,pd-observer,pid[,sb3:MODEL.zip] --scenario NAME|PATH --episodes N
                  --seed S --out DIR [--env vector|single]
 swm-gym train --config configs/ppo_swm.yaml --out DIR [--resume CHECKPOINT.zip]
+swm-gym sweep --config configs/sweep_generalist.yaml --seeds K --out DIR [--address ADDR]
 swm-gym reproduce --out DIR [--fast]
 swm-gym bench --out DIR
 swm-gym paper-numbers
@@ -142,6 +143,30 @@ def _train(args: argparse.Namespace) -> int:
         "model.zip for SB3)"
     )
     return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    try:
+        from swm_baselines.sweep import load_sweep, run_sweep
+    except ImportError as e:
+        print(f"error: swm-gym sweep needs the train and sweep extras: {e}", file=sys.stderr)
+        return 2
+    try:
+        load_sweep(args.config)  # validated before Ray starts or anything is written
+        res = run_sweep(args.config, args.seeds, args.out, address=args.address)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    sel = res["selected"]
+    done = sum(r["status"] == "done" for r in res["rows"])
+    print(
+        f"{done}/{len(res['rows'])} runs done in {res['wall_time_s']:.0f} s; "
+        + (f"selected {sel['config_id']} seed {sel['seed']}; " if sel else "nothing selected; ")
+        + f"wrote {Path(args.out) / 'sweep.md'} (+ .json, .csv, learning_curves.png)"
+    )
+    for err in res["errors"]:
+        print(f"trial error: {err}", file=sys.stderr)
+    return 1 if res["errors"] else 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -320,6 +345,17 @@ def main(argv: list[str] | None = None) -> int:
         help="allow resuming from a pickled SB3 zip (loading one runs the code it carries)",
     )
     t.set_defaults(func=_train)
+    sw = sub.add_parser(
+        "sweep",
+        help="training trials x seeds on Ray Tune, validated through the harness (sweep extra)",
+    )
+    sw.add_argument("--config", required=True, help="sweep YAML (configs/sweep_generalist.yaml)")
+    sw.add_argument("--seeds", type=int, required=True, help="training seeds per configuration")
+    sw.add_argument("--out", required=True, help="folder of the runs and the table (resumable)")
+    sw.add_argument(
+        "--address", default=None, help="a Ray cluster's address (default: a local ray.init())"
+    )
+    sw.set_defaults(func=_sweep)
     r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures (DIR/paper.*)")
     r.add_argument("--out", required=True)
     r.add_argument("--fast", action="store_true", help="short episodes (a quick check)")

@@ -48,7 +48,7 @@ from swm_gym.control.context import (
 from swm_gym.envs.config import torque_from_action
 from swm_gym.experiments.scenarios import Scenario
 
-__all__ = ["Recorder", "bootstrap_ci", "paired"]
+__all__ = ["Recorder", "bootstrap_ci", "iqm", "iqm_ci_over_runs", "paired"]
 
 
 N_BOOTSTRAP = 2000
@@ -65,6 +65,39 @@ def bootstrap_ci(values, n: int = N_BOOTSTRAP, seed: int = 0) -> list[float] | N
     rng = np.random.default_rng(seed)
     means = v[rng.integers(0, len(v), (n, len(v)))].mean(axis=1)
     return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+
+
+def iqm(values) -> float | None:
+    """The interquartile mean: the mean of the middle 50 % of the values (scipy's
+    ``trim_mean(v, 0.25)``), robust to a few outlying runs or episodes (Agarwal et al.,
+    "Deep RL at the edge of the statistical precipice", NeurIPS 2021). None for no values."""
+    from scipy.stats import trim_mean
+
+    v = np.asarray([x for x in np.ravel(values) if x is not None], dtype=float)
+    return float(trim_mean(v, 0.25)) if len(v) else None
+
+
+def iqm_ci_over_runs(runs, n: int = N_BOOTSTRAP, seed: int = 0) -> list[float] | None:
+    """95 % percentile bootstrap interval of the IQM over runs x episodes. ``runs``: a list
+    (one entry per training seed) of per-episode values. Two-level bootstrap: resample the
+    runs with replacement, then each drawn run's episodes with replacement, so that the
+    interval carries the seed-to-seed spread as well as the episode-to-episode one. Seeded:
+    deterministic. None for no values; one value gives a zero-width interval."""
+    from scipy.stats import trim_mean
+
+    rs = [np.asarray([x for x in r if x is not None], dtype=float) for r in runs]
+    rs = [r for r in rs if len(r)]
+    if not rs:
+        return None
+    if sum(len(r) for r in rs) == 1:
+        return [float(rs[0][0])] * 2
+    rng = np.random.default_rng(seed)
+    stats = np.empty(n)
+    for b in range(n):
+        picks = rng.integers(0, len(rs), len(rs))
+        draw = np.concatenate([rs[k][rng.integers(0, len(rs[k]), len(rs[k]))] for k in picks])
+        stats[b] = trim_mean(draw, 0.25)
+    return [float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))]
 
 
 def paired(results: dict, metric: str = "rms_error_penalized_deg") -> dict:
