@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "rollouts_v0_2.npz"
@@ -192,6 +193,33 @@ def test_threaded_and_serial_vector_envs_are_bit_identical():
             rec.append(env.step(a)[0])
         out.append(np.array(rec))
     assert np.array_equal(out[0], out[1])
+
+
+def test_serial_and_threaded_builds_refuse_a_non_finite_action_alike():
+    """One check for both builds: the step is refused before anything changes, naming the
+    first bad env, and the env steps on from where it was."""
+    import gymnasium as gym
+
+    import swm_gym  # noqa: F401
+
+    res = []
+    for n in (1, 2):
+        env = gym.make_vec("SWM-v0", num_envs=70, num_threads=n, max_episode_steps=40)
+        env.reset(seed=3)
+        a = np.zeros((70, 2))
+        env.step(a)
+        before = env.unwrapped.get_state() if hasattr(env.unwrapped, "get_state") else None
+        bad = a.copy()
+        bad[41, 1] = np.inf
+        bad[57, 0] = np.nan
+        with pytest.raises(ValueError, match="non-finite") as e:
+            env.step(bad)
+        assert "41" in str(e.value) and "57" not in str(e.value)
+        if before is not None:
+            after = env.unwrapped.get_state()
+            assert all(np.array_equal(before[0][k], after[0][k]) for k in before[0])
+        res.append(env.step(a)[0])
+    assert np.array_equal(res[0], res[1])
 
 
 def _threaded_rollout():

@@ -207,6 +207,25 @@ def test_sweep_smoke_two_tiny_trials_on_local_ray(tmp_path):
     run = out / "trials" / table["selected"]["config_id"] / "seed_1"
     v = json.loads((run / "validation.json").read_text())
     assert v["validation"]["seed"] == 100_000 and len(v["scenarios"]["a"]["episodes"]) == 2
+    # the runs as one seed group on the leaderboard: one entry over seeds x episodes
+    from swm_gym.experiments.suite import run_benchmark, write_leaderboard
+
+    group = tmp_path / "group"
+    group.mkdir()
+    for k, cid in enumerate(sorted(table["configs"]), 1):
+        (group / f"seed_{k}").symlink_to(out / "trials" / cid / "seed_1")
+    board = run_benchmark(f"spin-only,seeds:gen={group}", str(tmp_path / "tiny_suite.yaml"),
+                          episodes=2, seed=2_000_000, only="a,b")  # fmt: skip
+    e = board["scenarios"]["a"]["policies"]["gen"]
+    runs = board["scenarios"]["a"]["seed_runs"]["gen"]
+    assert e["seeds"] == 2 and set(runs) == {"gen/seed_1", "gen/seed_2"}
+    pooled = [x["rms_error_penalized_deg"] for r in runs.values() for x in r["episodes"]]
+    assert e["rms_error_penalized_deg"] == pytest.approx(np.mean(pooled))
+    lo, hi = e["rms_error_penalized_deg_iqm_ci95"]
+    assert lo <= e["rms_error_penalized_deg_iqm"] <= hi and len(e["episodes"]) == 4
+    assert set(board["groups"]) == {"spin-only", "gen"} and "gen" in board["overall"]
+    write_leaderboard(board, tmp_path / "board")
+    assert "| gen |" in (tmp_path / "board" / "leaderboard.md").read_text()
     # a second run of the same sweep finds every run finished and trains nothing
     mtime = (run / "model.pt").stat().st_mtime_ns
     again = run_sweep(p, seeds=1, out=out, quiet=True)

@@ -599,14 +599,15 @@ def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
 
 
 @njit(cache=True)
-def _refuse_non_finite(actions, out):
-    # the step is refused (nothing is changed) if an action is not finite: out.refused[0] =
-    # 1 + the first such env (0: accepted); the caller raises
-    out.refused[0] = 0
+def _refuse_non_finite(actions, refused):
+    # the step is refused (nothing is changed) if an action is not finite: refused[0] = 1 +
+    # the first such env (0: accepted); the caller raises. The serial entry calls it inside
+    # the kernel, the threaded one (_ThreadedEntry) from Python before its ranges: one check
+    refused[0] = 0
     for b in range(actions.shape[0]):
         for i in range(actions.shape[1]):
             if not math.isfinite(actions[b, i]):
-                out.refused[0] = 1 + b
+                refused[0] = 1 + b
                 return True
     return False
 
@@ -659,7 +660,7 @@ def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx) -> None:
 @njit(cache=True)
 def _task_step_serial(*args):
     st = TaskState(*args[_I1:_I2])
-    if _refuse_non_finite(args[0], StepOut(*args[_I5:_I6])):
+    if _refuse_non_finite(args[0], StepOut(*args[_I5:_I6]).refused):
         return
     _task_chunk(
         0,
@@ -725,11 +726,8 @@ class _ThreadedEntry:
         self.refused = args[_I6 - 1]  # StepOut.refused
 
     def __call__(self, a: tuple) -> None:
-        bad = ~np.isfinite(a[0]).all(axis=1)
-        if bad.any():  # refused before anything changes, as the serial build
-            self.refused[0] = 1 + int(np.flatnonzero(bad)[0])
+        if _refuse_non_finite(a[0], self.refused):  # before anything changes, as serially
             return
-        self.refused[0] = 0
         if self.fn is None:
             self.fn = compiled_entry(_task_step_range, (0, self.B, *a))
         fn = self.fn

@@ -77,8 +77,11 @@ def iqm(values) -> float | None:
     return float(trim_mean(v, 0.25)) if len(v) else None
 
 
-def iqm_ci_over_runs(runs, n: int = N_BOOTSTRAP, seed: int = 0) -> list[float] | None:
-    """95 % percentile bootstrap interval of the IQM over runs x episodes. ``runs``: a list
+def iqm_ci_over_runs(
+    runs, n: int = N_BOOTSTRAP, seed: int = 0, trim: float = 0.25
+) -> list[float] | None:
+    """95 % percentile bootstrap interval of the IQM over runs x episodes (``trim=0``: of the
+    mean). ``runs``: a list
     (one entry per training seed) of per-episode values. Two-level bootstrap: resample the
     runs with replacement, then each drawn run's episodes with replacement, so that the
     interval carries the seed-to-seed spread as well as the episode-to-episode one. Seeded:
@@ -96,7 +99,7 @@ def iqm_ci_over_runs(runs, n: int = N_BOOTSTRAP, seed: int = 0) -> list[float] |
     for b in range(n):
         picks = rng.integers(0, len(rs), len(rs))
         draw = np.concatenate([rs[k][rng.integers(0, len(rs[k]), len(rs[k]))] for k in picks])
-        stats[b] = trim_mean(draw, 0.25)
+        stats[b] = trim_mean(draw, trim)
     return [float(np.percentile(stats, 2.5)), float(np.percentile(stats, 97.5))]
 
 

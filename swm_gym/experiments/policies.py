@@ -190,9 +190,34 @@ def make_policies(
             out.append(load_sb3_policy(name[4:], trust_pickle=trust_pickle))
         elif name.startswith("agent:") or name in pretrained_agents():
             out.append(_load_agent(name.removeprefix("agent:"), scenario, trust_pickle))
+        elif name.startswith("seeds:"):
+            out += seed_group(name[6:], scenario, trust_pickle)
         else:
             raise ValueError(
                 f"unknown policy {name!r}; available: {', '.join(policy_names())}, "
-                "sb3:PATH.zip, agent:PATH.pt"
+                "sb3:PATH.zip, agent:PATH.pt, seeds:[NAME=]DIR"
             )
     return out
+
+
+def seed_group(spec: str, scenario: Scenario, trust_pickle: bool = False) -> list[Policy]:
+    """``seeds:[NAME=]DIR``: the agents ``DIR/seed_S/model.pt`` (the runs of one training
+    configuration over seeds, e.g. a sweep's ``trials/CONFIG``), named ``NAME/seed_S``
+    (NAME: DIR's folder name by default) and tagged ``seed_group = NAME``: the benchmark
+    reports them as one entry over seeds x episodes (swm_gym.experiments.suite)."""
+    label, _, folder = spec.rpartition("=")
+    root = Path(folder)
+    label = label or root.name
+    runs = sorted(
+        (p for p in root.glob("seed_*") if (p / "model.pt").is_file()),
+        key=lambda p: (len(p.name), p.name),
+    )
+    if not runs:
+        raise ValueError(f"seeds:{spec}: no seed_*/model.pt under {root}")
+    pols = []
+    for run in runs:
+        pol = _load_agent(str(run / "model.pt"), scenario, trust_pickle)
+        pol.name = f"{label}/{run.name}"
+        pol.seed_group = label  # type: ignore[attr-defined]
+        pols.append(pol)
+    return pols

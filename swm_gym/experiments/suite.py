@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from swm_gym.experiments.harness import evaluate, make_policies, provenance
+from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
 from swm_gym.experiments.scenarios import Scenario
 
 __all__ = ["load_suite", "run_benchmark", "suite_names", "write_leaderboard"]
@@ -134,9 +135,51 @@ def run_benchmark(
             "paired": res["paired"],
         }
         board["_traces"][sc.name] = res["_traces"]
+        _merge_seed_groups(board, sc.name, pols)
     _rank(board)
     board["wall_time_s"] = time.perf_counter() - t0
     return board
+
+
+def _merge_seed_groups(board: dict, scenario: str, pols: list) -> None:
+    """Replace the runs of each seed group (``seeds:NAME=DIR``) by one entry NAME over seeds
+    x episodes: every column's mean with a two-level bootstrap interval (seeds, then
+    episodes), and the IQM of the penalized error with its interval. The runs' own
+    summaries stay under ``seed_runs``."""
+    groups: dict[str, list[str]] = {}
+    for p in pols:
+        if getattr(p, "seed_group", None):
+            groups.setdefault(p.seed_group, []).append(p.name)
+    sc = board["scenarios"][scenario]
+    for label, members in groups.items():
+        runs = {n: sc["policies"].pop(n) for n in members}
+        entry: dict[str, Any] = {"seeds": len(members)}
+        for c in COLUMNS:
+            key = "failed" if c == "failure_rate" else c  # per episode: failed or not
+            per_run = [[_num(e.get(key)) for e in r["episodes"]] for r in runs.values()]
+            vals = [v for r in per_run for v in r if v is not None]
+            entry[c] = float(np.mean(vals)) if vals else None
+            entry[f"{c}_ci95"] = iqm_ci_over_runs(per_run, trim=0.0) if vals else None
+        pen = [[e.get(RANK_METRIC) for e in r["episodes"]] for r in runs.values()]
+        entry[f"{RANK_METRIC}_iqm"] = iqm(pen)
+        entry[f"{RANK_METRIC}_iqm_ci95"] = iqm_ci_over_runs(pen)
+        entry["episodes"] = [e for r in runs.values() for e in r["episodes"]]
+        sc["policies"][label] = entry
+        sc.setdefault("seed_runs", {})[label] = runs
+        traces = board["_traces"][scenario]
+        first = traces.get(members[0])
+        for n in members:
+            traces.pop(n, None)
+        if first is not None:
+            traces[label] = first
+        group = board["groups"][members[0]]
+        for n in members:
+            board["groups"].pop(n, None)
+        board["groups"][label] = group
+
+
+def _num(v: Any) -> float | None:
+    return None if v is None else float(v)
 
 
 def _rank(board: dict) -> None:
@@ -170,9 +213,10 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
         "",
         "Ranked within each information group by the penalized RMS error [deg] (a failed "
         "episode scores the workspace bound), mean over episodes with its bootstrap 95 % "
-        "interval. clean: the same episodes without the disturbance; dist.: the error the "
-        "disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback torque beyond the "
-        "feed-forward and its rate per period [N m].",
+        "interval (a seed group: over seeds x episodes, a two-level bootstrap over seeds "
+        "then episodes, with the IQM). clean: the same episodes without the disturbance; "
+        "dist.: the error the disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback "
+        "torque beyond the feed-forward and its rate per period [N m].",
         "",
     ]
     for g in sorted(set(groups.values())):
@@ -197,8 +241,12 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
             for n in rows:
                 m = sc["policies"][n]
                 ci = m.get(f"{RANK_METRIC}_ci95") or [m[RANK_METRIC]] * 2
+                label = n
+                if "seeds" in m:  # a seed group: over seeds x episodes, and its IQM
+                    q, qci = m[f"{RANK_METRIC}_iqm"], m[f"{RANK_METRIC}_iqm_ci95"]
+                    label = f"{n} ({m['seeds']} seeds; IQM {q:.4g} [{qci[0]:.3g}, {qci[1]:.3g}])"
                 L.append(
-                    f"| {m['rank']} | {n} | {m[RANK_METRIC]:.4g} [{ci[0]:.3g}, {ci[1]:.3g}] | "
+                    f"| {m['rank']} | {label} | {m[RANK_METRIC]:.4g} [{ci[0]:.3g}, {ci[1]:.3g}] | "
                     f"{_f(m.get('clean_rms_error_deg'))} | "
                     f"{_f(m.get('disturbance_rms_error_deg'))} | {m['failure_rate']:.2f} | "
                     f"{_f(m.get('rms_feedback_torque_nm'))} | {_f(m.get('rms_torque_rate_nm'))} |"
