@@ -333,9 +333,13 @@ def test_sb3_adapter_and_a_short_ppo_run(tmp_path):
     assert np.array_equal(obs[2], single.reset(seed=7)[0])
     for k in range(64):
         obs, r, dones, infos = venv.step(np.zeros((4, 2)))
-        o1, r1, _te, _tr, _ = single.step(np.zeros(2))
+        o1, r1, _te, _tr, i1 = single.step(np.zeros(2))
         if k < 63:
             assert np.array_equal(obs[2], o1) and np.isclose(r[2], r1)
+        # the adapter's per-env infos carry the single env's keys and values
+        assert set(i1) <= set(infos[2]), set(i1) - set(infos[2])
+        for key, v in i1.items():
+            assert np.allclose(infos[2][key], v, rtol=1e-6), key
     assert dones.all() and infos[2]["TimeLimit.truncated"]
     assert np.array_equal(infos[2]["terminal_observation"], o1)
     model = PPO(
@@ -377,3 +381,48 @@ def test_fixed_target_kwarg():
         gym.make("SWM-v0", target_deg=(25.0, 0.0))
     with pytest.raises(ValueError, match="^target_deg:"):
         gym.make("SWMTrack-v0", target_deg=(5.0, 0.0))
+
+
+def test_vector_reset_mask_resets_only_the_masked_envs():
+    """Gymnasium's options["reset_mask"]: the masked envs start new episodes (as a full reset
+    with the same seeds would start them), the others go on untouched; the reset info has
+    the single env's keys, per env, with Gymnasium's "_key" masks."""
+    import gymnasium as gym
+
+    n = 6
+    a = gym.make_vec("SWM-v0", num_envs=n, max_episode_steps=50)
+    twin = gym.make_vec("SWM-v0", num_envs=n, max_episode_steps=50)
+    fresh = gym.make_vec("SWM-v0", num_envs=n, max_episode_steps=50)
+    obs, info = a.reset(seed=10)
+    twin.reset(seed=10)
+    assert set(info) == {"disturbance_kind", "spin_rate_cmd"} and info["spin_rate_cmd"].shape == (
+        n,
+    )
+    single = gym.make("SWM-v0")
+    _, s_info = single.reset(seed=12)
+    assert info["disturbance_kind"][2] == s_info["disturbance_kind"]
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        act = rng.uniform(-1, 1, (n, 2))
+        last, *_ = a.step(act)
+        twin.step(act)
+    mask = np.array([False, True, False, False, True, False])
+    obs, info = a.reset(seed=[None, 101, None, None, 104, None], options={"reset_mask": mask})
+    ref, _ = fresh.reset(seed=[100, 101, 102, 103, 104, 105])
+    assert np.array_equal(obs[mask], ref[mask]) and np.array_equal(obs[~mask], last[~mask])
+    assert np.array_equal(info["_spin_rate_cmd"], mask)
+    # the envs not reset go on exactly as their twins; the reset ones as fresh episodes
+    for _ in range(5):
+        act = rng.uniform(-1, 1, (n, 2))
+        o, *_ = a.step(act)
+        t, *_ = twin.step(act)
+        f, *_ = fresh.step(act)
+        assert np.array_equal(o[~mask], t[~mask]) and np.array_equal(o[mask], f[mask])
+    for bad, err in [
+        ([True] * n, TypeError),
+        (np.ones(n + 1, bool), ValueError),
+        (np.ones(n, int), TypeError),
+        (np.zeros(n, bool), ValueError),
+    ]:
+        with pytest.raises(err, match="reset_mask"):
+            a.reset(options={"reset_mask": bad})

@@ -170,6 +170,44 @@ def test_sb3_model_through_the_harness_and_a_corrupt_file(tmp_path):
     assert bad.returncode == 2 and "cannot load SB3 model" in bad.stderr
 
 
+@pytest.mark.slow  # four tiny SB3 models
+def test_sb3_prefix_loads_any_sb3_algorithm(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import gymnasium as gym
+    from stable_baselines3 import A2C, SAC, TD3
+
+    from swm_gym.experiments.harness import Scenario, make_policies
+    from swm_gym.experiments.policies import sb3_algorithm
+
+    env = gym.make("SWM-v0", max_episode_steps=20)
+
+    def small():  # a fresh dict each: SB3 adds its own keys to it
+        return {"net_arch": [8]}
+
+    models = {
+        "SAC": SAC("MlpPolicy", env, learning_starts=5, buffer_size=50, batch_size=8,
+                   policy_kwargs=small(), seed=0, device="cpu"),
+        "TD3": TD3("MlpPolicy", env, learning_starts=5, buffer_size=50, batch_size=8,
+                   policy_kwargs=small(), seed=0, device="cpu"),
+        "A2C": A2C("MlpPolicy", env, n_steps=8, policy_kwargs=small(), seed=0, device="cpu"),
+    }  # fmt: skip
+    sc = Scenario(name="s", env_kwargs={}, episode_steps=10, steady_window_s=0.005)
+    obs = np.zeros((1, 13), np.float32)
+    for algo, m in models.items():
+        m.learn(total_timesteps=16)
+        m.save(tmp_path / algo)
+        path = tmp_path / f"{algo}.zip"
+        assert sb3_algorithm(str(path)) == algo  # read from the zip's JSON, nothing unpickled
+        for spec in (f"sb3:{path}", f"sb3:{algo.lower()}:{path}"):
+            (pol,) = make_policies([spec], sc, trust_pickle=True)
+            a, _ = pol.act(obs, pol.init_state(1))
+            assert a.shape == (1, 2) and np.allclose(a, m.predict(obs, deterministic=True)[0])
+    with pytest.raises(ValueError, match="unknown algorithm 'XYZ'"):
+        make_policies([f"sb3:XYZ:{tmp_path / 'SAC.zip'}"], sc, trust_pickle=True)
+    with pytest.raises(ValueError, match="as PPO"):  # the wrong algorithm named: a clear error
+        make_policies([f"sb3:PPO:{tmp_path / 'SAC.zip'}"], sc, trust_pickle=True)
+
+
 def test_make_policies_names_and_errors(tmp_path):
     from swm_gym.experiments.harness import make_policies, policy_names
 

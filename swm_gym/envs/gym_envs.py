@@ -365,11 +365,29 @@ class SWMVectorEnv(VectorEnv):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
             seeds = list(seed)
+        options = dict(options or {})
+        mask = _reset_mask(options.pop("reset_mask", None), self.num_envs)
+        idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
+        if mask is not None and not hasattr(self, "_obs"):
+            raise ValueError("options['reset_mask']: reset every env first (reset() without one)")
         self._seeded = True
-        self._task.reset(np.arange(self.num_envs), seeds, options)
-        self._autoreset[:] = False
-        self._elapsed[:] = 0
-        return self._task.observe(), {"spin_rate_cmd": self._task.out.spin_rate_cmd.copy()}
+        self._task.reset(idx, [seeds[i] for i in idx], options or None)
+        self._autoreset[idx] = False
+        self._elapsed[idx] = 0
+        fresh = self._task.observe(idx)
+        if mask is None:
+            self._obs = fresh
+        else:  # the envs not reset keep the observation they last returned
+            self._obs = self._obs.copy()
+            self._obs[idx] = fresh
+        # the single env's reset info, per env (the disturbance kind drawn: None for none)
+        info: dict[str, np.ndarray] = {
+            "disturbance_kind": np.array(self._task.dist_kind, dtype=object),
+            "spin_rate_cmd": self._task.out.spin_rate_cmd.copy(),
+        }
+        if mask is not None:  # Gymnasium's convention: "_key" marks the envs the key is for
+            info |= {f"_{k}": mask.copy() for k in list(info)}
+        return self._obs.copy(), info
 
     def step(self, actions):
         a = _check_shape(actions, self._task.actions.shape)
@@ -384,6 +402,7 @@ class SWMVectorEnv(VectorEnv):
         active = np.logical_not(self._autoreset, out=t.active)
         out = t.advance()
         obs = out.obs.astype(np.float32)
+        self._obs = obs
         info = t.info()
         self._elapsed += active
         if len(done_idx):
@@ -396,6 +415,22 @@ class SWMVectorEnv(VectorEnv):
             truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         self._autoreset = terminated | truncated
         return obs, reward, terminated, truncated, info
+
+
+def _reset_mask(mask: Any, n: int) -> np.ndarray | None:
+    """Gymnasium's ``options["reset_mask"]``: a bool array (n,) with at least one True, or
+    None; errors as Gymnasium's SyncVectorEnv raises them."""
+    if mask is None:
+        return None
+    if not isinstance(mask, np.ndarray):
+        raise TypeError(f"options['reset_mask'] must be a numpy array, got {type(mask)}")
+    if mask.shape != (n,):
+        raise ValueError(f"options['reset_mask'] must have shape ({n},), got {mask.shape}")
+    if mask.dtype != np.bool_:
+        raise TypeError(f"options['reset_mask'] must have dtype bool, got {mask.dtype}")
+    if not mask.any():
+        raise ValueError("options['reset_mask'] must have at least one True value")
+    return mask
 
 
 def nominal_params(env: gym.Env | VectorEnv) -> SWMParams:

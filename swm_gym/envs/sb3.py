@@ -66,7 +66,12 @@ class SWMSB3VecEnv(VecEnv):
         self._elapsed += 1
         truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         dones = terminated | truncated
-        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        # the single env's step info, per env (of the finished step: before any reset)
+        arrays = task.info()
+        infos: list[dict] = [
+            {k: (v[i].item() if v.ndim == 1 else v[i]) for k, v in arrays.items()}
+            for i in range(self.num_envs)
+        ]
         done_idx = np.flatnonzero(dones)
         if len(done_idx):
             for i in done_idx:

@@ -127,22 +127,87 @@ PICKLE_WARNING = (
 )
 
 
+SB3_ALGOS = ("PPO", "A2C", "SAC", "TD3", "DDPG", "DQN")  # sb3-contrib's by name too
+
+
+def sb3_algorithm(path: str) -> str:
+    """The SB3 algorithm that saved a model zip, read from the zip's JSON (nothing unpickled):
+    the policy class's module (actor-critic, SAC, TD3, DQN) and the algorithm's own
+    hyperparameters (PPO's clip range, DDPG's single-step policy delay)."""
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as e:
+        raise ValueError(f"cannot load SB3 model {path!r}: {type(e).__name__}: {e}") from e
+    pc = data.get("policy_class")
+    module = pc.get("__module__", "") if isinstance(pc, dict) else ""
+    if ".sac." in module:
+        return "SAC"
+    if ".td3." in module:
+        noise = data.get("target_policy_noise")
+        return "DDPG" if data.get("policy_delay") == 1 and noise == 0.0 else "TD3"
+    if ".dqn." in module:
+        return "DQN"
+    if "common.policies" in module:
+        return "PPO" if "clip_range" in data else "A2C"
+    raise ValueError(
+        f"sb3:{path}: cannot tell which algorithm saved it (policy module {module!r}); name it: "
+        f"sb3:ALGO:PATH with ALGO one of {', '.join(SB3_ALGOS)} or an sb3-contrib algorithm"
+    )
+
+
 def load_sb3_policy(path: str, name: str | None = None, trust_pickle: bool = False) -> SB3Policy:
-    """An SB3 PPO model file as a policy; a clear ValueError for a missing extra or bad file.
-    Refused unless ``trust_pickle`` (see PICKLE_WARNING)."""
+    """An SB3 model file as a policy: ``PATH`` (the algorithm read from the zip) or
+    ``ALGO:PATH`` (any SB3 or sb3-contrib algorithm by name, e.g. ``SAC:model.zip``); a clear
+    ValueError for a missing extra, an unknown algorithm or a bad file. Refused unless
+    ``trust_pickle`` (see PICKLE_WARNING)."""
+    algo, sep, rest = path.partition(":")
+    if sep and not Path(path).is_file():  # ALGO:PATH
+        path = rest
+    else:
+        algo = ""
     if not trust_pickle:
         raise ValueError(f"sb3:{path}: {PICKLE_WARNING}")
     try:
-        from stable_baselines3 import PPO
+        import stable_baselines3 as sb3
     except ImportError as e:
         raise ValueError("sb3 policies need the train extra (stable-baselines3)") from e
     if not Path(path).is_file():
         raise ValueError(f"cannot load SB3 model {path!r}: no such file")
+    algo = algo or sb3_algorithm(path)
+    cls = _sb3_class(sb3, algo)
     try:
-        model = PPO.load(path, device="cpu")
+        model = cls.load(path, device="cpu")
     except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
-        raise ValueError(f"cannot load SB3 model {path!r}: {type(e).__name__}: {e}") from e
+        raise ValueError(
+            f"cannot load SB3 model {path!r} as {algo}: {type(e).__name__}: {e}"
+        ) from e
     return SB3Policy(model, name=name or Path(path).stem)
+
+
+def _sb3_class(sb3: Any, algo: str) -> Any:
+    for mod in (sb3, "sb3_contrib"):
+        if isinstance(mod, str):
+            try:
+                import importlib
+
+                mod = importlib.import_module(mod)
+            except ImportError:
+                continue
+        classes = {
+            n.upper(): c
+            for n in dir(mod)
+            if isinstance(c := getattr(mod, n), type) and hasattr(c, "load")
+        }
+        if algo.upper() in classes:
+            return classes[algo.upper()]
+    raise ValueError(
+        f"sb3: unknown algorithm {algo!r}; SB3's: {', '.join(SB3_ALGOS)} (sb3-contrib's if "
+        "installed)"
+    )
 
 
 def policy_names() -> list[str]:
@@ -195,7 +260,7 @@ def make_policies(
         else:
             raise ValueError(
                 f"unknown policy {name!r}; available: {', '.join(policy_names())}, "
-                "sb3:PATH.zip, agent:PATH.pt, seeds:[NAME=]DIR"
+                "sb3:[ALGO:]PATH.zip, agent:PATH.pt, seeds:[NAME=]DIR"
             )
     return out
 
