@@ -8,6 +8,8 @@ swm-gym sweep --config configs/sweep_generalist.yaml --seeds K --out DIR [--addr
 swm-gym reproduce --out DIR [--fast]
 swm-gym bench --out DIR
 swm-gym paper-numbers
+swm-gym list [--json]
+swm-gym --version          (also: python -m swm_gym ...)
 """
 
 from __future__ import annotations
@@ -169,6 +171,52 @@ def _sweep(args: argparse.Namespace) -> int:
     return 1 if res["errors"] else 0
 
 
+def catalogue() -> dict:
+    """What the package serves: env ids, policies (controllers with their descriptions, the
+    shipped agents), named scenarios and benchmark suites."""
+    import gymnasium as gym
+
+    from swm_gym import ENV_IDS
+    from swm_gym.control.registry import CONTROLLERS
+    from swm_gym.experiments.policies import pretrained_agents
+    from swm_gym.experiments.scenarios import scenario_names
+    from swm_gym.experiments.suite import suite_names
+
+    return {
+        "envs": {e: {"max_episode_steps": gym.spec(e).max_episode_steps} for e in ENV_IDS},
+        "controllers": {
+            "spin-only": "the switching spin controller alone (no inclination control)",
+            **{n: spec.description for n, spec in CONTROLLERS.items()},
+        },
+        "agents": pretrained_agents(),
+        "policy_prefixes": {
+            "agent:PATH.pt": "a trained agent in the safe format (its .json beside it)",
+            "sb3:[ALGO:]PATH.zip": "an SB3 model (pickled: needs --trust-pickle)",
+            "seeds:[NAME=]DIR": "the agents DIR/seed_*/model.pt as one entry over seeds",
+        },
+        "scenarios": scenario_names(),
+        "suites": suite_names(),
+    }
+
+
+def _list(args: argparse.Namespace) -> int:
+    cat = catalogue()
+    if args.json:
+        print(json.dumps(cat, indent=1))
+        return 0
+    print("envs:", ", ".join(cat["envs"]))
+    print("controllers:")
+    for n, d in cat["controllers"].items():
+        print(f"  {n:24s} {d}")
+    print("shipped agents:", ", ".join(cat["agents"]) or "none (install the train extra)")
+    print("policy prefixes:")
+    for n, d in cat["policy_prefixes"].items():
+        print(f"  {n:24s} {d}")
+    print("scenarios:", ", ".join(cat["scenarios"]))
+    print("suites:", ", ".join(cat["suites"]))
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     try:
         check_out_dir(args.out)
@@ -272,8 +320,14 @@ def _show(files: list[Path], table: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    import swm_gym
+
     ap = argparse.ArgumentParser(prog="swm-gym", description="Spherical wheel motor gym")
+    ap.add_argument("--version", action="version", version=f"swm-gym {swm_gym.__version__}")
     sub = ap.add_subparsers(dest="cmd", required=True)
+    ls = sub.add_parser("list", help="env ids, policies, scenarios and suites")
+    ls.add_argument("--json", action="store_true", help="as JSON")
+    ls.set_defaults(func=_list)
     d = sub.add_parser("demo", help="spin the rotor with the switching controller")
     d.add_argument("--preset", choices=sorted(P.PRESETS), default="default")
     d.add_argument("--level", type=int, default=1)
@@ -285,9 +339,9 @@ def main(argv: list[str] | None = None) -> int:
     e.add_argument(
         "--policies",
         required=True,
-        help="comma list of spin-only, ol, ol-fourier, pd, pd-observer, pd-tuned, "
-        "pd-tuned-observer, pid, pid-observer, the shipped agents ppo, ppo-residual, "
-        "ppo-orientation, agent:PATH.pt (safe format) and sb3:PATH.zip (needs --trust-pickle)",
+        help="comma list of policies: spin-only, any controller, a shipped agent, "
+        "agent:PATH.pt (safe format), sb3:[ALGO:]PATH.zip (needs --trust-pickle) or "
+        "seeds:[NAME=]DIR (one entry over seeds); `swm-gym list` names them all",
     )
     e.add_argument(
         "--trust-pickle",

@@ -115,3 +115,35 @@ def test_wheel_outside_the_checkout(tmp_path):
     # the controllers are tested in the checkout, the wheel's part is the agents and the CLI)
     assert "| spin-only |" in out and "| ppo |" in out
     assert "--fast" in run(str(exe), "reproduce", "--help")
+
+
+def test_version_module_entry_and_list():
+    """`swm-gym --version`, `python -m swm_gym`, `swm-gym list` (env ids, every controller
+    and shipped agent, scenarios, suites), and the licence declared in the metadata."""
+    import json
+    from importlib.metadata import metadata
+
+    import swm_gym
+    from swm_gym.control.registry import CONTROLLERS
+    from swm_gym.experiments.policies import pretrained_agents
+
+    r = subprocess.run([sys.executable, "-m", "swm_gym", "--version"], capture_output=True,
+                       text=True, check=True)  # fmt: skip
+    assert r.stdout.strip() == f"swm-gym {swm_gym.__version__}"
+    r = subprocess.run([sys.executable, "-m", "swm_gym", "list", "--json"], capture_output=True,
+                       text=True, check=True)  # fmt: skip
+    cat = json.loads(r.stdout)
+    assert list(cat["envs"]) == list(swm_gym.ENV_IDS)
+    assert set(CONTROLLERS) <= set(cat["controllers"]) and "spin-only" in cat["controllers"]
+    assert cat["agents"] == pretrained_agents() and "standard" in cat["suites"]
+    assert "paper_fig9" in cat["scenarios"]
+    meta = metadata("swm-gym")
+    assert meta["License-Expression"] == "MIT" or meta["License"] == "MIT"
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License")
+    assert (ROOT / "swm_gym" / "py.typed").is_file()
+    import yaml
+
+    cff = yaml.safe_load((ROOT / "CITATION.cff").read_text())
+    paper = cff["references"][0]
+    assert paper["number"] == "IMECE2007-42347"
+    assert [a["family-names"] for a in paper["authors"]] == ["Son", "Lee"]
