@@ -2,13 +2,13 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 
-.PHONY: compare benchmark demo test test-fast lint bench reproduce spin-map torque-curve clean
+.PHONY: compare benchmark demo test test-fast lint docs bench reproduce spin-map torque-curve clean
 
 $(VENV)/.dev: pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0  # the CPU build on disk; meets the train extra's range
-	$(PY) -m pip install -q -e ".[dev,train,sweep]"
+	$(PY) -m pip install -q -e ".[dev,train,sweep,docs]"
 	touch $@
 
 compare: $(VENV)/.dev         ## the main job: the quick benchmark suite, every policy, a leaderboard
@@ -37,6 +37,9 @@ test-fast: $(VENV)/.dev       ## everything but the slow physics runs and end-to
 
 lint: $(VENV)/.dev           ## ruff (lint + format) and mypy on the library
 	$(VENV)/bin/ruff check . && $(VENV)/bin/ruff format --check . && $(VENV)/bin/mypy
+
+docs: $(VENV)/.dev           ## the docs site in strict mode (a broken link or API reference fails): out/site
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
 bench: $(VENV)/.dev
 	$(VENV)/bin/swm-gym bench --out out/bench

@@ -147,3 +147,33 @@ def test_version_module_entry_and_list():
     paper = cff["references"][0]
     assert paper["number"] == "IMECE2007-42347"
     assert [a["family-names"] for a in paper["authors"]] == ["Son", "Lee"]
+
+
+def test_docs_build_strict_and_fail_on_a_broken_reference(tmp_path):
+    """The docs site builds in strict mode (as CI's `make docs`), and a broken link or API
+    reference fails the build."""
+    import shutil
+
+    pytest.importorskip("mkdocs")
+    site = tmp_path / "site"
+    for f in ("mkdocs.yml",):
+        shutil.copy(ROOT / f, tmp_path / f)
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
+    (tmp_path / "swm_gym").symlink_to(ROOT / "swm_gym")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+
+    def build() -> int:
+        # not --quiet: it hides the warnings that --strict counts (a broken link passes)
+        cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(site)]
+        return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True).returncode
+
+    assert build() == 0
+    assert "SWMVectorEnv" in (site / "api" / "index.html").read_text()
+    rl = tmp_path / "docs" / "rl.md"
+    good = rl.read_text()
+    rl.write_text(good + "\n[a broken link](no_such_page.md)\n")
+    assert build() != 0
+    rl.write_text(good)
+    api = tmp_path / "docs" / "api.md"
+    api.write_text(api.read_text() + "\n::: swm_gym.no_such_module\n")
+    assert build() != 0

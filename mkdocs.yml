@@ -1,0 +1,49 @@
+site_name: swm-gym
+site_description: The spherical wheel motor (Son & Lee, IMECE2007-42347) as a Gymnasium environment suite
+docs_dir: docs
+site_dir: out/site
+theme:
+  name: material
+  features: [navigation.sections, content.code.copy]
+nav:
+  - Quickstart: index.md
+  - Environments: envs.md
+  - Physics model: model.md
+  - Controllers: controllers.md
+  - Benchmark: benchmark.md
+  - RL: rl.md
+  - Architecture: architecture.md
+  - Reproduce the paper: results.md
+  - API reference: api.md
+  - More:
+      - Evaluation harness: evaluation.md
+      - Parameters: parameters.md
+      - Torque curve: torque_curve.md
+      - Spin map: spin_map.md
+      - Rotor build: rotor_build.md
+      - Reliability: reliability.md
+      - Speed benchmarks: benchmarks.md
+      - "Leaderboard: quick": bench_quick_leaderboard.md
+      - "Leaderboard: standard": bench_standard_leaderboard.md
+      - "Leaderboard: standard, paper + pid": bench_standard_paper_pid_leaderboard.md
+      - "Leaderboard: standard, physical": bench_standard_physical_leaderboard.md
+markdown_extensions:
+  - tables
+  - admonition
+  - toc: {permalink: true}
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            show_source: false
+            docstring_style: sphinx
+            show_root_heading: true
+validation:
+  links:
+    not_found: warn
+    absolute_links: warn
+    unrecognized_links: warn
