@@ -41,3 +41,49 @@ _register(
     max_episode_steps=2000,
     kwargs={"params": "physical", "coil_dynamics": True, "spin_up": "tilt_locked"},
 )
+
+
+def variant_id(scenario: str) -> str:
+    """The env id of a standard-suite scenario: ``SWM-<name>-v0`` with "." as "p"
+    (``amp_0.5`` -> ``SWM-amp_0p5-v0``): a dot would make SB3 and RL Zoo read the id's tail
+    as a file suffix when they name their model files after it."""
+    return f"SWM-{scenario.replace('.', 'p')}-v0"
+
+
+def _register_variants() -> tuple[str, ...]:
+    """:func:`variant_id` for every scenario of the standard suite (package data): the
+    scenario's env with its options and its episode length, so that ``gym.make`` (or RL
+    Zoo's ``--env``) reaches a suite's named level by id. Read with yaml alone (importing
+    the package stays light); tests/test_env.py checks each against the scenario's env."""
+    from importlib import resources
+
+    import yaml
+    from gymnasium.envs.registration import registry
+
+    text = resources.files("swm_gym").joinpath("data/suites/standard.yaml").read_text()
+    data = yaml.safe_load(text)
+    defaults = data.get("defaults") or {}
+    ids = []
+    for entry in data["scenarios"]:
+        sc = {**defaults, **entry}
+        base = registry[sc.get("env_id", "SWM-v0")]
+        kwargs = {**base.kwargs, **(sc.get("env_kwargs") or {})}
+        for k in ("target_deg", "disturbance_freq_hz"):
+            if kwargs.get(k) is not None:
+                kwargs[k] = tuple(kwargs[k])
+        steps = int(sc.get("episode_steps", 2000))
+        kwargs.setdefault("horizon_steps", steps)
+        env_id = variant_id(sc["name"])
+        _register(
+            id=env_id,
+            entry_point="swm_gym.envs:SWMEnv",
+            vector_entry_point="swm_gym.envs:SWMVectorEnv",
+            max_episode_steps=steps,
+            kwargs=kwargs,
+        )
+        ids.append(env_id)
+    return tuple(ids)
+
+
+# the standard suite's scenarios as env ids (SWM-amp_0p5-v0, SWM-physical_latency-v0, ...)
+VARIANT_IDS = _register_variants()

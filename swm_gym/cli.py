@@ -176,7 +176,7 @@ def catalogue() -> dict:
     shipped agents), named scenarios and benchmark suites."""
     import gymnasium as gym
 
-    from swm_gym import ENV_IDS
+    from swm_gym import ENV_IDS, VARIANT_IDS
     from swm_gym.control.registry import CONTROLLERS
     from swm_gym.experiments.policies import pretrained_agents
     from swm_gym.experiments.scenarios import scenario_names
@@ -184,6 +184,8 @@ def catalogue() -> dict:
 
     return {
         "envs": {e: {"max_episode_steps": gym.spec(e).max_episode_steps} for e in ENV_IDS},
+        # the standard suite's scenarios as env ids (options and episode length)
+        "variants": list(VARIANT_IDS),
         "controllers": {
             "spin-only": "the switching spin controller alone (no inclination control)",
             **{n: spec.description for n, spec in CONTROLLERS.items()},
@@ -205,6 +207,7 @@ def _list(args: argparse.Namespace) -> int:
         print(json.dumps(cat, indent=1))
         return 0
     print("envs:", ", ".join(cat["envs"]))
+    print("variant ids (the standard suite's scenarios):", ", ".join(cat["variants"]))
     print("controllers:")
     for n, d in cat["controllers"].items():
         print(f"  {n:24s} {d}")

@@ -271,3 +271,30 @@ def test_sigint_saves_a_checkpoint_that_resumes(tmp_path):
     res = train(more, out, resume=ckpts[-1], quiet=True)
     assert res["timesteps"] >= n + 512
     assert len(progress.read_text().splitlines()) > rows  # appended
+
+
+@pytest.mark.slow  # a tiny RL Zoo run in a subprocess
+def test_rl_zoo_trains_on_swm_with_the_shipped_hyperparameters(tmp_path):
+    """`python -m rl_zoo3.train --algo ppo --env ID --gym-packages swm_gym` with
+    configs/rl_zoo/ppo.yml (a tiny budget); the file has a block for every env id."""
+    import subprocess
+    import sys
+
+    import yaml
+
+    pytest.importorskip("rl_zoo3")
+    import swm_gym
+    from swm_gym.experiments.harness import make_policies
+
+    conf = Path(__file__).resolve().parents[1] / "configs" / "rl_zoo" / "ppo.yml"
+    assert set(yaml.safe_load(conf.read_text())) == {*swm_gym.ENV_IDS, *swm_gym.VARIANT_IDS}
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "SWM-amp_0p5-v0",
+           "--gym-packages", "swm_gym", "--conf-file", str(conf), "-n", "512",
+           "--eval-freq", "-1", "-f", str(tmp_path), "--seed", "1",
+           "--hyperparams", "n_envs:2", "n_steps:128", "batch_size:128", "n_epochs:1"]  # fmt: skip
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    (zip_,) = (tmp_path / "ppo").glob("SWM-amp_0p5-v0_1/SWM-amp_0p5-v0.zip")
+    (pol,) = make_policies([f"sb3:{zip_}"], SHORT, trust_pickle=True)
+    a, _ = pol.act(np.zeros((1, 13), np.float32), pol.init_state(1))
+    assert a.shape == (1, 2)

@@ -426,3 +426,28 @@ def test_vector_reset_mask_resets_only_the_masked_envs():
     ]:
         with pytest.raises(err, match="reset_mask"):
             a.reset(options={"reset_mask": bad})
+
+
+def test_variant_ids_are_the_standard_suites_scenarios():
+    """SWM-<scenario>-v0 ("." as "p") for every scenario of the standard suite: the
+    scenario's env options (over its base id's) and its episode length; reachable by `swm_gym:ID` in a fresh
+    interpreter (Gymnasium imports the module), as RL Zoo's --gym-packages does."""
+    import subprocess
+    import sys
+
+    import swm_gym
+    from swm_gym.experiments.scenarios import env_kwargs
+    from swm_gym.experiments.suite import load_suite
+
+    _, scs = load_suite("standard")
+    assert swm_gym.VARIANT_IDS == tuple(swm_gym.variant_id(sc.name) for sc in scs)
+    assert swm_gym.variant_id("amp_0.5") == "SWM-amp_0p5-v0"
+    for sc in scs:
+        v = gym.make(swm_gym.variant_id(sc.name))
+        ref = gym.make(sc.env_id, **env_kwargs(sc))
+        assert v.spec.max_episode_steps == sc.episode_steps
+        assert repr(v.unwrapped.cfg) == repr(ref.unwrapped.cfg), sc.name
+    code = "import gymnasium as gym; e = gym.make('swm_gym:SWM-amp_0p5-v0'); print(e.spec.id)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                       cwd="/")  # fmt: skip
+    assert r.stdout.strip() == "SWM-amp_0p5-v0"

@@ -134,6 +134,7 @@ def test_version_module_entry_and_list():
                        text=True, check=True)  # fmt: skip
     cat = json.loads(r.stdout)
     assert list(cat["envs"]) == list(swm_gym.ENV_IDS)
+    assert cat["variants"] == list(swm_gym.VARIANT_IDS) and "SWM-amp_0p5-v0" in cat["variants"]
     assert set(CONTROLLERS) <= set(cat["controllers"]) and "spin-only" in cat["controllers"]
     assert cat["agents"] == pretrained_agents() and "standard" in cat["suites"]
     assert "paper_fig9" in cat["scenarios"]
