@@ -430,8 +430,9 @@ def test_vector_reset_mask_resets_only_the_masked_envs():
 
 def test_variant_ids_are_the_standard_suites_scenarios():
     """SWM-<scenario>-v0 ("." as "p") for every scenario of the standard suite: the
-    scenario's env options (over its base id's) and its episode length; reachable by `swm_gym:ID` in a fresh
-    interpreter (Gymnasium imports the module), as RL Zoo's --gym-packages does."""
+    scenario's env options (over its base id's) and its episode length; reachable by
+    `swm_gym:ID` in a fresh interpreter (Gymnasium imports the module), as RL Zoo's
+    --gym-packages does."""
     import subprocess
     import sys
 
