@@ -29,3 +29,11 @@ def assert_metrics_close(a, b, rel, abs_, where=""):
         assert a == b, where
     else:
         assert a == pytest.approx(b, rel=rel, abs=abs_), where
+
+
+def pytest_collection_modifyitems(items):
+    """The tutorial notebooks (docs/notebooks, run by nbmake) are end-to-end runs: slow
+    (make test-fast skips them)."""
+    for item in items:
+        if item.path.suffix == ".ipynb":
+            item.add_marker(pytest.mark.slow)

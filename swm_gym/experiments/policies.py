@@ -233,7 +233,9 @@ def make_policies(
 ) -> list[Policy]:
     """Policies by name for ``scenario``. A controller gets the nominal model and the public
     task options of the scenario's env (with its own ``env_overrides``), nothing else.
-    ``trust_pickle`` allows pickled SB3 zips (``sb3:PATH``, ``agent:PATH.zip``)."""
+    ``trust_pickle`` allows pickled SB3 zips (``sb3:PATH``, ``agent:PATH.zip``). An entry
+    may also be your own policy: a callable ``factory(scenario) -> Policy`` (called per
+    scenario, so that it can read the scenario's env; docs/notebooks/02_your_controller)."""
     names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
     names = [n for n in names if n]
     if not names:
@@ -242,7 +244,12 @@ def make_policies(
         raise ValueError(f"policies: duplicate names in {names}")
     out: list[Policy] = []
     for name in names:
-        if name == "spin-only":
+        if callable(name):  # your own policy: a factory of the scenario
+            pol = name(scenario)
+            if not (isinstance(getattr(pol, "name", None), str) and hasattr(pol, "act")):
+                raise ValueError(f"policy factory {name!r}: must return a Policy (name, act)")
+            out.append(pol)
+        elif name == "spin-only":
             env = gym.make(scenario.env_id, **env_kwargs(scenario))
             out.append(SpinOnly(env.unwrapped.cfg.action_dim))  # type: ignore[attr-defined]
             env.close()

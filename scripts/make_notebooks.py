@@ -1,0 +1,180 @@
+"""Write the tutorial notebooks (docs/notebooks/*.ipynb) from the cells below, unexecuted: the
+test suite runs them (nbmake), so what they show is what the code does today.
+
+    python scripts/make_notebooks.py
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat as nbf
+
+OUT = Path(__file__).resolve().parents[1] / "docs" / "notebooks"
+
+
+def md(text: str):
+    return nbf.v4.new_markdown_cell(text.strip())
+
+
+def code(text: str):
+    return nbf.v4.new_code_cell(text.strip())
+
+
+PAPER = [
+    md("""
+# 1. The paper's controllers on its own scenario
+
+Son & Lee (IMECE2007-42347) hold the spinning shaft of the spherical wheel motor at a tilt
+with three controllers: the open loop (eqs. 10-12), PD (eq. 15) and PD on a high-gain
+observer (eqs. 17-20). This notebook runs them through the evaluation harness on the
+paper's Fig. 9 scenario (a 5 deg target, a step torque disturbance), every controller on
+the same seeded episodes, and plots the tilt.
+"""),
+    code("""
+import matplotlib.pyplot as plt
+import numpy as np
+
+from swm_gym.experiments.harness import evaluate, load_scenario, make_policies
+
+scenario = load_scenario("paper_fig9")
+scenario"""),
+    md("""
+`make_policies` builds each controller from the scenario's env: the nominal model and the
+public task options, nothing else. `pd-observer` sees only the measured angles (the
+orientation-only observation) and estimates the rates.
+"""),
+    code("""
+policies = make_policies("ol,pd,pd-observer,pid", scenario)
+res = evaluate(policies, scenario, episodes=4, seed=2_000_000)
+for name, m in res["policies"].items():
+    lo, hi = m["rms_error_penalized_deg_ci95"]
+    print(f"{name:12s} RMS error {m['rms_error_deg']:.4f} deg  [{lo:.4f}, {hi:.4f}]  "
+          f"failures {m['failure_rate']:.0%}")"""),
+    code("""
+fig, ax = plt.subplots(figsize=(7, 3.5))
+for name, rec in res["_traces"].items():
+    t = np.arange(rec.ang.shape[0]) * rec.dt
+    ax.plot(t, np.degrees(rec.ang[:, 0, 0]), label=name)
+ax.plot(t, np.degrees(rec.tgt[:, 0, 0]), "k--", lw=0.8, label="target")
+ax.set_xlabel("time [s]")
+ax.set_ylabel("alpha [deg], episode 0")
+ax.legend()
+assert all(m["failure_rate"] == 0 for m in res["policies"].values())"""),
+]
+
+YOURS = [
+    md("""
+# 2. Write your own controller and put it on the leaderboard
+
+A policy is any object with a `name`, `init_state(num_envs)` and a batched
+`act(obs, state) -> (actions, state)`. Here: a PD on the tilt error with the gyroscopic
+terms ignored, in the env's torque mode (actions are torques / `torque_scale`).
+"""),
+    code("""
+from typing import ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from swm_gym.control.context import context_from_env, unpack_obs
+from swm_gym.experiments.scenarios import env_kwargs
+from swm_gym.experiments.suite import run_benchmark, write_leaderboard
+
+
+class MyPD:
+    env_overrides: ClassVar[dict] = {"action_mode": "torque", "observation_mode": "full"}
+
+    def __init__(self, ctx, kp=40.0, kd=0.6, name="my-pd"):
+        self.ctx, self.kp, self.kd, self.name = ctx, kp, kd, name
+
+    def init_state(self, num_envs):
+        return ()
+
+    def act(self, obs, state):
+        o = unpack_obs(obs, self.ctx.observation_mode)
+        torque = self.kp * (o.target - o.angles) - self.kd * o.rates  # [N m]
+        return np.clip(torque / self.ctx.torque_scale, -1, 1), state
+
+
+def my_pd(scenario):
+    # built per scenario, from what the scenario's env makes public (as the shipped ones)
+    env = gym.make(scenario.env_id, **{**env_kwargs(scenario), **MyPD.env_overrides})
+    ctx = context_from_env(env)
+    env.close()
+    return MyPD(ctx)"""),
+    md("""
+`run_benchmark` takes it beside the shipped controllers (by name); the quick suite's
+scenarios, 4 seeded episodes each, two of them here to keep the notebook short.
+"""),
+    code("""
+board = run_benchmark(["pid", "pd", my_pd], "quick", episodes=4, seed=2_000_000,
+                      only="amp_0.5,spin_375rpm")
+for name, o in sorted(board["overall"].items(), key=lambda kv: kv[1]["mean_rank"]):
+    print(f"{name:8s} mean rank {o['mean_rank']:.2f}")
+for sc, entry in board["scenarios"].items():
+    m = entry["policies"]["my-pd"]
+    print(f"{sc}: my-pd {m['rms_error_penalized_deg']:.3f} deg, rank {m['rank']}")
+assert "my-pd" in board["overall"]"""),
+    code("""
+import tempfile
+from pathlib import Path
+
+paths = write_leaderboard(board, Path(tempfile.mkdtemp()) / "leaderboard")
+print(paths[1].read_text()[:1500])"""),
+]
+
+PPO = [
+    md("""
+# 3. Train a small PPO agent
+
+Stable-Baselines3 PPO on `SWM-v0` through the native batched env (`SWMSB3VecEnv`: N motors
+in one kernel call), then the agent evaluated through the same harness as the controllers.
+A short run: it shows the workflow, not a good agent (the shipped ones train for millions
+of steps: baselines/README.md).
+"""),
+    code("""
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecMonitor
+
+from swm_gym.envs.sb3 import SWMSB3VecEnv
+from swm_gym.experiments.harness import evaluate, make_policies
+from swm_gym.experiments.policies import SB3Policy
+from swm_gym.experiments.scenarios import Scenario
+
+venv = VecMonitor(SWMSB3VecEnv(num_envs=8, max_episode_steps=500))
+model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=4, seed=0,
+            device="cpu", verbose=0)
+model.learn(total_timesteps=8_192)
+print("episodes finished:", len(model.ep_info_buffer))"""),
+    code("""
+scenario = Scenario(name="short", env_kwargs={"disturbance": "mixed"}, episode_steps=300,
+                    steady_window_s=0.1)
+agent = SB3Policy(model, name="my-ppo")
+res = evaluate([agent, *make_policies("spin-only,pid", scenario)], scenario, episodes=4,
+               seed=2_000_000)
+for name, m in res["policies"].items():
+    print(f"{name:10s} penalized RMS error {m['rms_error_penalized_deg']:.3f} deg")"""),
+]
+
+
+def main() -> None:
+    OUT.mkdir(exist_ok=True)
+    for name, cells in (
+        ("01_paper_controllers", PAPER),
+        ("02_your_controller", YOURS),
+        ("03_train_ppo", PPO),
+    ):
+        nb = nbf.v4.new_notebook(cells=cells)
+        nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                                     "language": "python"}  # fmt: skip
+        nbf.write(nb, OUT / f"{name}.ipynb")
+        print(OUT / f"{name}.ipynb")
+    # the cells in the project's format (ruff formats notebooks; lint checks them)
+    subprocess.run([sys.executable, "-m", "ruff", "format", "-q", str(OUT)], check=True)
+
+
+if __name__ == "__main__":
+    main()
