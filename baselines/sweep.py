@@ -72,6 +72,8 @@ DEFAULTS: dict[str, Any] = {
     "validation": {"suite": "standard", "only": None, "episodes": 4, "seed": 100_000},
     "cpus_per_trial": 1,
     "max_concurrent": None,  # None: as many as the CPUs allow
+    # policies (controllers, shipped agents) validated on the same episodes, for the table
+    "references": [],
 }
 SEARCHES = ("grid", "random", "optuna")
 SCHEDULERS = ("fifo", "asha")
@@ -137,6 +139,14 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{p}: validation.episodes must be an integer >= 1")
     if not (isinstance(v["seed"], int) and v["seed"] >= 0):
         raise ValueError(f"{p}: validation.seed must be an integer >= 0")
+    refs = out["references"]
+    if not (isinstance(refs, list) and all(isinstance(r, str) for r in refs)):
+        raise ValueError(f"{p}: references must be a list of policy names")
+    from swm_gym.experiments.harness import policy_names
+
+    unknown_refs = [r for r in refs if r not in policy_names()]
+    if unknown_refs:
+        raise ValueError(f"{p}: references: unknown policies {unknown_refs}")
     if not isinstance(out["overrides"], dict):
         raise ValueError(f"{p}: overrides must be a mapping of training-config keys")
     space = out["search_space"]
@@ -275,6 +285,29 @@ def validate_run(sw: dict, run_dir: Path) -> dict:
     """The run's final model through the harness on the validation scenarios; writes and
     returns ``validation.json`` (per scenario: the summary and the per-episode metric)."""
     from swm_baselines.agents import load_agent
+
+    res = _validate(sw, lambda sc: load_agent(str(run_dir / "model.pt"), sc))
+    (run_dir / "validation.json").write_text(json.dumps(res, indent=1) + "\n")
+    return res
+
+
+def validate_reference(sw: dict, name: str, out: Path) -> dict:
+    """A reference policy (``references``: a controller or shipped agent by name) on the same
+    validation episodes as the runs; cached in ``DIR/references/NAME.json``."""
+    from swm_gym.experiments.harness import make_policies
+
+    path = out / "references" / f"{name}.json"
+    if path.is_file():
+        cached = json.loads(path.read_text())
+        if cached.get("validation") == sw["validation"] and cached.get("metric") == sw["metric"]:
+            return cached
+    res = _validate(sw, lambda sc: make_policies([name], sc)[0])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(res, indent=1) + "\n")
+    return res
+
+
+def _validate(sw: dict, policy_for) -> dict:
     from swm_gym.experiments.harness import evaluate
     from swm_gym.experiments.suite import load_suite
 
@@ -285,21 +318,19 @@ def validate_run(sw: dict, run_dir: Path) -> dict:
         raise ValueError(f"validation: suite {v['suite']!r} has no {sw['_env_id']} scenario")
     per = {}
     for sc in scs:
-        pol = load_agent(str(run_dir / "model.pt"), sc)
+        pol = policy_for(sc)
         m = evaluate([pol], sc, v["episodes"], v["seed"])["policies"][pol.name]
         per[sc.name] = {
             **{k: m.get(k) for k in METRICS},
             "failure_rate": m.get("failure_rate"),
             "episodes": [e.get(sw["metric"]) for e in m["episodes"]],
         }
-    res = {
+    return {
         "metric": sw["metric"],
         "validation": v,
         "mean": float(np.mean([s[sw["metric"]] for s in per.values()])),
         "scenarios": per,
     }
-    (run_dir / "validation.json").write_text(json.dumps(res, indent=1) + "\n")
-    return res
 
 
 def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
@@ -451,6 +482,16 @@ def run_sweep(
         if started_here:
             ray.shutdown()
     table = gather(out, sw, seed_list)
+    table["references"] = {}
+    for name in sw["references"]:
+        ref = validate_reference(sw, name, out)
+        eps = [e for sc in ref["scenarios"].values() for e in sc["episodes"]]
+        table["references"][name] = {
+            "mean": ref["mean"],
+            "iqm": iqm(eps),
+            "ci95": iqm_ci_over_runs([eps]),
+            "scenarios": {n: iqm(sc["episodes"]) for n, sc in ref["scenarios"].items()},
+        }
     table["errors"] = errors
     table["wall_time_s"] = time.perf_counter() - t0
     write_table(table, out)
@@ -590,6 +631,20 @@ def write_table(table: dict, out: Path) -> list[Path]:
             f"| `{c}` | {e['seeds_done']}/{len(table['seeds'])} | "
             f"{_fmt(e['iqm'])} | {'' if ci is None else f'{ci[0]:.4f}-{ci[1]:.4f}'} | {per} |"
         )
+    refs = table.get("references") or {}
+    if refs:
+        lines += [
+            "",
+            "References on the same validation episodes (IQM over episodes, bootstrap 95 %):",
+            "",
+            "| policy | IQM | 95 % CI | mean |",
+            "|---|---|---|---|",
+        ]
+        for n, r in refs.items():
+            ci = r["ci95"]
+            lines.append(
+                f"| `{n}` | {_fmt(r['iqm'])} | {ci[0]:.4f}-{ci[1]:.4f} | {_fmt(r['mean'])} |"
+            )
     sel = table["selected"]
     lines += ["", f"Selection rule: {table['rule']}."]
     lines.append(

@@ -10,3 +10,6 @@ sweep:
   validation: {suite: standard, episodes: 4, seed: 100000}
   metric: rms_error_penalized_deg
   cpus_per_trial: 1
+  # on the same validation episodes, for the table: the classical best of the group and
+  # the agent of the same kind trained at the nominal point
+  references: [pid-scheduled, lqr, pid, ppo]

@@ -178,6 +178,7 @@ def test_sweep_file_checks_and_search_spaces(tmp_path):
         ("  serch: grid\n", "unknown key"),
         ("  scheduler: pbt\n", "scheduler must be"),
         ("  validation: {episods: 2}\n", "validation: unknown"),
+        ("  references: [no-such-controller]\n", "references: unknown"),
     ]
     for body, msg in bad:
         q = tmp_path / "bad.yaml"
@@ -191,7 +192,10 @@ def test_sweep_smoke_two_tiny_trials_on_local_ray(tmp_path):
     pytest.importorskip("ray")
     from swm_baselines.sweep import run_sweep
 
-    p = _sweep_file(tmp_path, "  search: grid\n  search_space: {gamma: {grid: [0.95, 0.98]}}\n")
+    p = _sweep_file(
+        tmp_path,
+        "  search: grid\n  search_space: {gamma: {grid: [0.95, 0.98]}}\n  references: [pid]\n",
+    )
     out = tmp_path / "out"
     res = run_sweep(p, seeds=1, out=out, quiet=True)
     assert res["errors"] == []
@@ -204,6 +208,12 @@ def test_sweep_smoke_two_tiny_trials_on_local_ray(tmp_path):
     for c in table["configs"].values():
         lo, hi = c["ci95"]
         assert lo <= c["iqm"] <= hi and set(c["scenarios"]) == {"a", "b"}
+    # a reference on the same validation episodes
+    ref = json.loads((out / "references" / "pid.json").read_text())
+    assert ref["validation"] == table["validation"] and set(ref["scenarios"]) == {"a", "b"}
+    assert (
+        table["references"]["pid"]["iqm"] is not None and "`pid`" in (out / "sweep.md").read_text()
+    )
     run = out / "trials" / table["selected"]["config_id"] / "seed_1"
     v = json.loads((run / "validation.json").read_text())
     assert v["validation"]["seed"] == 100_000 and len(v["scenarios"]["a"]["episodes"]) == 2
