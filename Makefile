@@ -8,7 +8,7 @@ $(VENV)/.dev: pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0  # the CPU build on disk; meets the train extra's range
-	$(PY) -m pip install -q -e ".[dev,train,sweep,docs,zoo]"
+	$(PY) -m pip install -q -e ".[dev,train,sweep,docs,zoo,video]"
 	touch $@
 
 compare: $(VENV)/.dev         ## the main job: the quick benchmark suite, every policy, a leaderboard

@@ -38,6 +38,7 @@ INFO_KEYS = {
 @pytest.mark.parametrize("render_mode", [None, "rgb_array", "human"])
 def test_gymnasium_check_env(env_id, action_mode, obs_mode, render_mode, monkeypatch):
     monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")  # pygame's window, headless
     env = gym.make(
         env_id, action_mode=action_mode, observation_mode=obs_mode, render_mode=render_mode
     )
@@ -305,7 +306,7 @@ def test_render_rgb_array_and_none():
     for _ in range(10):
         env.step(np.zeros(2))
     frame = env.render()
-    assert frame.dtype == np.uint8 and frame.shape == (320, 640, 3)
+    assert frame.dtype == np.uint8 and frame.shape == (400, 720, 3)
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 5
     # the frame shows the state: the tilt trace grows and the rotor turns between frames
     assert len(env.unwrapped._trace) == 11
@@ -452,3 +453,62 @@ def test_variant_ids_are_the_standard_suites_scenarios():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                        cwd="/")  # fmt: skip
     assert r.stdout.strip() == "SWM-amp_0p5-v0"
+
+
+def test_render_fps_is_the_control_rate_and_frames_are_labelled():
+    """One frame per step at render_fps = 1 / dt: a recorded video plays in real time; the
+    frame carries its labels (header, legend) where Pillow is installed."""
+    for period, fps in ((None, 1000), (0.00025, 4000)):
+        kw = {} if period is None else {"control_period": period}
+        env = gym.make("SWM-v0", render_mode="rgb_array", **kw)
+        assert env.unwrapped.dt == pytest.approx(1.0 / fps)
+        assert env.metadata["render_fps"] == fps and type(env.unwrapped).metadata is not None
+    env = gym.make("SWM-v0", render_mode="rgb_array")
+    env.reset(seed=1)
+    for _ in range(50):
+        env.step(np.zeros(2))
+    frame = env.render()
+    pytest.importorskip("PIL")
+    header = frame[:30, :400]
+    assert (header < 100).any(), "no header text"  # dark text on white
+
+
+@pytest.mark.slow  # writes a video (moviepy: the video extra)
+def test_record_video_plays_in_real_time(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+    from moviepy import VideoFileClip
+
+    env = RecordVideo(gym.make("SWM-v0", render_mode="rgb_array", max_episode_steps=150),
+                      str(tmp_path), episode_trigger=lambda e: True)  # fmt: skip
+    env.reset(seed=0)
+    done = False
+    while not done:
+        *_, te, tr, _ = env.step(np.zeros(2))
+        done = te or tr
+    env.close()
+    (video,) = tmp_path.glob("*.mp4")
+    clip = VideoFileClip(str(video))
+    assert clip.duration == pytest.approx(0.15, abs=0.002)  # 150 steps of 1 ms
+    clip.close()
+
+
+def test_human_mode_runs_at_real_time_and_refreshes_at_most_at_its_rate(monkeypatch):
+    """The human window: the sim never runs ahead of the wall clock (a lower bound, whatever
+    the machine's load) and the window shows at most HUMAN_FPS frames per second of sim."""
+    import time
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    env = gym.make("SWM-v0", render_mode="human")
+    env.reset(seed=0)
+    t0 = time.perf_counter()
+    n = 200
+    for _ in range(n):
+        env.step(np.zeros(2))
+    wall = time.perf_counter() - t0
+    sim = n * env.unwrapped.dt
+    assert wall >= 0.95 * sim
+    shown = env.unwrapped.shown_frames
+    assert 1 <= shown <= sim * env.unwrapped.HUMAN_FPS + 2
+    env.close()

@@ -7,6 +7,8 @@ physics kernel; neither holds a copy of the dynamics. Index tables: docs/envs.md
 
 from __future__ import annotations
 
+import math
+import time
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -151,7 +153,10 @@ class SWMEnv(gym.Env):
       the voltage mode, SWMPhysical-v0.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 50}  # noqa: RUF012
+    # render_fps is set per env to 1 / control period: a recorded video (one frame per step,
+    # gymnasium's RecordVideo) plays in real time
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 1000}  # noqa: RUF012
+    HUMAN_FPS = 30  # the human window's refresh rate [Hz]; the sim runs in real time
     # the keys of ``info`` (swm_gym.envs.layout.INFO_FIELDS)
     info_keys: ClassVar[tuple[str, ...]] = tuple(f.key for f in INFO_FIELDS)
 
@@ -164,8 +169,17 @@ class SWMEnv(gym.Env):
         self.observation_space, self.action_space = _spaces(self.cfg)
         self._action_shape = self.action_space.shape
         self._bind_views()
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self.dt)}
         self._trace: list[np.ndarray] = []
-        self._fig = None
+        self._fig: Any = None
+        self._window: Any = None
+        self._clock: tuple[float, float, float] | None = None  # wall, sim time, last shown
+        self.shown_frames = 0  # frames the human window has shown
+
+    @property
+    def dt(self) -> float:
+        """The control period [s]: one step of the env."""
+        return float(self._task.dt)
 
     _VIEWS = ("_action", "_obs", "_reward", "_info_items")
 
@@ -187,13 +201,14 @@ class SWMEnv(gym.Env):
 
     def __getstate__(self) -> dict:
         d = dict(self.__dict__)
-        for key in (*self._VIEWS, "_fig", "_im"):
+        for key in (*self._VIEWS, "_fig", "_im", "_window"):
             d.pop(key, None)
         return d
 
     def __setstate__(self, d: dict) -> None:
         self.__dict__.update(d)
         self._fig = None
+        self._window = None
         self._bind_views()
 
     @property
@@ -218,7 +233,8 @@ class SWMEnv(gym.Env):
             seed = int(self.np_random.integers(2**63 - 1))
         self._seeded = True
         self._task.reset(np.array([0]), [seed], options)
-        self._trace = [self._task.state.euler[0, :2].copy()]
+        self._trace = [self._trace_row()]
+        self._clock = None
         obs = self._task.observe()[0]
         return obs, {
             "disturbance_kind": self._task.dist_kind[0],
@@ -234,8 +250,9 @@ class SWMEnv(gym.Env):
         }
         code = info["termination"]
         if self.render_mode is not None:
-            self._trace.append(self._task.state.euler[0, :2].copy())
-            self._trace = self._trace[-1000:]
+            self._trace.append(self._trace_row())
+            if len(self._trace) > 2 * self.metadata["render_fps"]:
+                self._trace = self._trace[-self.metadata["render_fps"] :]
             if self.render_mode == "human":
                 self.render()
         return self._obs.astype(np.float32), self._reward.item(), code > 0, False, info
@@ -244,25 +261,76 @@ class SWMEnv(gym.Env):
         """The true state (batch of 1; privileged: for analysis and metrics, not policies)."""
         return self._task.true_state()
 
-    def render(self):
-        if self.render_mode is None:
-            return None
+    def _trace_row(self) -> np.ndarray:
+        t = self._task
+        now = t.state.k[0] * t.dt
+        tg = t.targets(np.array([now]))[0]
+        return np.array([now, *t.state.euler[0, :2], *tg])
+
+    def _frame(self) -> np.ndarray:
         g = self.cfg.params.geometry
         t = self._task
-        frame = render_frame(
+        tr = np.array(self._trace[-self.metadata["render_fps"] :])  # the last second
+        return render_frame(
             quat_to_matrix(t.state.quat[0]),
             g.stator_axes,
             g.rotor_axes,
             t.last_currents[0],
-            np.array(self._trace),
-            t.targets(t.state.k * t.dt)[0],
+            tr[:, 0],
+            tr[:, 1:3],
+            tr[:, 3:5],
+            spin_rate=float(t.state.euler[0, 5]),
+            spin_rate_cmd=float(t.out.spin_rate_cmd[0]),
+            band_deg=0.1,
+            current_scale=float(self.cfg.params.coils.u_sat),
         )
+
+    def render(self):
+        """rgb_array: the labelled frame of now. human: the sim kept at real time (the step
+        sleeps while it is ahead of the wall clock) and the window refreshed at HUMAN_FPS,
+        so that it keeps up with the 1 kHz steps (pygame if installed, else matplotlib)."""
+        if self.render_mode is None:
+            return None
         if self.render_mode == "rgb_array":
-            return frame
+            return self._frame()
+        wall, sim = time.perf_counter(), float(self._trace[-1][0])
+        if self._clock is None:
+            self._clock = (wall, sim, -math.inf)
+        wall0, sim0, shown = self._clock
+        ahead = (sim - sim0) - (wall - wall0)
+        if ahead > 0:
+            time.sleep(ahead)
+        if wall - shown < 1.0 / self.HUMAN_FPS:
+            return None
+        self._clock = (wall0, sim0, wall)
+        self._show(self._frame())
+        return None
+
+    def _show(self, frame: np.ndarray) -> None:
+        pg: Any = None
+        try:
+            import pygame as pg
+        except ImportError:
+            pass
+        if pg is not None and self._window is None:
+            try:
+                pg.display.init()
+                self._window = pg.display.set_mode(frame.shape[1::-1])
+                pg.display.set_caption("SWM")
+            except pg.error:  # no display (headless): matplotlib, or nothing
+                pg = None
+        if pg is not None and self._window is not None:
+            self.shown_frames += 1
+            pg.event.pump()
+            surf = pg.surfarray.make_surface(np.transpose(frame, (1, 0, 2)))
+            self._window.blit(surf, (0, 0))
+            pg.display.flip()
+            return
         try:
             import matplotlib.pyplot as plt
         except ImportError:  # no display library: keep running headless
-            return None
+            return
+        self.shown_frames += 1
         if self._fig is None:
             self._fig = plt.figure("SWM")
             self._im = self._fig.add_subplot(111).imshow(frame)
@@ -270,7 +338,6 @@ class SWMEnv(gym.Env):
         else:
             self._im.set_data(frame)
         plt.pause(0.001)
-        return None
 
     def close(self):
         if self._fig is not None:
@@ -278,6 +345,11 @@ class SWMEnv(gym.Env):
 
             plt.close(self._fig)
             self._fig = None
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            self._window = None
 
 
 class SWMVectorEnv(VectorEnv):
