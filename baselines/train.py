@@ -15,6 +15,7 @@ held-out results in docs/results.md use seeds that neither touches.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import os
@@ -264,10 +265,10 @@ def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
     from swm_gym.control.context import context_from_env
     from swm_gym.envs.sb3 import SWMSB3VecEnv
 
-    if env_id == "SWMTrack-v0":
-        raise ValueError("training on SWMTrack-v0 is not supported yet (the adapter is SWM-v0's)")
-    max_steps = gym.spec(env_id).max_episode_steps or 2000
-    parts = _part_kwargs(cfg)
+    spec = gym.spec(env_id)
+    max_steps = spec.max_episode_steps or 2000
+    # the id's registered options (SWMTrack-v0: the moving target) under the config's
+    parts = [{**spec.kwargs, **kw} for kw in _part_kwargs(cfg)]
     per = n_envs // len(parts)
     chains = []
     for k, kw in enumerate(parts):
@@ -757,7 +758,10 @@ class Validation:
             _, scs = load_suite(cfg["eval_suite"], cfg["eval_suite_only"])
             scs = [s for s in scs if s.env_id == env_id]
         else:
-            scs = [load_scenario(cfg["eval_scenario"])]
+            sc = load_scenario(cfg["eval_scenario"])
+            if sc.env_id == "SWM-v0" and env_id != sc.env_id:  # on the training env's task
+                sc = dataclasses.replace(sc, env_id=env_id)
+            scs = [sc]
         return cls(scs, cfg["agent"], cfg["eval_episodes"], cfg["eval_seed"])
 
     def __call__(self, model, meta: dict) -> dict:

@@ -298,3 +298,21 @@ def test_rl_zoo_trains_on_swm_with_the_shipped_hyperparameters(tmp_path):
     (pol,) = make_policies([f"sb3:{zip_}"], SHORT, trust_pickle=True)
     a, _ = pol.act(np.zeros((1, 13), np.float32), pol.init_state(1))
     assert a.shape == (1, 2)
+
+
+def test_training_on_swmtrack(tmp_path):
+    """swm-gym train takes SWMTrack-v0: the adapter runs the id's registered options (the
+    moving target), and the periodic evaluation runs on that task too."""
+    from swm_baselines.train import make_env
+
+    cfg = tmp_path / "track.yaml"
+    cfg.write_text(TINY.format(agent="ppo", stack=1, steps=256).replace("SWM-v0:", "SWMTrack-v0:")
+                   .replace("eval_scenario: clean_step_to_5deg", "eval_scenario: random_torques")
+                   .replace("eval_freq: 512", "eval_freq: 256"))  # fmt: skip
+    env_id, c = load_config(cfg)
+    venv, chains = make_env(env_id, c, 2, 0)
+    assert chains[0].base.venv.cfg.target_mode == "moving"
+    venv.close()
+    res = train(cfg, tmp_path / "run", quiet=True)
+    meta = json.loads((tmp_path / "run" / "model.json").read_text())
+    assert res["timesteps"] >= 256 and meta["env_id"] == "SWMTrack-v0"
