@@ -265,7 +265,7 @@ class SWMEnv(gym.Env):
         t = self._task
         now = t.state.k[0] * t.dt
         tg = t.targets(np.array([now]))[0]
-        return np.array([now, *t.state.euler[0, :2], *tg])
+        return np.array([now, *t.state.euler[0, :2], *tg, t.state.euler[0, 2]])
 
     def _frame(self) -> np.ndarray:
         g = self.cfg.params.geometry
@@ -279,7 +279,7 @@ class SWMEnv(gym.Env):
             tr[:, 0],
             tr[:, 1:3],
             tr[:, 3:5],
-            spin_rate=float(t.state.euler[0, 5]),
+            spin_rate=_mean_rate(tr[:, 0], tr[:, 5], 0.1),
             spin_rate_cmd=float(t.out.spin_rate_cmd[0]),
             band_deg=0.1,
             current_scale=float(self.cfg.params.coils.u_sat),
@@ -487,6 +487,16 @@ class SWMVectorEnv(VectorEnv):
             truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         self._autoreset = terminated | truncated
         return obs, reward, terminated, truncated, info
+
+
+def _mean_rate(times: np.ndarray, angle: np.ndarray, window: float) -> float:
+    """The mean rate of a wrapped angle over the last ``window`` seconds (the spin rate
+    through the stepping ripple, whose instantaneous value swings through zero)."""
+    k = np.flatnonzero(times >= times[-1] - window)
+    if len(k) < 2:
+        return 0.0
+    a = np.unwrap(angle[k])
+    return float((a[-1] - a[0]) / (times[k[-1]] - times[k[0]]))
 
 
 def _reset_mask(mask: Any, n: int) -> np.ndarray | None:

@@ -87,18 +87,24 @@ def _columns(x0: float, x1: float, xs, ys) -> tuple[np.ndarray, np.ndarray]:
     return cols, np.interp(cols, xs, ys)
 
 
-def _fill_between(img, x0, x1, xs, y_top, y_bottom, color):
-    """Fill between two curves over the columns (vectorized: one mask)."""
-    cols, top = _columns(x0, x1, xs, y_top)
-    _, bot = _columns(x0, x1, xs, y_bottom)
+def _fill_runs(img, cols, top, bottom, color):
+    """Colour, in each pixel column ``cols[k]``, the rows from ``top[k]`` to ``bottom[k]``
+    (one mask for all columns)."""
     if not len(cols):
         return
-    r0, r1 = int(max(np.floor(top.min()), 0)), int(min(np.ceil(bot.max()), img.shape[0] - 1))
+    r0 = int(max(np.floor(top.min()), 0))
+    r1 = int(min(np.ceil(bottom.max()), img.shape[0] - 1))
     rows = np.arange(r0, r1 + 1)[:, None]
-    mask = (rows >= top[None, :]) & (rows <= bot[None, :])
     sub = img[r0 : r1 + 1, cols]
-    sub[mask] = color
+    sub[(rows >= top[None, :]) & (rows <= bottom[None, :])] = color
     img[r0 : r1 + 1, cols] = sub
+
+
+def _fill_between(img, x0, x1, xs, y_top, y_bottom, color):
+    """Fill between two curves over the pixel columns of [x0, x1]."""
+    cols, top = _columns(x0, x1, xs, y_top)
+    _, bottom = _columns(x0, x1, xs, y_bottom)
+    _fill_runs(img, cols, top, bottom, color)
 
 
 def _curve(img, x0, x1, xs, ys, color, width=1, dash=0):
@@ -109,19 +115,11 @@ def _curve(img, x0, x1, xs, ys, color, width=1, dash=0):
         return
     lo = np.minimum(y[:-1], y[1:]) - width / 2
     hi = np.maximum(y[:-1], y[1:]) + width / 2
+    cols = cols[:-1]
     if dash:
-        keep = ((cols[:-1] - cols[0]) // dash) % 2 == 0
-        cols, lo, hi = cols[:-1][keep], lo[keep], hi[keep]
-    else:
-        cols = cols[:-1]
-    if not len(cols):
-        return
-    r0, r1 = int(max(np.floor(lo.min()), 0)), int(min(np.ceil(hi.max()), img.shape[0] - 1))
-    rows = np.arange(r0, r1 + 1)[:, None]
-    mask = (rows >= lo[None, :]) & (rows <= hi[None, :])
-    sub = img[r0 : r1 + 1, cols]
-    sub[mask] = color
-    img[r0 : r1 + 1, cols] = sub
+        keep = ((cols - cols[0]) // dash) % 2 == 0
+        cols, lo, hi = cols[keep], lo[keep], hi[keep]
+    _fill_runs(img, cols, lo, hi, color)
 
 
 ALPHA_C, BETA_C = (30, 130, 30), (230, 120, 0)
@@ -147,8 +145,8 @@ def render_frame(
         R: rotor-to-stator rotation (3, 3); stator_axes (m_s, 3); rotor_axes (m_r, 3) with
         polarity; currents (m_s,) [A]; times (n,) [s], trace (n, 2) (alpha, beta) [rad] and
         targets (n, 2) [rad] of the recent steps (the last is now); band_deg: the settling
-        band drawn around the targets; spin_rate [rad/s]; current_scale [A]: the bars' full
-        scale.
+        band drawn around the targets; spin_rate [rad/s] (the env passes its 100 ms mean) and
+        spin_rate_cmd, the drive's; current_scale [A]: the bars' full scale.
     """
     scale = max(float(current_scale), 1e-9)
     img = _background(float(band_deg), scale).copy()
@@ -224,7 +222,7 @@ def render_frame(
     e = float(np.hypot(*(tr[-1] - tg[-1]))) if len(tr) else 0.0
     rpm = spin_rate * 60 / (2 * math.pi)
     cmd = "" if spin_rate_cmd is None else f" (drive {spin_rate_cmd * 60 / (2 * math.pi):.1f})"
-    header = f"t = {t_now:.3f} s    spin rate {rpm:.1f} rpm{cmd}    tilt error {e:.3f}°"
+    header = f"t = {t_now:.3f} s    spin {rpm:.1f} rpm{cmd}    tilt error {e:.3f}°"
     texts.insert(0, (10, 8, header, (0, 0, 0), 14))
     return _draw_texts(img, texts)
 
