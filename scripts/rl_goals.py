@@ -1,0 +1,97 @@
+"""Issue 15's like-for-like goals, read from a benchmark leaderboard (leaderboard.json):
+
+- an agent's penalized RMS error <= 0.8 x the best classical controller's of its information
+  group, on the mean over scenarios and on each scenario;
+- at <= 1.2 x that controller's feedback torque and torque rate;
+- no failure on any scenario;
+- a residual agent never worse than its base controller (the CI of the difference is not
+  needed for "worse": the point estimates are compared, and the intervals are printed).
+
+    python scripts/rl_goals.py out/bench/leaderboard.json --agent gen-residual \\
+        --classical pid-scheduled,lqr,pid --base pid-scheduled --out docs/rl_goals.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+M = "rms_error_penalized_deg"
+
+
+def goals(board: dict, agent: str, classical: list[str], base: str | None) -> dict:
+    rows = {}
+    for sc, entry in board["scenarios"].items():
+        pol = entry["policies"]
+        if agent not in pol:
+            continue
+        cands = [c for c in classical if c in pol]
+        best = min(cands, key=lambda c: pol[c][M])
+        a, b = pol[agent], pol[best]
+
+        def ratio(k, a=a, b=b):
+            x, y = a.get(k), b.get(k)
+            return None if x is None or y in (None, 0) else x / y
+
+        row = {
+            "best_classical": best,
+            "agent_error": a[M],
+            "agent_error_ci95": a.get(f"{M}_ci95"),
+            "best_error": b[M],
+            "error_ratio": a[M] / b[M],
+            "feedback_torque_ratio": ratio("rms_feedback_torque_nm"),
+            "torque_rate_ratio": ratio("rms_torque_rate_nm"),
+            "agent_failure_rate": a["failure_rate"],
+        }
+        if base is not None and base in pol:
+            row["base_error"] = pol[base][M]
+            row["worse_than_base"] = a[M] > pol[base][M]
+        rows[sc] = row
+    mean_agent = float(np.mean([r["agent_error"] for r in rows.values()]))
+    mean_best = float(np.mean([r["best_error"] for r in rows.values()]))
+    summary = {
+        "scenarios": len(rows),
+        "mean_error_agent": mean_agent,
+        "mean_error_best_classical_per_scenario": mean_best,
+        "mean_ratio": mean_agent / mean_best,
+        "scenarios_at_or_below_0.8": sum(r["error_ratio"] <= 0.8 for r in rows.values()),
+        "scenarios_effort_within_1.2": sum(
+            (r["feedback_torque_ratio"] or 0) <= 1.2 and (r["torque_rate_ratio"] or 0) <= 1.2
+            for r in rows.values()
+        ),
+        "scenarios_with_failures": [s for s, r in rows.items() if r["agent_failure_rate"] > 0],
+    }
+    if base is not None:
+        summary["scenarios_worse_than_base"] = [
+            s for s, r in rows.items() if r.get("worse_than_base")
+        ]
+    return {"agent": agent, "classical": classical, "base": base, "summary": summary,
+            "per_scenario": rows}  # fmt: skip
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("leaderboard")
+    ap.add_argument("--agent", required=True)
+    ap.add_argument("--classical", required=True, help="comma list (same information group)")
+    ap.add_argument("--base", default=None, help="a residual agent's base controller")
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args()
+    board = json.loads(Path(a.leaderboard).read_text())
+    res = goals(board, a.agent, a.classical.split(","), a.base)
+    print(json.dumps(res["summary"], indent=1))
+    for sc, r in res["per_scenario"].items():
+        best = f"{r['best_classical']:14s} {r['best_error']:8.4f}"
+        print(f"{sc:24s} {r['agent_error']:8.4f} vs {best}"
+              f"  ratio {r['error_ratio']:5.2f}  fb {r['feedback_torque_ratio'] or 0:5.2f}"
+              f"  rate {r['torque_rate_ratio'] or 0:5.2f}  fail {r['agent_failure_rate']:.2f}"
+              + (f"  base {r['base_error']:.4f}" if "base_error" in r else ""))  # fmt: skip
+    if a.out:
+        Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
