@@ -7,8 +7,11 @@
 - a residual agent never worse than its base controller (the CI of the difference is not
   needed for "worse": the point estimates are compared, and the intervals are printed).
 
-    python scripts/rl_goals.py out/bench/leaderboard.json --agent gen-residual \\
+    python scripts/rl_goals.py out/bench/leaderboard.json [more.json ...] --agent NAME \\
         --classical pid-scheduled,lqr,pid --base pid-scheduled --out docs/rl_goals.json
+
+Several leaderboards of the same suite, episodes and seed are merged by scenario (the
+episodes are the same, so the entries compare as if run together).
 """
 
 from __future__ import annotations
@@ -72,15 +75,30 @@ def goals(board: dict, agent: str, classical: list[str], base: str | None) -> di
             "per_scenario": rows}  # fmt: skip
 
 
+def merge(boards: list[dict]) -> dict:
+    first = boards[0]
+    for b in boards[1:]:
+        for k in ("suite", "episodes", "seed"):
+            if b[k] != first[k]:
+                raise SystemExit(f"leaderboards differ in {k}: {b[k]!r} vs {first[k]!r}")
+    out = {**first, "scenarios": {}}
+    for sc in first["scenarios"]:
+        pol: dict = {}
+        for b in boards:
+            pol.update(b["scenarios"][sc]["policies"])
+        out["scenarios"][sc] = {"policies": pol}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("leaderboard")
+    ap.add_argument("leaderboard", nargs="+")
     ap.add_argument("--agent", required=True)
     ap.add_argument("--classical", required=True, help="comma list (same information group)")
     ap.add_argument("--base", default=None, help="a residual agent's base controller")
     ap.add_argument("--out", default=None)
     a = ap.parse_args()
-    board = json.loads(Path(a.leaderboard).read_text())
+    board = merge([json.loads(Path(p).read_text()) for p in a.leaderboard])
     res = goals(board, a.agent, a.classical.split(","), a.base)
     print(json.dumps(res["summary"], indent=1))
     for sc, r in res["per_scenario"].items():
