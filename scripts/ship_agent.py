@@ -2,7 +2,8 @@
 
     python scripts/ship_agent.py out/ppo_residual ppo-residual
 
-Copies DIR/model.zip -> NAME.zip, DIR/model.json -> NAME.json (adding the name), and the
+Copies DIR/model.pt -> NAME.pt (the safe format the harness loads; the pickled SB3 zip is
+not shipped), DIR/model.json -> NAME.json (adding the name), and the
 training logs DIR/progress.csv, DIR/evaluations.csv -> NAME.progress.csv, NAME.evaluations.csv
 (for scripts/plot_learning_curves.py).
 """
@@ -22,18 +23,18 @@ def main(argv: list[str]) -> int:
         print(__doc__, file=sys.stderr)
         return 2
     run, name = Path(argv[0]), argv[1]
-    for f in ("model.zip", "model.json", "progress.csv", "evaluations.csv"):
+    for f in ("model.pt", "model.json", "progress.csv", "evaluations.csv"):
         if not (run / f).is_file():
             print(f"error: {run / f} missing (an unfinished run?)", file=sys.stderr)
             return 2
     PRE.mkdir(parents=True, exist_ok=True)
-    shutil.copy(run / "model.zip", PRE / f"{name}.zip")
+    shutil.copy(run / "model.pt", PRE / f"{name}.pt")
     meta = json.loads((run / "model.json").read_text())
     meta["name"] = name
     (PRE / f"{name}.json").write_text(json.dumps(meta, indent=1) + "\n")
     shutil.copy(run / "progress.csv", PRE / f"{name}.progress.csv")
     shutil.copy(run / "evaluations.csv", PRE / f"{name}.evaluations.csv")
-    print(f"shipped {run} as {PRE / name}.zip")
+    print(f"shipped {run} as {PRE / name}.pt")
     return 0
 
 
