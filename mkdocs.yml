@@ -27,6 +27,8 @@ nav:
       - "Leaderboard: standard": bench_standard_leaderboard.md
       - "Leaderboard: standard, paper + pid": bench_standard_paper_pid_leaderboard.md
       - "Leaderboard: standard, physical": bench_standard_physical_leaderboard.md
+      - "Leaderboard: standard, residual generalist": bench_standard_generalist_residual_leaderboard.md
+      - "Leaderboard: standard, its references": bench_standard_controllers_leaderboard.md
 markdown_extensions:
   - tables
   - admonition
