@@ -172,10 +172,9 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
         if out["search"] == "optuna" and kind == "grid":
             raise ValueError(f"{p}: search: optuna takes no grid spaces ({key}); use choice")
     # every configuration the space can give is a valid training config (checked up front)
-    _, base = _train_config(out, {}, out["first_seed"])
+    out["_env_id"] = _train_config(out, {}, out["first_seed"])[0]
     for params in _corners(space):
         _train_config(out, params, out["first_seed"])
-    out["_env_id"], out["_base"] = _train_config(out, {}, out["first_seed"])[0], base
     return out
 
 
@@ -358,10 +357,8 @@ def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
             if report is not None:
                 report({"timesteps": row["timesteps"], sw["metric"]: row.get(sw["metric"])})
 
-        ckpt = _latest_checkpoint(run_dir)
-        if ckpt is not None and _done_timesteps(ckpt) >= cfg["n_timesteps"]:
-            ckpt = None  # cannot happen through train(); a final model.json would exist
-        train(cfg_path, run_dir, resume=ckpt, quiet=True, on_eval=on_eval)
+        # checkpoints are taken at rollout starts, so the last one is short of n_timesteps
+        train(cfg_path, run_dir, resume=_latest_checkpoint(run_dir), quiet=True, on_eval=on_eval)
     return validate_run(sw, run_dir)
 
 
