@@ -67,11 +67,11 @@ class SWMSB3VecEnv(VecEnv):
         truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         dones = terminated | truncated
         # the single env's step info, per env (of the finished step: before any reset)
+        # (per key one tolist of the scalar arrays, rows of the others: no per-item calls)
         arrays = task.info()
-        infos: list[dict] = [
-            {k: (v[i].item() if v.ndim == 1 else v[i]) for k, v in arrays.items()}
-            for i in range(self.num_envs)
-        ]
+        cols = [v.tolist() if v.ndim == 1 else list(v) for v in arrays.values()]
+        keys = list(arrays)
+        infos: list[dict] = [dict(zip(keys, row, strict=True)) for row in zip(*cols, strict=True)]
         done_idx = np.flatnonzero(dones)
         if len(done_idx):
             for i in done_idx:
