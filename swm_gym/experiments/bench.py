@@ -4,6 +4,8 @@ Writes ``DIR/bench.json`` (docs/benchmarks.md reads it):
 
 - ``single_ratio_to_pendulum``: SWM-v0 against Pendulum-v1, both through ``gymnasium.make``
   with its default wrappers, random actions, timed alternately (target >= 0.85);
+- ``single_ratio_ceiling_kernel_only``: the compiled kernel's calls alone against Pendulum-v1,
+  the most the line above can reach at this fidelity;
 - ``vector_ratio_to_anchor``: the native vector env (random torque actions, autoresets) against
   the limit anchor (experiments.limit_anchor: the env step's physics and nothing else) at
   N = 16 and N = 1024, both under the threading policy (targets >= 0.8 and >= 1.0);
@@ -158,8 +160,9 @@ def _fidelity(steps: int, repeat: int) -> dict:
     return out
 
 
-def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
-    """Microseconds per single-env step: whole step vs the compiled task kernel alone."""
+def _kernel_only_runner(steps: int):
+    """(the env, a run of ``steps`` calls of its compiled task kernel alone: the env's own
+    entry and arguments, random actions, no shell, no wrappers, no resets)."""
     env = gym.make("SWM-v0")
     env.reset(seed=0)
     t = env.unwrapped._task  # type: ignore[attr-defined]  # the bench times the kernel call alone: it reaches inside
@@ -172,13 +175,36 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
             t.actions[0] = a
             kernel(args)
 
+    kernel_only()  # warm-up
+    return env, kernel_only
+
+
+def _single_ceiling(steps: int, repeat: int) -> float:
+    """The most the single env's ratio to Pendulum-v1 can be at this fidelity: the compiled
+    kernel's calls per second alone (a step with no Python shell and no wrappers) over
+    Pendulum-v1's steps per second through ``gym.make``, timed alternately. A ceiling below a
+    target means no work on the shell can meet it: only a cheaper kernel can."""
+    _, kernel_only = _kernel_only_runner(steps)
+    pend = _single_runner("Pendulum-v1", steps)
+    t_k = t_p = float("inf")
+    for _ in range(repeat):
+        t_k = min(t_k, _best(kernel_only, 1))
+        t_p = min(t_p, _best(pend, 1))
+    return t_p / t_k
+
+
+def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
+    """Microseconds per single-env step: whole step vs the compiled task kernel alone."""
+    env, kernel_only = _kernel_only_runner(steps)
+    t = env.unwrapped._task  # type: ignore[attr-defined]
+    acts = np.random.default_rng(1).uniform(-1, 1, (steps, 2))
+
     def whole():
         for a in acts:
             env.step(a)
             if env.unwrapped._task.state.k[0] >= 1990:
                 env.reset()
 
-    kernel_only()
     whole()
     k_us = _best(kernel_only, repeat) / steps * 1e6
     w_us = _best(whole, repeat) / steps * 1e6
@@ -221,6 +247,7 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool =
     swm, pend = _single_rates(steps, repeat)
     res["swm_single_steps_per_s"], res["pendulum_single_steps_per_s"] = swm, pend
     res["single_ratio_to_pendulum"] = swm / pend
+    res["single_ratio_ceiling_kernel_only"] = _single_ceiling(steps, repeat)
     res["vector_ratio_to_anchor"] = _vector_vs_anchor((16, 1024), 4 * steps, repeat)
     res["threading"] = _threading((64, 1024), 4 * steps, max(3, repeat // 2))
     res["fidelity_fast"] = _fidelity(steps, repeat)
@@ -239,6 +266,8 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool =
     va = res["vector_ratio_to_anchor"]
     res["targets"] = {
         "single_ratio_to_pendulum": [res["single_ratio_to_pendulum"], ">= 0.85"],
+        # the kernel alone against Pendulum-v1: the ceiling of the line above
+        "single_ratio_ceiling_kernel_only": [res["single_ratio_ceiling_kernel_only"], ">= 0.85"],
         "vector_16_ratio_to_anchor": [va["16"]["ratio"], ">= 0.8"],
         "vector_1024_ratio_to_anchor": [va["1024"]["ratio"], ">= 1.0"],
         "threading_auto_over_serial_min": [
