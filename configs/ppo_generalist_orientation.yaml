@@ -19,7 +19,7 @@ SWM-v0:
     - {target_max_deg: 13.0, randomize: {inertia: 0.3, friction: 0.3, curve_scale: 0.3, sensor_noise: 0.0}}
     - {target_max_deg: 13.0, init_tilt_deg: 0.0, disturbance_max: 0.05}
   n_envs: 16
-  n_timesteps: 2.0e+6  # the budget: one seed in <= 20 min wall with two jobs in parallel here
+  n_timesteps: 1.5e+6  # the budget: one seed in <= 20 min wall with two jobs in parallel here
   policy: MlpPolicy
   learning_rate: 3.0e-4
   learning_rate_schedule: linear
