@@ -11,6 +11,9 @@ Three kinds (``kind`` in the config and in a model's metadata):
   "orientation"``: measured angles with noise, no rates), the last ``frame_stack``
   observations stacked (oldest first), so that the MLP can difference them.
 
+Any kind may be trained with sb3-contrib's RecurrentPPO (``algorithm: recurrent_ppo``): the
+policy then carries an LSTM state through the episode (:class:`RLPolicy` keeps it per env).
+
 The same :class:`Preprocess` (frame stack, residual base controller) runs in training (as an
 SB3 ``VecEnvWrapper``) and in evaluation (inside :class:`RLPolicy`), so a shipped model is
 evaluated exactly as it was trained. Needs the ``train`` extra (torch, stable-baselines3).
@@ -39,6 +42,7 @@ __all__ = [
     "PreprocessState",
     "PreprocessVecEnv",
     "RLPolicy",
+    "RecurrentState",
     "TimedVecEnv",
     "load_agent",
     "pretrained_names",
@@ -278,14 +282,24 @@ class ConcatVecEnv(VecEnv):
         return out
 
 
+class RecurrentState(NamedTuple):
+    """A recurrent agent's memory for a batch: the preprocessing's and the LSTM's."""
+
+    pre: PreprocessState
+    lstm: tuple  # sb3-contrib's (pi (h, c), vf (h, c)) as numpy arrays
+
+
 class RLPolicy:
-    """A trained agent as a harness :class:`swm_gym.evaluation.Policy` (deterministic)."""
+    """A trained agent as a harness :class:`swm_gym.evaluation.Policy` (deterministic). A
+    recurrent agent (RecurrentPPO) starts each episode from a zero LSTM state and carries it
+    from step to step in the policy state (:class:`RecurrentState`)."""
 
     def __init__(self, model, meta: dict, ctx, name: str):
         self.model = model
         self.meta = meta
         self.name = name
         self.ctx = ctx
+        self.recurrent = meta.get("algorithm", "ppo") == "recurrent_ppo"
         self.env_overrides = {
             "action_mode": "torque",
             "observation_mode": "orientation" if meta["kind"] == "orientation" else "full",
@@ -299,14 +313,20 @@ class RLPolicy:
             bool(meta.get("normalize_obs", False)),
         )
 
-    def init_state(self, num_envs: int) -> PreprocessState | None:
-        return None  # the preprocessing starts at the first observation
+    def init_state(self, num_envs: int) -> PreprocessState | RecurrentState | None:
+        return None  # the preprocessing (and an LSTM) starts at the first observation
 
-    def act(self, obs: np.ndarray, state: PreprocessState | None):
+    def act(self, obs: np.ndarray, state: PreprocessState | RecurrentState | None):
         obs = np.asarray(obs, dtype=np.float64)
-        x, state = self.pre.step(obs, state) if state is not None else self.pre.reset(obs)
-        a, _ = self.model.predict(x, deterministic=True)
-        return self.pre.action(np.asarray(a).reshape(obs.shape[0], -1), state)
+        pre, lstm = (state, None) if not isinstance(state, RecurrentState) else state
+        x, pre = self.pre.step(obs, pre) if pre is not None else self.pre.reset(obs)
+        if self.recurrent:
+            start = np.full(obs.shape[0], lstm is None)  # a zero LSTM state on the first step
+            a, lstm = self.model.predict(x, state=lstm, episode_start=start, deterministic=True)
+        else:
+            a, _ = self.model.predict(x, deterministic=True)
+        a, pre = self.pre.action(np.asarray(a).reshape(obs.shape[0], -1), pre)
+        return a, (RecurrentState(pre, lstm) if self.recurrent else pre)
 
 
 def _check_meta(meta: Any, where: str) -> dict:
@@ -314,6 +334,8 @@ def _check_meta(meta: Any, where: str) -> dict:
         raise ValueError(f"{where}: metadata must have 'kind' and 'observation_dim'")
     if meta["kind"] not in KINDS:
         raise ValueError(f"{where}: unknown agent kind {meta['kind']!r}")
+    if meta.get("algorithm", "ppo") not in ("ppo", "recurrent_ppo"):
+        raise ValueError(f"{where}: unknown algorithm {meta['algorithm']!r}")
     return dict(meta)
 
 
@@ -369,8 +391,13 @@ def load_agent(name_or_path: str, scenario=None, trust_pickle: bool = False):
     else:
         from stable_baselines3 import PPO
 
+        algo: Any = PPO
+        if meta.get("algorithm", "ppo") == "recurrent_ppo":
+            from sb3_contrib import RecurrentPPO
+
+            algo = RecurrentPPO
         try:
-            model = PPO.load(str(p), device="cpu")
+            model = algo.load(str(p), device="cpu")
         except Exception as e:  # SB3 raises many kinds (zip, pickle, key) for bad files
             raise ValueError(
                 f"agent {name_or_path!r}: cannot load {p}: {type(e).__name__}: {e}"

@@ -5,8 +5,10 @@ from which the policy network is rebuilt.
 An SB3 ``.zip`` unpickles its ``:serialized:`` entries (cloudpickle) on load, so a crafted
 zip runs arbitrary code; this package loads a zip only when asked explicitly
 (``trust_pickle=True``, ``--trust-pickle``; docs/reliability.md). The ``policy`` entry of the
-metadata is what the rebuild needs: the observation bounds, the action size, the network and
-its activation, the initial log std and ortho_init (ignored once the weights are loaded).
+metadata is what the rebuild needs: the policy class (SB3's ActorCriticPolicy, or
+sb3-contrib's RecurrentActorCriticPolicy with its ``lstm`` arguments), the observation bounds,
+the action size, the network and its activation, the initial log std and ortho_init (ignored
+once the weights are loaded).
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ import numpy as np
 
 __all__ = [
     "FORMAT",
+    "LSTM_DEFAULTS",
+    "POLICY_CLASSES",
     "load_checkpoint_state",
     "load_policy",
     "policy_spec",
@@ -38,11 +42,23 @@ def _activation(name: str):
     return {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[name]
 
 
+POLICY_CLASSES = ("ActorCriticPolicy", "RecurrentActorCriticPolicy")
+# sb3-contrib's RecurrentActorCriticPolicy: its LSTM's arguments and their defaults
+LSTM_DEFAULTS = {
+    "lstm_hidden_size": 256,
+    "n_lstm_layers": 1,
+    "shared_lstm": False,
+    "enable_critic_lstm": True,
+}
+
+
 def policy_spec(model: Any, policy_kwargs: dict) -> dict:
-    """The metadata entry that rebuilds ``model.policy`` (an SB3 ActorCriticPolicy)."""
+    """The metadata entry that rebuilds ``model.policy`` (an SB3 ActorCriticPolicy, or
+    sb3-contrib's RecurrentActorCriticPolicy with its LSTM's arguments)."""
     obs = model.observation_space
-    return {
-        "class": "ActorCriticPolicy",
+    cls = type(model.policy).__name__
+    spec = {
+        "class": "RecurrentActorCriticPolicy" if "Recurrent" in cls else "ActorCriticPolicy",
         "observation_high": np.asarray(obs.high, dtype=float).tolist(),
         "action_dim": int(model.action_space.shape[0]),
         "net_arch": list(policy_kwargs.get("net_arch", [64, 64])),
@@ -50,6 +66,9 @@ def policy_spec(model: Any, policy_kwargs: dict) -> dict:
         "log_std_init": float(policy_kwargs.get("log_std_init", 0.0)),
         "ortho_init": bool(policy_kwargs.get("ortho_init", True)),
     }
+    if spec["class"] == "RecurrentActorCriticPolicy":
+        spec["lstm"] = {k: policy_kwargs.get(k, v) for k, v in LSTM_DEFAULTS.items()}
+    return spec
 
 
 def save_policy(model: Any, stem: Path, meta: dict, policy_kwargs: dict) -> list[Path]:
@@ -73,11 +92,35 @@ def load_policy(weights: Path, meta: dict, where: str):
     spec = meta.get("policy")
     if meta.get("format") != FORMAT or not isinstance(spec, dict):
         raise ValueError(f"{where}: metadata is not in the {FORMAT} format (no 'policy' entry)")
+    cls_name = spec.get("class", "ActorCriticPolicy")
+    if cls_name not in POLICY_CLASSES:
+        raise ValueError(f"{where}: policy class must be one of {POLICY_CLASSES}, got {cls_name!r}")
+    cls: Any = ActorCriticPolicy
+    extra: dict[str, Any] = {}
+    if cls_name == "RecurrentActorCriticPolicy":
+        try:
+            from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+        except ImportError:
+            raise ValueError(
+                f"{where}: a recurrent agent needs sb3-contrib (in the train extra)"
+            ) from None
+        cls = RecurrentActorCriticPolicy
+        lstm = spec.get("lstm")
+        if not isinstance(lstm, dict) or set(lstm) != set(LSTM_DEFAULTS):
+            raise ValueError(
+                f"{where}: malformed policy spec: 'lstm' needs {sorted(LSTM_DEFAULTS)}"
+            )
+        extra = {
+            "lstm_hidden_size": int(lstm["lstm_hidden_size"]),
+            "n_lstm_layers": int(lstm["n_lstm_layers"]),
+            "shared_lstm": bool(lstm["shared_lstm"]),
+            "enable_critic_lstm": bool(lstm["enable_critic_lstm"]),
+        }
     try:
         high = np.asarray(spec["observation_high"], dtype=np.float32)
         act_dim = int(spec["action_dim"])
         arch = [int(n) for n in spec["net_arch"]]
-        policy = ActorCriticPolicy(
+        policy = cls(
             gym.spaces.Box(-high, high, dtype=np.float32),
             gym.spaces.Box(-1.0, 1.0, (act_dim,), np.float32),
             lr_schedule=lambda _: 0.0,
@@ -85,6 +128,7 @@ def load_policy(weights: Path, meta: dict, where: str):
             activation_fn=_activation(spec["activation_fn"]),
             log_std_init=float(spec["log_std_init"]),
             ortho_init=bool(spec.get("ortho_init", True)),
+            **extra,
         )
     except (KeyError, TypeError, ValueError) as e:
         raise ValueError(f"{where}: malformed policy spec: {e}") from None

@@ -1,5 +1,10 @@
 """``swm-gym train --config FILE --out DIR [--resume CHECKPOINT]``: SB3 PPO on SWM-v0.
 
+``algorithm: recurrent_ppo`` trains sb3-contrib's RecurrentPPO instead (``policy:
+MlpLstmPolicy``; ``policy_kwargs`` may set ``lstm_hidden_size``, ``n_lstm_layers``,
+``shared_lstm``, ``enable_critic_lstm``): the policy keeps an LSTM state across the steps of
+an episode, which an orientation-only agent can use instead of a frame stack.
+
 Config (YAML, RL-Zoo style: one top-level key, the env id, whose mapping holds the
 hyperparameters; unknown keys are errors): see :data:`DEFAULTS` and configs/ppo_swm*.yaml.
 
@@ -39,6 +44,7 @@ __all__ = ["DEFAULTS", "load_config", "train"]
 
 DEFAULTS: dict[str, Any] = {
     "agent": "ppo",  # ppo | residual | orientation (swm_baselines.agents.KINDS)
+    "algorithm": "ppo",  # ppo (SB3) | recurrent_ppo (sb3-contrib, policy MlpLstmPolicy)
     "env_kwargs": {},  # SWM-v0 options (docs/envs.md); action/observation mode set by agent
     # the training distribution as a mixture: a list of env-option mappings, each applied over
     # env_kwargs to an equal share of the n_envs (empty: every env runs env_kwargs)
@@ -78,6 +84,9 @@ DEFAULTS: dict[str, Any] = {
     "progress_bar": True,  # SB3's progress bar (tqdm + rich; off when quiet)
 }
 POLICY_KWARGS = {"net_arch", "log_std_init", "activation_fn", "ortho_init"}
+# RecurrentPPO's LSTM (sb3-contrib's RecurrentActorCriticPolicy): allowed with it only
+LSTM_KWARGS = {"lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm"}
+ALGORITHMS = {"ppo": "MlpPolicy", "recurrent_ppo": "MlpLstmPolicy"}  # algorithm: its policy
 ACTIVATIONS = ("tanh", "relu")
 
 
@@ -100,8 +109,10 @@ def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
         raise ValueError(f"{p}: unknown key(s) {sorted(unknown)}; allowed: {sorted(DEFAULTS)}")
     out = {**DEFAULTS, **cfg}
     pk = {**DEFAULTS["policy_kwargs"], **(out["policy_kwargs"] or {})}
-    if set(pk) - POLICY_KWARGS:
-        raise ValueError(f"{p}: unknown policy_kwargs {sorted(set(pk) - POLICY_KWARGS)}")
+    allowed = POLICY_KWARGS | (LSTM_KWARGS if out["algorithm"] == "recurrent_ppo" else set())
+    if set(pk) - allowed:
+        extra = " (the LSTM's keys need algorithm: recurrent_ppo)" if set(pk) & LSTM_KWARGS else ""
+        raise ValueError(f"{p}: unknown policy_kwargs {sorted(set(pk) - allowed)}{extra}")
     out["policy_kwargs"] = pk
     for k in (
         "n_envs",
@@ -156,13 +167,22 @@ def _check_values(p: Path, out: dict[str, Any], env_id: str) -> None:
         return ValueError(f"{p}: {key} must be {allowed}, got {out[key]!r}")
 
     choices = {
+        "algorithm": tuple(ALGORITHMS),
         "learning_rate_schedule": ("constant", "linear"),
-        "policy": ("MlpPolicy",),
         "eval_scenario": tuple(scenario_names()),
     }
     for key, allowed in choices.items():
         if out[key] not in allowed:
             raise bad(key, f"one of {list(allowed)}")
+    if out["policy"] != ALGORITHMS[out["algorithm"]]:
+        raise bad("policy", f"{ALGORITHMS[out['algorithm']]!r} with algorithm {out['algorithm']}")
+    if out["algorithm"] == "recurrent_ppo":
+        try:
+            import sb3_contrib  # noqa: F401
+        except ImportError:
+            raise ValueError(
+                f"{p}: algorithm recurrent_ppo needs sb3-contrib (in the train extra)"
+            ) from None
     for key in ("learning_rate", "clip_range", "max_grad_norm"):
         if not out[key] > 0:
             raise bad(key, "> 0")
@@ -199,8 +219,16 @@ def _check_values(p: Path, out: dict[str, Any], env_id: str) -> None:
     lsi = pk.get("log_std_init", -1.0)
     if not (isinstance(lsi, int | float) and math.isfinite(lsi)):
         raise ValueError(f"{p}: policy_kwargs.log_std_init must be a finite number, got {lsi!r}")
-    if "ortho_init" in pk and not isinstance(pk["ortho_init"], bool):
-        raise ValueError(f"{p}: policy_kwargs.ortho_init must be true or false")
+    for key in ("ortho_init", "shared_lstm", "enable_critic_lstm"):
+        if key in pk and not isinstance(pk[key], bool):
+            raise ValueError(f"{p}: policy_kwargs.{key} must be true or false")
+    for key in ("lstm_hidden_size", "n_lstm_layers"):
+        if key in pk and not (isinstance(pk[key], int) and pk[key] >= 1):
+            raise ValueError(f"{p}: policy_kwargs.{key} must be a positive integer")
+    if pk.get("shared_lstm") and pk.get("enable_critic_lstm", True):
+        raise ValueError(
+            f"{p}: policy_kwargs.shared_lstm: true needs enable_critic_lstm: false (sb3-contrib)"
+        )
     mix = out["env_mixture"]
     if not (isinstance(mix, list) and all(isinstance(m, dict) for m in mix)):
         raise bad("env_mixture", "a list of env-option mappings")
@@ -290,6 +318,7 @@ def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
 def _meta(cfg: dict, obs_dim: int, extra: dict) -> dict:
     return {
         "kind": cfg["agent"],
+        "algorithm": cfg["algorithm"],
         "frame_stack": cfg["frame_stack"],
         "residual_base": cfg["residual_base"] if cfg["agent"] == "residual" else None,
         "residual_scale": cfg["residual_scale"] if cfg["agent"] == "residual" else 0.0,
@@ -399,6 +428,11 @@ def _get_train_state(model, venv) -> tuple[dict[str, np.ndarray], dict[str, Any]
     else:
         values["parts"] = part_values
     arrays["ppo.last_obs"] = np.asarray(model._last_obs).copy()
+    lstm = getattr(model, "_last_lstm_states", None)  # RecurrentPPO: the rollout's LSTM state
+    if lstm is not None:
+        for net, hc in (("pi", lstm.pi), ("vf", lstm.vf)):
+            for name, t in zip("hc", hc, strict=True):
+                arrays[f"ppo.lstm.{net}.{name}"] = t.detach().cpu().numpy().copy()
     arrays["ppo.last_episode_starts"] = np.asarray(model._last_episode_starts).copy()
     arrays["monitor.episode_returns"] = mon.episode_returns.copy()
     arrays["monitor.episode_lengths"] = mon.episode_lengths.copy()
@@ -427,6 +461,14 @@ def _set_train_state(model, venv, arrays: dict, values: dict) -> None:
     mon, chains = _chains(venv)
     arrays = dict(arrays)
     model._last_obs = arrays.pop("ppo.last_obs")
+    if getattr(model, "_last_lstm_states", None) is not None:
+        import torch
+
+        keys = [f"ppo.lstm.{n}.{x}" for n in ("pi", "vf") for x in "hc"]
+        if not set(keys) <= set(arrays):
+            raise ValueError("resume: the checkpoint has no LSTM state (not a recurrent run)")
+        h = [torch.as_tensor(arrays.pop(k)) for k in keys]
+        model._last_lstm_states = type(model._last_lstm_states)((h[0], h[1]), (h[2], h[3]))
     model._last_episode_starts = arrays.pop("ppo.last_episode_starts")
     mon.episode_returns[:] = arrays.pop("monitor.episode_returns")
     mon.episode_lengths[:] = arrays.pop("monitor.episode_lengths")
@@ -495,6 +537,11 @@ def _load_checkpoint(model, venv, ckpt: Path, cfg: dict, obs_dim: int) -> dict:
             f"resume: {ckpt} is a {meta.get('kind')!r} agent with {meta.get('observation_dim')} "
             f"observations; the config trains {cfg['agent']!r} with {obs_dim}"
         )
+    if meta.get("algorithm", "ppo") != cfg["algorithm"]:
+        raise ValueError(
+            f"resume: {ckpt} was trained with {meta.get('algorithm', 'ppo')}; the config "
+            f"trains {cfg['algorithm']}"
+        )
     load_checkpoint_state(model, ckpt)
     with np.load(npz, allow_pickle=False) as z:
         arrays = {k: z[k] for k in z.files}
@@ -544,7 +591,12 @@ def train(
     lr0 = float(cfg["learning_rate"])
     # SB3 calls a schedule with the remaining fraction of the run (1 -> 0)
     lr = (lambda f: lr0 * f) if cfg["learning_rate_schedule"] == "linear" else lr0
-    model = PPO(
+    algo: Any = PPO
+    if cfg["algorithm"] == "recurrent_ppo":
+        from sb3_contrib import RecurrentPPO
+
+        algo = RecurrentPPO
+    model = algo(
         cfg["policy"],
         venv,
         learning_rate=lr,
@@ -571,7 +623,7 @@ def train(
     if ckpt is not None and ckpt.suffix == ".pt":
         schedule = _load_checkpoint(model, venv, ckpt, cfg, obs_dim)["schedule"]
     elif ckpt is not None:  # a trusted SB3 zip: weights and counters; the envs start anew
-        model = PPO.load(str(ckpt), env=venv, device="cpu")
+        model = algo.load(str(ckpt), env=venv, device="cpu")
         if model.observation_space.shape != (obs_dim,):
             raise ValueError(f"resume: {ckpt} was trained on another observation shape")
         schedule["next_eval"] = model.num_timesteps + cfg["eval_freq"]

@@ -316,3 +316,75 @@ def test_training_on_swmtrack(tmp_path):
     res = train(cfg, tmp_path / "run", quiet=True)
     meta = json.loads((tmp_path / "run" / "model.json").read_text())
     assert res["timesteps"] >= 256 and meta["env_id"] == "SWMTrack-v0"
+
+
+RECURRENT = """
+SWM-v0:
+  agent: orientation
+  algorithm: recurrent_ppo
+  policy: MlpLstmPolicy
+  n_envs: 4
+  n_timesteps: {steps}
+  n_steps: 64
+  batch_size: 128
+  n_epochs: 2
+  policy_kwargs: {{net_arch: [16], lstm_hidden_size: 8}}
+  eval_freq: 256
+  eval_episodes: 2
+  eval_scenario: clean_step_to_5deg
+  checkpoint_freq: 256
+  tensorboard: false
+  seed: 3
+"""
+
+
+def test_recurrent_config_is_checked(tmp_path):
+    p = tmp_path / "r.yaml"
+    p.write_text(RECURRENT.format(steps=512).replace("policy: MlpLstmPolicy", "policy: MlpPolicy"))
+    with pytest.raises(ValueError, match="policy must be 'MlpLstmPolicy' with algorithm"):
+        load_config(p)
+    p.write_text(TINY.format(agent="ppo", stack=1, steps=512).replace(
+        "net_arch: [32, 32]", "net_arch: [32], lstm_hidden_size: 8"))  # fmt: skip
+    with pytest.raises(ValueError, match="need algorithm: recurrent_ppo"):
+        load_config(p)
+    p.write_text(RECURRENT.format(steps=512).replace("lstm_hidden_size: 8", "n_lstm_layers: 0"))
+    with pytest.raises(ValueError, match="n_lstm_layers must be a positive integer"):
+        load_config(p)
+
+
+@pytest.mark.slow  # end-to-end
+def test_recurrent_ppo_trains_resumes_exactly_and_acts_as_trained(tmp_path):
+    """RecurrentPPO (sb3-contrib): the safe format rebuilds its LSTM policy; the harness's
+    agent carries the LSTM state through an episode, as the model's own predict does; a
+    resume restores the rollout's LSTM state, so the weights equal an uninterrupted run's."""
+    from sb3_contrib import RecurrentPPO
+
+    cfg = tmp_path / "r.yaml"
+    cfg.write_text(RECURRENT.format(steps=512))
+    out = tmp_path / "run"
+    train(cfg, out, quiet=True)
+    meta = json.loads((out / "model.json").read_text())
+    assert meta["algorithm"] == "recurrent_ppo"
+    assert meta["policy"]["class"] == "RecurrentActorCriticPolicy"
+    assert meta["policy"]["lstm"]["lstm_hidden_size"] == 8
+    straight = _weights(out / "model.pt")
+    ckpt = out / "checkpoints" / "model_256.pt"
+    train(cfg, out, resume=ckpt, quiet=True)
+    resumed = _weights(out / "model.pt")
+    for k in straight:
+        assert torch_equal(straight[k], resumed[k]), k
+    # the shipped-format agent acts as the SB3 model does, step by step with its LSTM state
+    pol = load_agent(str(out / "model.pt"), SHORT)
+    ref = RecurrentPPO.load(str(out / "model.zip"), device="cpu")
+    rng = np.random.default_rng(0)
+    state, lstm = pol.init_state(3), None
+    for k in range(5):
+        obs = rng.normal(0, 0.05, (3, 10))
+        a, state = pol.act(obs, state)
+        x = obs.astype(np.float32)  # frame_stack 1, no scaling
+        b, lstm = ref.predict(x, state=lstm, episode_start=np.full(3, k == 0), deterministic=True)
+        assert np.allclose(a, np.clip(b, -1, 1), atol=1e-6), k
+    # the harness runs it batched and one episode at a time alike
+    a = evaluate([pol], SHORT, episodes=2, seed=5)["policies"][pol.name]
+    c = evaluate([pol], SHORT, episodes=2, seed=5, vector=False)["policies"][pol.name]
+    assert_metrics_close(a, c, rel=1e-4, abs_=1e-6)
