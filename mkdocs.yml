@@ -27,8 +27,15 @@ nav:
       - "Leaderboard: standard": bench_standard_leaderboard.md
       - "Leaderboard: standard, paper + pid": bench_standard_paper_pid_leaderboard.md
       - "Leaderboard: standard, physical": bench_standard_physical_leaderboard.md
+      - "Leaderboard: standard, full-state generalist": bench_standard_generalist_full_leaderboard.md
       - "Leaderboard: standard, residual generalist": bench_standard_generalist_residual_leaderboard.md
-      - "Leaderboard: standard, its references": bench_standard_controllers_leaderboard.md
+      - "Leaderboard: standard, orientation generalist": bench_standard_generalist_orientation_leaderboard.md
+      - "Leaderboard: standard, full-state references": bench_standard_controllers_leaderboard.md
+      - "Leaderboard: standard, orientation references": bench_standard_controllers_orientation_leaderboard.md
+      - "Leaderboard: standard, more references": bench_standard_controllers_more_leaderboard.md
+      - "RL goals: full state": rl_goals_full.md
+      - "RL goals: residual": rl_goals_residual.md
+      - "RL goals: orientation only": rl_goals_orientation.md
 markdown_extensions:
   - tables
   - admonition
