@@ -196,7 +196,7 @@ def _single_ceiling(steps: int, repeat: int) -> float:
 def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     """Microseconds per single-env step: whole step vs the compiled task kernel alone."""
     env, kernel_only = _kernel_only_runner(steps)
-    t = env.unwrapped._task  # type: ignore[attr-defined]
+    t = env.unwrapped._task
     acts = np.random.default_rng(1).uniform(-1, 1, (steps, 2))
 
     def whole():
