@@ -175,7 +175,9 @@ def _check_values(p: Path, out: dict[str, Any], env_id: str) -> None:
         if out[key] not in allowed:
             raise bad(key, f"one of {list(allowed)}")
     if out["policy"] != ALGORITHMS[out["algorithm"]]:
-        raise bad("policy", f"{ALGORITHMS[out['algorithm']]!r} with algorithm {out['algorithm']}")
+        raise bad(
+            "policy", f"one of {[ALGORITHMS[out['algorithm']]]} with algorithm {out['algorithm']}"
+        )
     if out["algorithm"] == "recurrent_ppo":
         try:
             import sb3_contrib  # noqa: F401

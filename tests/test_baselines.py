@@ -341,7 +341,9 @@ SWM-v0:
 def test_recurrent_config_is_checked(tmp_path):
     p = tmp_path / "r.yaml"
     p.write_text(RECURRENT.format(steps=512).replace("policy: MlpLstmPolicy", "policy: MlpPolicy"))
-    with pytest.raises(ValueError, match="policy must be 'MlpLstmPolicy' with algorithm"):
+    with pytest.raises(
+        ValueError, match=r"policy must be one of \['MlpLstmPolicy'\] with algorithm recurrent_ppo"
+    ):
         load_config(p)
     p.write_text(TINY.format(agent="ppo", stack=1, steps=512).replace(
         "net_arch: [32, 32]", "net_arch: [32], lstm_hidden_size: 8"))  # fmt: skip

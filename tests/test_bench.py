@@ -4,9 +4,12 @@ smoke run, not a measurement; speed is checked by the bench itself, never by tim
 import json
 import math
 
+import pytest
+
 from swm_gym.experiments.bench import run_bench
 
 
+@pytest.mark.slow  # compiles every kernel build it times (about 100 s in a fresh clone)
 def test_bench_reports_every_target_and_the_single_env_ceiling(tmp_path):
     res = run_bench(tmp_path, steps=4, repeat=1, controllers=False)
     assert json.loads((tmp_path / "bench.json").read_text())["targets"] == res["targets"]
