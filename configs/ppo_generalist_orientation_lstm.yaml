@@ -19,7 +19,7 @@ SWM-v0:
     - {target_max_deg: 13.0, randomize: {inertia: 0.3, friction: 0.3, curve_scale: 0.3, sensor_noise: 0.0}}
     - {target_max_deg: 13.0, init_tilt_deg: 0.0, disturbance_max: 0.05}
   n_envs: 16
-  n_timesteps: 1.0e+6  # RecurrentPPO ran at about half PPO's env-steps/s here (586 against ~1200, the machine shared 3 ways): 1 M steps fit the 20-min budget
+  n_timesteps: 1.0e+6  # RecurrentPPO runs at about half PPO's env-steps/s (~750 per job with two jobs): ~22 min + validations, over the 20-min budget (docs/rl.md)
   learning_rate: 3.0e-4
   learning_rate_schedule: linear
   target_kl: 0.02
