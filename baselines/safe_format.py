@@ -110,12 +110,7 @@ def load_policy(weights: Path, meta: dict, where: str):
             raise ValueError(
                 f"{where}: malformed policy spec: 'lstm' needs {sorted(LSTM_DEFAULTS)}"
             )
-        extra = {
-            "lstm_hidden_size": int(lstm["lstm_hidden_size"]),
-            "n_lstm_layers": int(lstm["n_lstm_layers"]),
-            "shared_lstm": bool(lstm["shared_lstm"]),
-            "enable_critic_lstm": bool(lstm["enable_critic_lstm"]),
-        }
+        extra = {k: type(v)(lstm[k]) for k, v in LSTM_DEFAULTS.items()}  # int or bool
     try:
         high = np.asarray(spec["observation_high"], dtype=np.float32)
         act_dim = int(spec["action_dim"])

@@ -62,15 +62,18 @@ def _single_runner(env_id: str, steps: int):
     return run
 
 
-def _single_rates(steps: int, repeat: int) -> tuple[float, float]:
-    """SWM-v0 and Pendulum-v1 steps/s, timed alternately (so that both see the same machine
-    load), best of ``repeat`` each."""
+def _single_rates(steps: int, repeat: int) -> tuple[float, float, float]:
+    """SWM-v0, Pendulum-v1 and SWM-v0's compiled kernel alone (no Python shell, no wrappers:
+    the ceiling of the env's rate at this fidelity), steps/s, timed alternately (so that all
+    three see the same machine load), best of ``repeat`` each."""
     swm, pend = _single_runner("SWM-v0", steps), _single_runner("Pendulum-v1", steps)
-    t_swm = t_pend = float("inf")
+    _, kernel_only = _kernel_only_runner(steps)
+    t_swm = t_pend = t_k = float("inf")
     for _ in range(repeat):
         t_swm = min(t_swm, _best(swm, 1))
         t_pend = min(t_pend, _best(pend, 1))
-    return steps / t_swm, steps / t_pend
+        t_k = min(t_k, _best(kernel_only, 1))
+    return steps / t_swm, steps / t_pend, steps / t_k
 
 
 def _vector_runner(num_envs: int, steps: int, env_id: str = "SWM-v0", **kwargs):
@@ -179,20 +182,6 @@ def _kernel_only_runner(steps: int):
     return env, kernel_only
 
 
-def _single_ceiling(steps: int, repeat: int) -> float:
-    """The most the single env's ratio to Pendulum-v1 can be at this fidelity: the compiled
-    kernel's calls per second alone (a step with no Python shell and no wrappers) over
-    Pendulum-v1's steps per second through ``gym.make``, timed alternately. A ceiling below a
-    target means no work on the shell can meet it: only a cheaper kernel can."""
-    _, kernel_only = _kernel_only_runner(steps)
-    pend = _single_runner("Pendulum-v1", steps)
-    t_k = t_p = float("inf")
-    for _ in range(repeat):
-        t_k = min(t_k, _best(kernel_only, 1))
-        t_p = min(t_p, _best(pend, 1))
-    return t_p / t_k
-
-
 def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     """Microseconds per single-env step: whole step vs the compiled task kernel alone."""
     env, kernel_only = _kernel_only_runner(steps)
@@ -202,7 +191,7 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
     def whole():
         for a in acts:
             env.step(a)
-            if env.unwrapped._task.state.k[0] >= 1990:
+            if t.state.k[0] >= 1990:
                 env.reset()
 
     whole()
@@ -244,10 +233,11 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool =
         "numpy": np.__version__,
         "command": f"swm-gym bench --out {out}",
     }
-    swm, pend = _single_rates(steps, repeat)
+    swm, pend, kernel = _single_rates(steps, repeat)
     res["swm_single_steps_per_s"], res["pendulum_single_steps_per_s"] = swm, pend
     res["single_ratio_to_pendulum"] = swm / pend
-    res["single_ratio_ceiling_kernel_only"] = _single_ceiling(steps, repeat)
+    # a ceiling below a target means no work on the shell can meet it: only a cheaper kernel
+    res["single_ratio_ceiling_kernel_only"] = kernel / pend
     res["vector_ratio_to_anchor"] = _vector_vs_anchor((16, 1024), 4 * steps, repeat)
     res["threading"] = _threading((64, 1024), 4 * steps, max(3, repeat // 2))
     res["fidelity_fast"] = _fidelity(steps, repeat)
