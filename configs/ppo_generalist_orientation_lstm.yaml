@@ -19,13 +19,13 @@ SWM-v0:
     - {target_max_deg: 13.0, randomize: {inertia: 0.3, friction: 0.3, curve_scale: 0.3, sensor_noise: 0.0}}
     - {target_max_deg: 13.0, init_tilt_deg: 0.0, disturbance_max: 0.05}
   n_envs: 16
-  n_timesteps: 1.0e+6  # RecurrentPPO runs at about half PPO's env-steps/s (~750 per job with two jobs): ~22 min + validations, over the 20-min budget (docs/rl.md)
+  n_timesteps: 1.0e+6
   learning_rate: 3.0e-4
   learning_rate_schedule: linear
   target_kl: 0.02
   n_steps: 256
   batch_size: 1024
-  n_epochs: 10
+  n_epochs: 5  # RecurrentPPO's update is ~85 % of its time: 10 epochs ran ~750 env-steps/s per job, 1 M steps over the 20-min budget (docs/rl.md)
   gamma: 0.98
   gae_lambda: 0.95
   clip_range: 0.2

@@ -20,7 +20,7 @@ SWM-v0:
     - {target_max_deg: 13.0, randomize: {inertia: 0.3, friction: 0.3, curve_scale: 0.3, sensor_noise: 0.0}}
     - {target_max_deg: 13.0, init_tilt_deg: 0.0, disturbance_max: 0.05}
   n_envs: 16
-  n_timesteps: 2.5e+6
+  n_timesteps: 1.5e+6  # as the other kinds: 2.5 M took 24-33 min per seed, over the 20-min budget (docs/rl.md)
   policy: MlpPolicy
   learning_rate: 3.0e-4
   learning_rate_schedule: linear
@@ -37,5 +37,5 @@ SWM-v0:
   eval_suite: standard
   eval_episodes: 2
   eval_seed: 100000
-  eval_freq: 625000
+  eval_freq: 500000
   checkpoint_freq: 250000
