@@ -30,12 +30,14 @@ nav:
       - "Leaderboard: standard, full-state generalist": bench_standard_generalist_full_leaderboard.md
       - "Leaderboard: standard, residual generalist": bench_standard_generalist_residual_leaderboard.md
       - "Leaderboard: standard, orientation generalist": bench_standard_generalist_orientation_leaderboard.md
+      - "Leaderboard: standard, orientation generalist (LSTM)": bench_standard_generalist_orientation_lstm_leaderboard.md
       - "Leaderboard: standard, full-state references": bench_standard_controllers_leaderboard.md
       - "Leaderboard: standard, orientation references": bench_standard_controllers_orientation_leaderboard.md
       - "Leaderboard: standard, more references": bench_standard_controllers_more_leaderboard.md
       - "RL goals: full state": rl_goals_full.md
       - "RL goals: residual": rl_goals_residual.md
       - "RL goals: orientation only": rl_goals_orientation.md
+      - "RL goals: orientation only (LSTM)": rl_goals_orientation_lstm.md
 markdown_extensions:
   - tables
   - admonition
