@@ -75,6 +75,45 @@ def test_ou_knots_equal_the_per_knot_loop_bit_for_bit():
             assert r1.random() == r2.random()
 
 
+def test_compiled_disturbance_blocks_equal_the_numpy_reference_bit_for_bit():
+    """evaluate_disturbance_into (the envs' path) against evaluate_disturbance (numpy, kept as
+    the reference): every kind, several rows at once, finite and infinite periods, times
+    across the period's wrap (an exact multiple included)."""
+    import math
+
+    from swm_gym.envs.disturbances import (
+        KINDS,
+        DisturbanceParams,
+        draw_disturbance,
+        evaluate_disturbance,
+        evaluate_disturbance_into,
+    )
+
+    kinds = [*KINDS, "mixed", None]
+    for seed in range(120):
+        rng = np.random.default_rng(seed)
+        B = int(rng.integers(1, 7))
+        horizon = float(rng.choice([0.5, 2.0, 5.0]))
+        P = DisturbanceParams.zeros(B, horizon)
+        if seed % 4 == 0:
+            P.period = math.inf
+        for i in range(B):
+            kind = kinds[(seed + i) % len(kinds)]
+            draw_disturbance(
+                P, i, kind, rng, horizon, float(rng.uniform(0.01, 0.2)), "xy" if i % 2 else "xyz"
+            )
+        idx = np.sort(rng.choice(B, int(rng.integers(1, B + 1)), replace=False))
+        k0 = rng.integers(0, 12000, len(idx))
+        k0[0] = round(horizon / 1e-3) - 100  # the block crosses t = period exactly
+        t = (k0[:, None] + np.arange(256)[None, :]) * 1e-3
+        out = np.full((B, 256, 3), np.nan)
+        evaluate_disturbance_into(P, idx.astype(np.int64), t, out)
+        ref = evaluate_disturbance(P, idx, t)
+        assert out[idx].tobytes() == ref.tobytes(), seed
+        rest = np.setdiff1d(np.arange(B), idx)
+        assert np.isnan(out[rest]).all()  # the other rows untouched
+
+
 def test_batched_reset_tilt_equals_one_env_at_a_time():
     """The vector env's batched reset quaternions equal single envs' (seed s + i)."""
     import gymnasium as gym

@@ -29,7 +29,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["KINDS", "DisturbanceParams", "draw_disturbance", "evaluate_disturbance"]
+__all__ = [
+    "KINDS",
+    "DisturbanceParams",
+    "draw_disturbance",
+    "evaluate_disturbance",
+    "evaluate_disturbance_into",
+]
 
 KINDS = ("step", "multistep", "sinusoid", "ou", "impulse")
 N_SEG = 5  # multistep segments / impulses
@@ -182,3 +188,96 @@ def evaluate_disturbance(P: DisturbanceParams, idx: np.ndarray, t: np.ndarray) -
     n = np.linalg.norm(T, axis=-1, keepdims=True)
     b = P.bound[idx][:, None, None]
     return np.where(n > b, T * (b / np.maximum(n, 1e-300)), T)
+
+
+def evaluate_disturbance_into(
+    P: DisturbanceParams, idx: np.ndarray, t: np.ndarray, out: np.ndarray
+) -> None:
+    """:func:`evaluate_disturbance` (the reference) written into the rows ``idx`` (int64) of
+    ``out`` (B, T, 3): the fast path of the envs' resets and block refills, bit for bit the
+    same torques (the same operations in the same order; tests/test_fast_paths.py). The
+    sinusoid's sine stays numpy's ``np.sin`` (a compiled ``sin`` may round differently from
+    numpy's on some CPUs); the rest is compiled."""
+    tm = np.empty(t.shape)
+    arg = np.empty(t.shape)
+    period = P.period if math.isfinite(P.period) else 0.0  # 0: no wrap
+    if _prepare(P.sin_freq, P.sin_phase, P.sin_amp, idx, t, period, tm, arg):
+        np.sin(arg, out=arg)
+    else:
+        arg = arg[:0]  # no sinusoid among idx: its term is + 0.0 * sin, nothing
+    _evaluate_rows(
+        P.onsets, P.jumps, P.sin_amp, arg, P.pulse_t, P.pulse_v, P.ou, P.bound, idx, tm, out
+    )
+
+
+_TWO_PI = 2 * math.pi
+
+
+@njit(cache=True)
+def _prepare(freq, phase, amp, idx, t, period, tm, arg):
+    # tm = np.mod(t, period) (numba's float % is Python's, as numpy's: fmod, the sign fixed,
+    # +0.0 for an exact multiple) or t if period is 0; arg = 2 pi f t + phase as numpy groups it. Returns
+    # whether any env of idx has a sinusoid.
+    any_sin = False
+    for r in range(idx.shape[0]):
+        i = idx[r]
+        w = _TWO_PI * freq[i]
+        ph = phase[i]
+        if amp[i, 0] != 0.0 or amp[i, 1] != 0.0 or amp[i, 2] != 0.0:
+            any_sin = True
+        for q in range(t.shape[1]):
+            x = t[r, q]
+            tm[r, q] = x % period if period != 0.0 else x
+            arg[r, q] = w * x + ph
+    return any_sin
+
+
+@njit(cache=True)
+def _evaluate_rows(onsets, jumps, sin_amp, sin, pulse_t, pulse_v, ou, bound, idx, tm, out):
+    # evaluate_disturbance's operations per sample, in its order: each einsum sums over the
+    # events in order from 0.0 (x + 0.0 * v included, as numpy does), the sinusoid adds
+    # amp * sin (skipped when sin is empty: no env of idx has one, the term is +-0.0), the
+    # norm is sqrt((x^2 + y^2) + z^2) (numpy's reduction over the 3 components)
+    n_seg = onsets.shape[1]
+    last = ou.shape[1] - 2
+    has_sin = sin.shape[0] > 0
+    for r in range(idx.shape[0]):
+        i = idx[r]
+        b = bound[i]
+        for q in range(tm.shape[1]):
+            t = tm[r, q]
+            T0 = T1 = T2 = 0.0
+            for s in range(n_seg):
+                on = 1.0 if t >= onsets[i, s] else 0.0
+                T0 += on * jumps[i, s, 0]
+                T1 += on * jumps[i, s, 1]
+                T2 += on * jumps[i, s, 2]
+            if has_sin:
+                v = sin[r, q]
+                T0 = T0 + sin_amp[i, 0] * v
+                T1 = T1 + sin_amp[i, 1] * v
+                T2 = T2 + sin_amp[i, 2] * v
+            P0 = P1 = P2 = 0.0
+            for s in range(n_seg):
+                pt = pulse_t[i, s]
+                on = 1.0 if (t >= pt and t < pt + PULSE_WIDTH) else 0.0
+                P0 += on * pulse_v[i, s, 0]
+                P1 += on * pulse_v[i, s, 1]
+                P2 += on * pulse_v[i, s, 2]
+            T0 = T0 + P0
+            T1 = T1 + P1
+            T2 = T2 + P2
+            x = t / OU_DT
+            j = min(max(int(math.floor(x)), 0), last)
+            f = x - j
+            g = 1 - f
+            T0 = T0 + (g * ou[i, j, 0] + f * ou[i, j + 1, 0])
+            T1 = T1 + (g * ou[i, j, 1] + f * ou[i, j + 1, 1])
+            T2 = T2 + (g * ou[i, j, 2] + f * ou[i, j + 1, 2])
+            n = math.sqrt((T0 * T0 + T1 * T1) + T2 * T2)
+            if n > b:
+                h = b / max(n, 1e-300)
+                T0, T1, T2 = T0 * h, T1 * h, T2 * h
+            out[i, q, 0] = T0
+            out[i, q, 1] = T1
+            out[i, q, 2] = T2

@@ -14,7 +14,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from swm_gym.envs.config import TaskConfig
-from swm_gym.envs.disturbances import DisturbanceParams, draw_disturbance, evaluate_disturbance
+from swm_gym.envs.disturbances import (
+    DisturbanceParams,
+    draw_disturbance,
+    evaluate_disturbance_into,
+)
 from swm_gym.envs.layout import INFO_FIELDS
 from swm_gym.envs.task_kernel import (
     Drive,
@@ -538,7 +542,7 @@ class SWMBatch:
         st, d = self.state, self.drive
         st.block_start[idx] = st.k[idx]
         t = (st.k[idx][:, None] + np.arange(BLOCK)[None, :]) * self.dt
-        d.dist_block[idx] = evaluate_disturbance(self.dist, idx, t)
+        evaluate_disturbance_into(self.dist, idx, t, d.dist_block)  # (compiled, bit for bit)
         if self.cfg.observation_mode == "orientation":
             for i in idx:
                 d.noise_block[i] = self.rngs[i].normal(size=(BLOCK, 3))
