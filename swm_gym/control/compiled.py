@@ -128,6 +128,7 @@ class Model(NamedTuple):
     friction: np.ndarray  # (3,) body-axis viscous coefficients (RotorParams.friction_axes)
     rows: np.ndarray  # (n_rows, m_s) spin currents of each switching row [A]
     stator_axes: np.ndarray  # (m_s, 3)
+    stator_cols: np.ndarray  # (3, m_s): the same by column (physics.kernel._torque_matrix)
     rotor_axes: np.ndarray  # (m_r, 3)
     table: np.ndarray  # (cells, 4) spline of g (physics.kernel.g_table)
     cols: np.ndarray  # (11,) int64 observation columns (-1: not in the mode)
@@ -178,6 +179,7 @@ def model_consts(ctx: Any) -> Model:
         friction=np.ascontiguousarray(p.rotor.friction_axes, dtype=np.float64),
         rows=np.ascontiguousarray(p.coils.u_spin * switching.switching_rows(p.geometry)),
         stator_axes=kp.stator_axes,
+        stator_cols=kp.stator_cols,
         rotor_axes=kp.rotor_axes,
         table=kp.table,
         cols=cols,
@@ -248,7 +250,7 @@ def _matvec(K, u, out):
 def _torque_matrix_at(m, a, b, g, R, r, K):
     # context.nominal_torque_matrix: K (3, m_s) at XYZ angles (a, b, g), unit curve scale
     _rot_xyz(a, b, g, R)
-    _torque_matrix(R, m.stator_axes, m.rotor_axes, m.table, 1.0, r, K)
+    _torque_matrix(R, m.stator_cols, m.rotor_axes, m.table, 1.0, r, K)
 
 
 @njit(cache=True, fastmath=FASTMATH)

@@ -329,6 +329,7 @@ class SWMBatch:
             rows=p.coils.u_spin * switching.switching_rows(g),
             ramp_rows=ramp,
             stator_axes=kp.stator_axes,
+            stator_cols=kp.stator_cols,
             rotor_axes=kp.rotor_axes,
             table=kp.table,
         )

@@ -97,6 +97,7 @@ class TaskConsts(NamedTuple):
     rows: np.ndarray  # (n_rows, m_s) switching currents per row [A]
     ramp_rows: np.ndarray  # (n_ramp,) int64 row at each tick of the start-up ramp
     stator_axes: np.ndarray  # (m_s, 3)
+    stator_cols: np.ndarray  # (3, m_s): the same by column (what the torque matrix reads)
     rotor_axes: np.ndarray  # (m_r, 3)
     table: np.ndarray  # (cells, 4) spline of g (physics.kernel.g_table)
 
@@ -367,7 +368,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                 _quant(es0[2] + drive.noise_block[b, jb0, 2] * plant.noise_sd[b], c.enc_q),
                 R,
             )
-            _torque_matrix(R, c.stator_axes, c.rotor_axes, c.table, 1.0, r, K)
+            _torque_matrix(R, c.stator_cols, c.rotor_axes, c.table, 1.0, r, K)
         else:
             # the nominal K (the driver's, unit scale) and the plant's (RK4's first stage)
             _rot(st.quat[b], R)
@@ -375,12 +376,12 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
             if scale == 1.0:
                 # the nominal plant (no randomized curve): both matrices are the unit-scale
                 # one, bit for bit (1.0 * g is g), so one evaluation serves both
-                _torque_matrix(R, c.stator_axes, c.rotor_axes, c.table, 1.0, r, K)
+                _torque_matrix(R, c.stator_cols, c.rotor_axes, c.table, 1.0, r, K)
                 for i in range(3):
                     for j in range(m_s):
                         K0[i, j] = K[i, j]
             else:
-                _torque_matrix2(R, c.stator_axes, c.rotor_axes, c.table, scale, r, K, K0)
+                _torque_matrix2(R, c.stator_cols, c.rotor_axes, c.table, scale, r, K, K0)
             reuse_k0 = True
         if c.exact_allocation:
             # min |K du - Td|^2 + lam^2 |du|^2 in the bounds (torque.inverse_torque("exact"))
@@ -432,7 +433,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                     plant.inertia[b],
                     plant.friction[b],
                     c.el,
-                    c.stator_axes,
+                    c.stator_cols,
                     c.rotor_axes,
                     c.table,
                     plant.curve_scale[b],
@@ -453,7 +454,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                     t_ext,
                     plant.inertia[b],
                     plant.friction[b],
-                    c.stator_axes,
+                    c.stator_cols,
                     c.rotor_axes,
                     c.table,
                     plant.curve_scale[b],

@@ -43,10 +43,13 @@ class KernelParams:
     ``table`` (TABLE_CELLS, 4) holds the cubic coefficients of g on cells of s = sqrt(1 - |c|).
     """
 
-    __slots__ = ("rotor_axes", "stator_axes", "table")
+    __slots__ = ("rotor_axes", "stator_axes", "stator_cols", "table")
 
     def __init__(self, stator_axes, rotor_axes, table):
         self.stator_axes = stator_axes
+        # the same axes by column (3, m_s), contiguous: what the compiled torque matrix reads
+        # (its inner loops run over the EMs with unit stride, so they vectorize)
+        self.stator_cols = np.ascontiguousarray(stator_axes.T)
         self.rotor_axes = rotor_axes
         self.table = table
 
@@ -93,13 +96,14 @@ def _rot(q, R):
 
 
 @njit(cache=True, inline="always")
-def _torque_matrix(R, S, X, table, scale, r, K):
+def _torque_matrix(R, St, X, table, scale, r, K):
     # torque.torque_matrix for one rotor: K (3, m_s). Scratch r (m_r, 3 + m_s): columns 0-2
     # the rotated PM axes r_k = R x_k, column 3 + j the table coordinate of pair (j, k); the
     # coordinates are computed in one pass (square roots back to back) before the lookups.
     m_r = X.shape[0]
-    m_s = S.shape[0]
+    m_s = St.shape[1]
     n = table.shape[0]
+    s0, s1, s2 = St[0], St[1], St[2]
     for k in range(m_r):
         r0 = R[0, 0] * X[k, 0] + R[0, 1] * X[k, 1] + R[0, 2] * X[k, 2]
         r1 = R[1, 0] * X[k, 0] + R[1, 1] * X[k, 1] + R[1, 2] * X[k, 2]
@@ -107,9 +111,11 @@ def _torque_matrix(R, S, X, table, scale, r, K):
         r[k, 0] = r0
         r[k, 1] = r1
         r[k, 2] = r2
+        # the coordinates of PM k against every EM, contiguous in j (vectorized)
+        rk = r[k, 3:]
         for j in range(m_s):
-            c = S[j, 0] * r0 + S[j, 1] * r1 + S[j, 2] * r2
-            r[k, 3 + j] = math.sqrt(max(1.0 - abs(c), 0.0)) * n
+            c = s0[j] * r0 + s1[j] * r1 + s2[j] * r2
+            rk[j] = math.sqrt(max(1.0 - abs(c), 0.0)) * n
     for j in range(m_s):
         v0 = 0.0
         v1 = 0.0
@@ -122,20 +128,21 @@ def _torque_matrix(R, S, X, table, scale, r, K):
             v0 += gk * r[k, 0]
             v1 += gk * r[k, 1]
             v2 += gk * r[k, 2]
-        K[0, j] = -(S[j, 1] * v2 - S[j, 2] * v1)
-        K[1, j] = -(S[j, 2] * v0 - S[j, 0] * v2)
-        K[2, j] = -(S[j, 0] * v1 - S[j, 1] * v0)
+        K[0, j] = -(s1[j] * v2 - s2[j] * v1)
+        K[1, j] = -(s2[j] * v0 - s0[j] * v2)
+        K[2, j] = -(s0[j] * v1 - s1[j] * v0)
 
 
 @njit(cache=True, inline="always")
-def _torque_matrix2(R, S, X, table, scale, r, K1, Ks):
+def _torque_matrix2(R, St, X, table, scale, r, K1, Ks):
     # _torque_matrix at unit scale (K1: the driver's nominal model) and at ``scale`` (Ks: the
     # plant's) in one pass: the geometry, square roots and lookups are shared, and each is
     # accumulated exactly as _torque_matrix accumulates it (same operations, same order), so
     # K1 and Ks are bit-identical to two separate calls
     m_r = X.shape[0]
-    m_s = S.shape[0]
+    m_s = St.shape[1]
     n = table.shape[0]
+    s0, s1, s2 = St[0], St[1], St[2]
     for k in range(m_r):
         r0 = R[0, 0] * X[k, 0] + R[0, 1] * X[k, 1] + R[0, 2] * X[k, 2]
         r1 = R[1, 0] * X[k, 0] + R[1, 1] * X[k, 1] + R[1, 2] * X[k, 2]
@@ -143,9 +150,11 @@ def _torque_matrix2(R, S, X, table, scale, r, K1, Ks):
         r[k, 0] = r0
         r[k, 1] = r1
         r[k, 2] = r2
+        # the coordinates of PM k against every EM, contiguous in j (vectorized)
+        rk = r[k, 3:]
         for j in range(m_s):
-            c = S[j, 0] * r0 + S[j, 1] * r1 + S[j, 2] * r2
-            r[k, 3 + j] = math.sqrt(max(1.0 - abs(c), 0.0)) * n
+            c = s0[j] * r0 + s1[j] * r1 + s2[j] * r2
+            rk[j] = math.sqrt(max(1.0 - abs(c), 0.0)) * n
     for j in range(m_s):
         v0 = 0.0
         v1 = 0.0
@@ -165,18 +174,18 @@ def _torque_matrix2(R, S, X, table, scale, r, K1, Ks):
             w0 += gk * r[k, 0]
             w1 += gk * r[k, 1]
             w2 += gk * r[k, 2]
-        K1[0, j] = -(S[j, 1] * v2 - S[j, 2] * v1)
-        K1[1, j] = -(S[j, 2] * v0 - S[j, 0] * v2)
-        K1[2, j] = -(S[j, 0] * v1 - S[j, 1] * v0)
-        Ks[0, j] = -(S[j, 1] * w2 - S[j, 2] * w1)
-        Ks[1, j] = -(S[j, 2] * w0 - S[j, 0] * w2)
-        Ks[2, j] = -(S[j, 0] * w1 - S[j, 1] * w0)
+        K1[0, j] = -(s1[j] * v2 - s2[j] * v1)
+        K1[1, j] = -(s2[j] * v0 - s0[j] * v2)
+        K1[2, j] = -(s0[j] * v1 - s1[j] * v0)
+        Ks[0, j] = -(s1[j] * w2 - s2[j] * w1)
+        Ks[1, j] = -(s2[j] * w0 - s0[j] * w2)
+        Ks[2, j] = -(s0[j] * w1 - s1[j] * w0)
 
 
 @njit(cache=True, inline="always")
-def _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, dq, dw):
+def _deriv(q, om, u, T_ext, inertia, friction, St, X, table, scale, R, r, K, dq, dw):
     _rot(q, R)
-    _torque_matrix(R, S, X, table, scale, r, K)
+    _torque_matrix(R, St, X, table, scale, r, K)
     _deriv_k(q, om, u, T_ext, inertia, friction, R, K, dq, dw)
 
 
@@ -215,7 +224,7 @@ def _rigid_body(q, om, R, T0, T1, T2, inertia, friction, dq, dw):
 
 @njit(cache=True, fastmath=FASTMATH)
 def _rk4_one(
-    q, om, u, T_ext, inertia, friction, S, X, table, scale, n_sub, h, R, r, K, buf, K0, use_k0
+    q, om, u, T_ext, inertia, friction, St, X, table, scale, n_sub, h, R, r, K, buf, K0, use_k0
 ):
     # use_k0: K0 is the torque matrix at the starting q already (the task's allocation
     # evaluated it): the first stage uses it instead of evaluating it again
@@ -227,22 +236,22 @@ def _rk4_one(
             _rot(q, R)
             _deriv_k(q, om, u, T_ext, inertia, friction, R, K0, k1q, k1w)
         else:
-            _deriv(q, om, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k1q, k1w)
+            _deriv(q, om, u, T_ext, inertia, friction, St, X, table, scale, R, r, K, k1q, k1w)
         for i in range(4):
             qt[i] = q[i] + 0.5 * h * k1q[i]
         for i in range(3):
             wt[i] = om[i] + 0.5 * h * k1w[i]
-        _deriv(qt, wt, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k2q, k2w)
+        _deriv(qt, wt, u, T_ext, inertia, friction, St, X, table, scale, R, r, K, k2q, k2w)
         for i in range(4):
             qt[i] = q[i] + 0.5 * h * k2q[i]
         for i in range(3):
             wt[i] = om[i] + 0.5 * h * k2w[i]
-        _deriv(qt, wt, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k3q, k3w)
+        _deriv(qt, wt, u, T_ext, inertia, friction, St, X, table, scale, R, r, K, k3q, k3w)
         for i in range(4):
             qt[i] = q[i] + h * k3q[i]
         for i in range(3):
             wt[i] = om[i] + h * k3w[i]
-        _deriv(qt, wt, u, T_ext, inertia, friction, S, X, table, scale, R, r, K, k4q, k4w)
+        _deriv(qt, wt, u, T_ext, inertia, friction, St, X, table, scale, R, r, K, k4q, k4w)
         n = 0.0
         for i in range(4):
             q[i] = q[i] + (h / 6) * (k1q[i] + 2 * k2q[i] + 2 * k3q[i] + k4q[i])
@@ -255,11 +264,11 @@ def _rk4_one(
 
 
 @njit(cache=True, inline="always")
-def _deriv_el(q, om, cur, z, cmd, T_ext, inertia, friction, el, S, X, table, scale, R, r, K, d):
+def _deriv_el(q, om, cur, z, cmd, T_ext, inertia, friction, el, St, X, table, scale, R, r, K, d):
     # electrical.derivatives for one rotor: d[0:4] dq, d[4:7] dw, d[7:7+m] di, d[7+m:7+2m] dz;
     # el = (R, L, w_c, V_s, voltage_mode)
     _rot(q, R)
-    _torque_matrix(R, S, X, table, scale, r, K)
+    _torque_matrix(R, St, X, table, scale, r, K)
     _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, R, K, d)
 
 
@@ -304,7 +313,7 @@ def _rk4_one_el(
     inertia,
     friction,
     el,
-    S,
+    St,
     X,
     table,
     scale,
@@ -367,7 +376,7 @@ def _rk4_one_el(
                 inertia,
                 friction,
                 el,
-                S,
+                St,
                 X,
                 table,
                 scale,
@@ -395,10 +404,10 @@ def _rk4_one_el(
 
 @njit(cache=True)
 def _rk4_el_batch(
-    quat, omega, cur, z, cmd, T_ext, inertia, friction, scale, el, S, X, table, n_sub, dt
+    quat, omega, cur, z, cmd, T_ext, inertia, friction, scale, el, St, X, table, n_sub, dt
 ):
     h = dt / n_sub
-    m = S.shape[0]
+    m = St.shape[1]
     R = np.empty((3, 3))
     r = np.empty((X.shape[0], 3 + m))
     K = np.empty((3, m))
@@ -415,7 +424,7 @@ def _rk4_el_batch(
             inertia[b],
             friction[b],
             el,
-            S,
+            St,
             X,
             table,
             scale[b],
@@ -467,7 +476,7 @@ def rk4_period_electrical(
         friction,
         curve_scale,
         el,
-        kp.stator_axes,
+        kp.stator_cols,
         kp.rotor_axes,
         kp.table,
         int(n_sub),
@@ -476,11 +485,11 @@ def rk4_period_electrical(
 
 
 @njit(cache=True)
-def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, St, X, table, n_sub, dt):
     h = dt / n_sub
     R = np.empty((3, 3))
-    r = np.empty((X.shape[0], 3 + S.shape[0]))
-    K = np.empty((3, S.shape[0]))
+    r = np.empty((X.shape[0], 3 + St.shape[1]))
+    K = np.empty((3, St.shape[1]))
     buf = np.empty((5, 7))
     # False, but typed bool: a literal False would compile _rk4_one (and _rk4_one_el above) a
     # second time for the Literal[bool] type, besides the task kernel's bool (~10 s cold)
@@ -493,7 +502,7 @@ def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, ta
             T_ext[b],
             inertia[b],
             friction[b],
-            S,
+            St,
             X,
             table,
             scale[b],
@@ -510,14 +519,14 @@ def _rk4_chunk(lo, hi, quat, omega, u, T_ext, inertia, friction, scale, S, X, ta
 
 # Two entry points (numba's cache keys on the function, not on ``parallel``).
 @njit(cache=True)
-def _rk4_serial(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+def _rk4_serial(quat, omega, u, T_ext, inertia, friction, scale, St, X, table, n_sub, dt):
     _rk4_chunk(
-        0, quat.shape[0], quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt
+        0, quat.shape[0], quat, omega, u, T_ext, inertia, friction, scale, St, X, table, n_sub, dt
     )
 
 
 @njit(cache=True, parallel=True)
-def _rk4_parallel(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, n_sub, dt):
+def _rk4_parallel(quat, omega, u, T_ext, inertia, friction, scale, St, X, table, n_sub, dt):
     B = quat.shape[0]
     n = min(B, 64)
     for c in prange(n):
@@ -531,7 +540,7 @@ def _rk4_parallel(quat, omega, u, T_ext, inertia, friction, scale, S, X, table, 
             inertia,
             friction,
             scale,
-            S,
+            St,
             X,
             table,
             n_sub,
@@ -569,7 +578,7 @@ def rk4_period(
         inertia,
         friction,
         curve_scale,
-        kp.stator_axes,
+        kp.stator_cols,
         kp.rotor_axes,
         kp.table,
         int(n_sub),
