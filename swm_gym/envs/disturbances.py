@@ -216,8 +216,8 @@ _TWO_PI = 2 * math.pi
 @njit(cache=True)
 def _prepare(freq, phase, amp, idx, t, period, tm, arg):
     # tm = np.mod(t, period) (numba's float % is Python's, as numpy's: fmod, the sign fixed,
-    # +0.0 for an exact multiple) or t if period is 0; arg = 2 pi f t + phase as numpy groups it. Returns
-    # whether any env of idx has a sinusoid.
+    # +0.0 for an exact multiple) or t if period is 0; arg = 2 pi f t + phase, grouped as
+    # numpy groups it. Returns whether any env of idx has a sinusoid.
     any_sin = False
     for r in range(idx.shape[0]):
         i = idx[r]
@@ -268,7 +268,7 @@ def _evaluate_rows(onsets, jumps, sin_amp, sin, pulse_t, pulse_v, ou, bound, idx
             T1 = T1 + P1
             T2 = T2 + P2
             x = t / OU_DT
-            j = min(max(int(math.floor(x)), 0), last)
+            j = min(max(math.floor(x), 0), last)  # (numba's floor of a float is an int)
             f = x - j
             g = 1 - f
             T0 = T0 + (g * ou[i, j, 0] + f * ou[i, j + 1, 0])
