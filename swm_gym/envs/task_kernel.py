@@ -372,16 +372,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
         else:
             # the nominal K (the driver's, unit scale) and the plant's (RK4's first stage)
             _rot(st.quat[b], R)
-            scale = plant.curve_scale[b]
-            if scale == 1.0:
-                # the nominal plant (no randomized curve): both matrices are the unit-scale
-                # one, bit for bit (1.0 * g is g), so one evaluation serves both
-                _torque_matrix(R, c.stator_cols, c.rotor_axes, c.table, 1.0, r, K)
-                for i in range(3):
-                    for j in range(m_s):
-                        K0[i, j] = K[i, j]
-            else:
-                _torque_matrix2(R, c.stator_cols, c.rotor_axes, c.table, scale, r, K, K0)
+            _torque_matrix2(R, c.stator_cols, c.rotor_axes, c.table, plant.curve_scale[b], r, K, K0)
             reuse_k0 = True
         if c.exact_allocation:
             # min |K du - Td|^2 + lam^2 |du|^2 in the bounds (torque.inverse_torque("exact"))

@@ -140,9 +140,16 @@ def _torque_matrix2(R, St, X, table, scale, r, K1, Ks):
     # _torque_matrix at unit scale (K1: the driver's nominal model) and at ``scale`` (Ks: the
     # plant's) in one pass: the geometry, square roots and lookups are shared, and each is
     # accumulated exactly as _torque_matrix accumulates it (same operations, same order), so
-    # K1 and Ks are bit-identical to two separate calls
+    # K1 and Ks are bit-identical to two separate calls. At scale 1 (the nominal plant) they
+    # are the same matrix (1.0 * g is g): one evaluation, copied
     m_r = X.shape[0]
     m_s = St.shape[1]
+    if scale == 1.0:
+        _torque_matrix(R, St, X, table, 1.0, r, K1)
+        for i in range(3):
+            for j in range(m_s):
+                Ks[i, j] = K1[i, j]
+        return
     n = table.shape[0]
     s0, s1, s2 = St[0], St[1], St[2]
     for k in range(m_r):
