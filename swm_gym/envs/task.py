@@ -27,7 +27,6 @@ from swm_gym.envs.task_kernel import (
     Target,
     TaskConsts,
     TaskState,
-    flat_args,
     kernel_entry,
     task_observe,
 )
@@ -397,19 +396,25 @@ class SWMBatch:
         self._bind_kernel()
 
     def _bind_kernel(self) -> None:
-        # the kernel's arguments, built once (every array is updated in place) and passed to
-        # its compiled entry point as one tuple (task_kernel.kernel_entry)
-        self._flat = flat_args(
-            self.consts, self.state, self.plant, self.target, self.drive, self.out
+        # the compiled step, bound once to the batch's arrays (every one is updated in place
+        # from here on) and called with no arguments (task_kernel.kernel_entry)
+        self._kernel = kernel_entry(
+            self.actions,
+            self.active,
+            self.consts,
+            self.state,
+            self.plant,
+            self.target,
+            self.drive,
+            self.out,
+            self.num_threads,
         )
-        self._args = (self.actions, self.active, *self._flat)
-        self._kernel = kernel_entry(self._args, self.num_threads)
         self._call = self._kernel.direct()
 
     def __getstate__(self) -> dict:
         # the compiled entry points do not pickle: rebuilt from the arrays on unpickling
         d = dict(self.__dict__)
-        for key in ("_flat", "_args", "_kernel", "_call", "_info_arrays"):
+        for key in ("_kernel", "_call", "_info_arrays"):
             d.pop(key, None)
         return d
 
@@ -568,7 +573,7 @@ class SWMBatch:
         if self._budget <= 0:  # some env may be at the end of its block (the obs reads j + 1)
             st = self.state
             self._refill(np.flatnonzero(st.k - st.block_start >= BLOCK - 1))
-        self._call(self._args)
+        self._call()
         bad = self.out.refused[0]
         if bad:
             self._budget += 1

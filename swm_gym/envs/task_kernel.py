@@ -12,12 +12,14 @@ disturbance and noise blocks) and :class:`StepOut` (what a step returns, read by
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, NamedTuple
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.experimental import structref
 
 from swm_gym.envs.layout import SIGNAL_INDEX, SIGNALS
 from swm_gym.physics.allocation import bvls_one, redistribute_one
@@ -40,7 +42,6 @@ __all__ = [
     "TaskConsts",
     "TaskState",
     "compiled_entry",
-    "flat_args",
     "kernel_entry",
     "task_observe",
 ]
@@ -527,13 +528,10 @@ def _take(fb, o, n0, n1):
 
 
 @njit(cache=True)
-def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
-    # envs lo..hi-1 with their own scratch arrays: views into three allocations (one per
-    # dtype; 20 separate ones cost ~0.4 us per call).
-    m_s = c.stator_axes.shape[0]
-    m_r = c.rotor_axes.shape[0]
-    n_act = actions.shape[1]
-    nobs = out.obs.shape[1]
+def _task_scratch(m_s, m_r, n_act, nobs):
+    """(fb, scratch): the scratch arrays of the task step, views into three allocations (one
+    per dtype; 20 separate ones cost ~0.4 us per call). fb is the float part, which
+    _task_rows zeroes before its envs."""
     fb = np.zeros(
         9
         + m_r * (3 + m_s)
@@ -595,8 +593,25 @@ def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
         asmall,
         K0,
     )
+    return fb, scratch
+
+
+@njit(cache=True, inline="always")
+def _task_rows(lo, hi, actions, active, c, st, plant, tg, drive, out, fb, scratch):
+    # envs lo..hi-1 on the scratch of _task_scratch; its float part starts at zero on every
+    # call, as a fresh allocation would (the bool and int parts are written before read)
+    fb[:] = 0.0
     for b in range(lo, hi):
         _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch)
+
+
+@njit(cache=True)
+def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
+    # envs lo..hi-1 with scratch of their own (the threaded build: one range per thread)
+    fb, scratch = _task_scratch(
+        c.stator_axes.shape[0], c.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
+    )
+    _task_rows(lo, hi, actions, active, c, st, plant, tg, drive, out, fb, scratch)
 
 
 @njit(cache=True)
@@ -613,10 +628,11 @@ def _refuse_non_finite(actions, refused):
     return False
 
 
-# The entry points take the NamedTuples' fields flat (``*args``) and rebuild the NamedTuples
-# inside: numba's dispatcher types flat arrays in C (~0.05 us each) but a NamedTuple argument in
-# Python (~20 us for these five), which would double the single env's step. The slice bounds
-# are module constants derived from the NamedTuples' fields (numba needs them static).
+# The threaded ranges and the observation take the NamedTuples' fields flat (``*args``) and
+# rebuild the NamedTuples inside: numba's dispatcher types flat arrays in C (~0.05 us each) but
+# a NamedTuple argument in Python (~20 us for these five). The serial step takes one StepArgs
+# (below), cheaper still. The slice bounds are module constants derived from the NamedTuples'
+# fields (numba needs them static).
 _I0 = 2  # args[0], args[1]: actions, active
 _I1 = _I0 + len(TaskConsts._fields)
 _I2 = _I1 + len(TaskState._fields)
@@ -656,24 +672,59 @@ def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx) -> None:
     _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out, idx)
 
 
+# The serial step takes one argument, a StructRef of the batch's NamedTuples and its scratch
+# (built once per batch: SWMBatch updates the arrays in place): numba unboxes it as one
+# pointer, where 80 flat arguments cost ~2.6 us and a fresh scratch ~2 us per call, a third of
+# a single env's kernel call (measured: 14.6 -> 9.8 us per single-env call, the same steps bit
+# for bit). The field names must not shadow the names of numba's generated constructor.
+@structref.register
+class StepArgsType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class StepArgs(structref.StructRefProxy):
+    """The serial step's arguments (:func:`kernel_entry`): held by the batch, opaque here."""
+
+
+structref.define_proxy(
+    StepArgs,
+    StepArgsType,
+    ["actions", "active", "consts", "state", "plant", "target", "drive", "out", "fb", "scratch"],
+)
+
+
+@njit(cache=True)
+def _new_step_args(actions, active, consts, state, plant, target, drive, out):
+    fb, scratch = _task_scratch(
+        consts.stator_axes.shape[0], consts.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
+    )
+    return StepArgs(actions, active, consts, state, plant, target, drive, out, fb, scratch)
+
+
 # Two entry points (numba's cache keys on the function, not on ``parallel``, so one Python
 # function compiled both ways would share a cache entry).
 @njit(cache=True)
 def _task_step_serial(*args):
-    st = TaskState(*args[_I1:_I2])
-    if _refuse_non_finite(args[0], StepOut(*args[_I5:_I6]).refused):
+    ws = args[0]
+    out = ws.out
+    actions = ws.actions
+    if _refuse_non_finite(actions, out.refused):
         return
-    _task_chunk(
+    st = ws.state
+    _task_rows(
         0,
         st.quat.shape[0],
-        args[0],
-        args[1],
-        TaskConsts(*args[_I0:_I1]),
+        actions,
+        ws.active,
+        ws.consts,
         st,
-        Plant(*args[_I2:_I3]),
-        Target(*args[_I3:_I4]),
-        Drive(*args[_I4:_I5]),
-        StepOut(*args[_I5:_I6]),
+        ws.plant,
+        ws.target,
+        ws.drive,
+        out,
+        ws.fb,
+        ws.scratch,
     )
 
 
@@ -696,17 +747,11 @@ def _task_step_range(*args):
     )
 
 
-def flat_args(c, st, plant, tg, drive, out) -> tuple:
-    """The kernel's fields flat, in order (a batch builds this once: the arrays are updated in
-    place, so the tuple stays valid)."""
-    return (*c, *st, *plant, *tg, *drive, *out)
-
-
 def compiled_entry(dispatcher, args: tuple):
     """The compiled entry point of the ``*args`` function ``dispatcher`` for the argument tuple
     ``args``, called as ``fn(args)``; compiled (or loaded from numba's cache) without running.
-    It skips numba's dispatcher, which types every argument on every call (80 here: ~2 us per
-    call, a tenth of a single env's step); the arguments must keep their types (SWMBatch
+    It skips numba's dispatcher, which types every argument on every call (~2 us per call for
+    the 82 flat arguments of a threaded range); the arguments must keep their types (SWMBatch
     updates its arrays in place). Falls back to the dispatcher if numba's API differs."""
     sig = (numba.typeof(args),)
     try:
@@ -718,15 +763,19 @@ def compiled_entry(dispatcher, args: tuple):
 
 class _ThreadedEntry:
     """The threaded step: the non-finite check, then _task_step_range over ranges of the batch
-    on threads (physics.threads.run_in_ranges; the GIL released). Its entry is compiled on
-    first call (only if the policy uses it)."""
+    on threads (physics.threads.run_in_ranges; the GIL released), on the flat arguments
+    ``(actions, active, *consts, *state, *plant, *target, *drive, *out)`` (80 of them: their
+    unboxing is per range, small next to a range's envs). Its entry is compiled on first call
+    (only if the policy uses it)."""
 
     def __init__(self, args: tuple):
         self.fn: Any = None
+        self.args = args
         self.B = args[0].shape[0]
         self.refused = args[_I6 - 1]  # StepOut.refused
 
-    def __call__(self, a: tuple) -> None:
+    def __call__(self) -> None:
+        a = self.args
         if _refuse_non_finite(a[0], self.refused):  # before anything changes, as serially
             return
         if self.fn is None:
@@ -735,14 +784,21 @@ class _ThreadedEntry:
         run_in_ranges(lambda lo, hi: fn((lo, hi, *a)), self.B)
 
 
-def kernel_entry(args: tuple, num_threads: int | str | None = None) -> ThreadPolicy:
-    """The compiled step for the flat argument tuple ``(actions, active, *flat_args(...))``,
-    called as ``fn(args)``: the serial or the threaded build by the threading policy
-    (physics.threads; identical results either way)."""
-    B = args[0].shape[0]
-    return ThreadPolicy(
-        compiled_entry(_task_step_serial, args),
-        _ThreadedEntry(args),
-        B,
-        num_threads,
-    )
+def kernel_entry(
+    actions: np.ndarray,
+    active: np.ndarray,
+    c: TaskConsts,
+    st: TaskState,
+    plant: Plant,
+    tg: Target,
+    drive: Drive,
+    out: StepOut,
+    num_threads: int | str | None = None,
+) -> ThreadPolicy:
+    """The compiled step of a batch, called with no arguments: the serial or the threaded
+    build by the threading policy (physics.threads; identical results either way). Both hold
+    the arrays given, which must be updated in place from then on (SWMBatch does)."""
+    ws = _new_step_args(actions, active, c, st, plant, tg, drive, out)
+    serial = functools.partial(compiled_entry(_task_step_serial, (ws,)), (ws,))
+    flat = (actions, active, *c, *st, *plant, *tg, *drive, *out)
+    return ThreadPolicy(serial, _ThreadedEntry(flat), actions.shape[0], num_threads)

@@ -169,14 +169,14 @@ def _kernel_only_runner(steps: int):
     env = gym.make("SWM-v0")
     env.reset(seed=0)
     t = env.unwrapped._task  # type: ignore[attr-defined]  # the bench times the kernel call alone: it reaches inside
-    kernel, args = t._kernel, t._args  # the env's own call: the compiled entry, its arguments
+    kernel = t._kernel  # the env's own call: the compiled entry, bound to its arrays
     acts = np.random.default_rng(1).uniform(-1, 1, (steps, 2))
 
     def kernel_only():
         for a in acts:
             t.state.k[0] = 0
             t.actions[0] = a
-            kernel(args)
+            kernel()
 
     kernel_only()  # warm-up
     return env, kernel_only
