@@ -674,7 +674,7 @@ def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx) -> None:
 
 # The serial step takes one argument, a StructRef of the batch's NamedTuples and its scratch
 # (built once per batch: SWMBatch updates the arrays in place): numba unboxes it as one
-# pointer, where 80 flat arguments cost ~2.6 us and a fresh scratch ~2 us per call, a third of
+# pointer, where 82 flat arguments cost ~2.6 us and a fresh scratch ~2 us per call, a third of
 # a single env's kernel call (measured: 14.6 -> 9.8 us per single-env call, the same steps bit
 # for bit). The field names must not shadow the names of numba's generated constructor.
 @structref.register
@@ -764,7 +764,7 @@ def compiled_entry(dispatcher, args: tuple):
 class _ThreadedEntry:
     """The threaded step: the non-finite check, then _task_step_range over ranges of the batch
     on threads (physics.threads.run_in_ranges; the GIL released), on the flat arguments
-    ``(actions, active, *consts, *state, *plant, *target, *drive, *out)`` (80 of them: their
+    ``(actions, active, *consts, *state, *plant, *target, *drive, *out)`` (82 of them: their
     unboxing is per range, small next to a range's envs). Its entry is compiled on first call
     (only if the policy uses it)."""
 
