@@ -293,3 +293,58 @@ def test_python_hamilton_product_equals_quat_multiply_bit_for_bit():
     for _ in range(2000):
         a, b = rng.normal(size=4), rng.normal(size=4)
         assert np.array_equal(np.array(_hamilton(a.tolist(), b.tolist())), quat_multiply(a, b))
+
+
+def _leaves(x) -> list:
+    if isinstance(x, np.ndarray):
+        return [x]
+    if isinstance(x, tuple):
+        return [y for z in x for y in _leaves(z)]
+    return []
+
+
+def test_the_compiled_step_stays_bound_to_the_batchs_own_arrays():
+    """The serial step holds the batch's arrays in a StructRef built once (task_kernel.StepArgs)
+    and the threaded one a flat tuple: every operation must update those arrays in place.
+    Checked by identity after resets (with options), steps across block refills, autoresets,
+    a reset mask, the external-torque override, set_state and pickling."""
+    import pickle
+
+    import gymnasium as gym
+    from numba import njit
+
+    import swm_gym  # noqa: F401
+
+    @njit
+    def bound(ws):
+        return ws.actions, ws.active, ws.consts, ws.state, ws.plant, ws.target, ws.drive, ws.out
+
+    def check(t):
+        own = _leaves((t.actions, t.active, t.consts, t.state, t.plant, t.target, t.drive, t.out))
+        serial = _leaves(bound(t._kernel.serial.args[0][0]))
+        threaded = [a for a in t._kernel.parallel.args if isinstance(a, np.ndarray)]
+        assert len(own) == len(serial) == len(threaded) == 53
+        for i, (a, b, c) in enumerate(zip(own, serial, threaded, strict=True)):
+            assert a is b and a is c, i
+
+    env = gym.make("SWM-v0", disturbance="mixed")
+    t = env.unwrapped._task
+    env.reset(seed=0, options={"euler_deg": (1.0, -2.0, 0.0)})
+    env.unwrapped.set_external_torque(np.array([0.01, 0.0, 0.0]))
+    for _ in range(300):  # past a block refill (256 samples)
+        env.step(env.action_space.sample())
+    env.unwrapped.set_external_torque(None)
+    env.reset(seed=1, options={"spin_start_s": 0.01})
+    check(t)
+    check(pickle.loads(pickle.dumps(env.unwrapped))._task)
+
+    venv = gym.make_vec("SWM-v0", num_envs=3, max_episode_steps=5)
+    t = venv._task
+    venv.reset(seed=0)
+    for _ in range(12):  # autoresets
+        venv.step(venv.action_space.sample())
+    venv.reset(options={"reset_mask": np.array([True, False, True])})
+    arrays, values = venv.get_state()
+    venv.step(venv.action_space.sample())
+    venv.set_state(arrays, values)
+    check(t)
