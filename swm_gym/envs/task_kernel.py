@@ -531,8 +531,8 @@ def _take(fb, o, n0, n1):
 def _task_scratch(m_s, m_r, n_act, nobs):
     """(fb, scratch): the scratch arrays of the task step, views into three allocations (one
     per dtype; 20 separate ones cost ~0.4 us per call). fb is the float part, which
-    _task_rows zeroes before its envs."""
-    fb = np.zeros(
+    _task_rows zeroes before its envs (so it is not zeroed here)."""
+    fb = np.empty(
         9
         + m_r * (3 + m_s)
         + 3 * m_s
