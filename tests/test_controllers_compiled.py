@@ -231,7 +231,7 @@ def test_tabulated_curve_is_the_kernels_table():
     ctx = context_from_env(_env("pid", 2))
     tab = tabulated(ctx)
     m = model_consts(ctx)
-    sc = _scratch(m.stator_axes.shape[0], m.rotor_axes.shape[0])
+    sc = _scratch(m.stator_cols.shape[1], m.rotor_axes.shape[0])
     rng = np.random.default_rng(0)
     g = ctx.params.geometry
     for ang in rng.uniform(-0.3, 0.3, (20, 3)) * [1, 1, 20]:

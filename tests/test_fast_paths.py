@@ -306,8 +306,8 @@ def _leaves(x) -> list:
 def test_the_compiled_step_stays_bound_to_the_batchs_own_arrays():
     """The serial step holds the batch's arrays in a StructRef built once (task_kernel.StepArgs)
     and the threaded one a flat tuple: every operation must update those arrays in place.
-    Checked by identity after resets (with options), steps across block refills, autoresets,
-    a reset mask, the external-torque override, set_state and pickling."""
+    Checked by identity (all 52) after resets (with options), steps across block refills,
+    autoresets, a reset mask, the external-torque override, set_state and pickling."""
     import pickle
 
     import gymnasium as gym
@@ -323,7 +323,7 @@ def test_the_compiled_step_stays_bound_to_the_batchs_own_arrays():
         own = _leaves((t.actions, t.active, t.consts, t.state, t.plant, t.target, t.drive, t.out))
         serial = _leaves(bound(t._kernel.serial.args[0][0]))
         threaded = [a for a in t._kernel.parallel.args if isinstance(a, np.ndarray)]
-        assert len(own) == len(serial) == len(threaded) == 53
+        assert len(own) == len(serial) == len(threaded) == 52
         for i, (a, b, c) in enumerate(zip(own, serial, threaded, strict=True)):
             assert a is b and a is c, i
 

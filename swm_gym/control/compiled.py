@@ -127,8 +127,7 @@ class Model(NamedTuple):
     estep: float  # electrical step per row [rad]
     friction: np.ndarray  # (3,) body-axis viscous coefficients (RotorParams.friction_axes)
     rows: np.ndarray  # (n_rows, m_s) spin currents of each switching row [A]
-    stator_axes: np.ndarray  # (m_s, 3)
-    stator_cols: np.ndarray  # (3, m_s): the same by column (physics.kernel._torque_matrix)
+    stator_cols: np.ndarray  # (3, m_s): the stator axes by column (physics.kernel._torque_matrix)
     rotor_axes: np.ndarray  # (m_r, 3)
     table: np.ndarray  # (cells, 4) spline of g (physics.kernel.g_table)
     cols: np.ndarray  # (11,) int64 observation columns (-1: not in the mode)
@@ -178,7 +177,6 @@ def model_consts(ctx: Any) -> Model:
         estep=float(sym.electrical_step),
         friction=np.ascontiguousarray(p.rotor.friction_axes, dtype=np.float64),
         rows=np.ascontiguousarray(p.coils.u_spin * switching.switching_rows(p.geometry)),
-        stator_axes=kp.stator_axes,
         stator_cols=kp.stator_cols,
         rotor_axes=kp.rotor_axes,
         table=kp.table,
@@ -591,7 +589,7 @@ def _pd_one(b, obs, m, g, mi, mo, actions, sc):
 
 @njit(cache=True)
 def _pd_chunk(lo, hi, obs, m, g, mi, mo, actions):
-    sc = _scratch(m.stator_axes.shape[0], m.rotor_axes.shape[0])
+    sc = _scratch(m.stator_cols.shape[1], m.rotor_axes.shape[0])
     for b in range(lo, hi):
         _pd_one(b, obs, m, g, mi, mo, actions, sc)
 
@@ -696,7 +694,7 @@ def _lqr_one(b, obs, m, g, mi, mo, actions, sc):
 
 @njit(cache=True)
 def _lqr_chunk(lo, hi, obs, m, g, mi, mo, actions):
-    sc = _scratch(m.stator_axes.shape[0], m.rotor_axes.shape[0])
+    sc = _scratch(m.stator_cols.shape[1], m.rotor_axes.shape[0])
     for b in range(lo, hi):
         _lqr_one(b, obs, m, g, mi, mo, actions, sc)
 
@@ -741,7 +739,7 @@ def _ol_one(b, obs, m, actions, sc):
 
 @njit(cache=True)
 def _ol_chunk(lo, hi, obs, m, actions):
-    sc = _scratch(m.stator_axes.shape[0], m.rotor_axes.shape[0])
+    sc = _scratch(m.stator_cols.shape[1], m.rotor_axes.shape[0])
     for b in range(lo, hi):
         _ol_one(b, obs, m, actions, sc)
 

@@ -327,7 +327,6 @@ class SWMBatch:
             expand=expand,
             rows=p.coils.u_spin * switching.switching_rows(g),
             ramp_rows=ramp,
-            stator_axes=kp.stator_axes,
             stator_cols=kp.stator_cols,
             rotor_axes=kp.rotor_axes,
             table=kp.table,

@@ -97,8 +97,7 @@ class TaskConsts(NamedTuple):
     expand: np.ndarray  # (n_act, m_s) current-mode expansion (push-pull)
     rows: np.ndarray  # (n_rows, m_s) switching currents per row [A]
     ramp_rows: np.ndarray  # (n_ramp,) int64 row at each tick of the start-up ramp
-    stator_axes: np.ndarray  # (m_s, 3)
-    stator_cols: np.ndarray  # (3, m_s): the same by column (what the torque matrix reads)
+    stator_cols: np.ndarray  # (3, m_s): the stator axes by column (what the torque matrix reads)
     rotor_axes: np.ndarray  # (m_r, 3)
     table: np.ndarray  # (cells, 4) spline of g (physics.kernel.g_table)
 
@@ -322,7 +321,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
     # the allocation's torque matrix at the true pose is also RK4's first stage (reused)
     reuse_k0 = False
     cmd, lo_a, hi_a = vec[0], vec[1], vec[2]
-    m_s = c.stator_axes.shape[0]
+    m_s = c.stator_cols.shape[1]
     rows = c.rows
     h = c.dt / c.n_sub
     cur = out.currents[b]
@@ -609,7 +608,7 @@ def _task_rows(lo, hi, actions, active, c, st, plant, tg, drive, out, fb, scratc
 def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
     # envs lo..hi-1 with scratch of their own (the threaded build: one range per thread)
     fb, scratch = _task_scratch(
-        c.stator_axes.shape[0], c.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
+        c.stator_cols.shape[1], c.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
     )
     _task_rows(lo, hi, actions, active, c, st, plant, tg, drive, out, fb, scratch)
 
@@ -674,9 +673,10 @@ def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx) -> None:
 
 # The serial step takes one argument, a StructRef of the batch's NamedTuples and its scratch
 # (built once per batch: SWMBatch updates the arrays in place): numba unboxes it as one
-# pointer, where 82 flat arguments cost ~2.6 us and a fresh scratch ~2 us per call, a third of
-# a single env's kernel call (measured: 14.6 -> 9.8 us per single-env call, the same steps bit
-# for bit). The field names must not shadow the names of numba's generated constructor.
+# pointer, where the 82 flat arguments it replaced cost ~2.6 us and a fresh scratch ~2 us per
+# call, a third of a single env's kernel call (measured: 14.6 -> 9.8 us per single-env call,
+# the same steps bit for bit). The field names must not shadow the names of numba's generated
+# constructor.
 @structref.register
 class StepArgsType(types.StructRef):
     def preprocess_fields(self, fields):
@@ -697,7 +697,7 @@ structref.define_proxy(
 @njit(cache=True)
 def _new_step_args(actions, active, consts, state, plant, target, drive, out):
     fb, scratch = _task_scratch(
-        consts.stator_axes.shape[0], consts.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
+        consts.stator_cols.shape[1], consts.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
     )
     return StepArgs(actions, active, consts, state, plant, target, drive, out, fb, scratch)
 
@@ -751,7 +751,7 @@ def compiled_entry(dispatcher, args: tuple):
     """The compiled entry point of the ``*args`` function ``dispatcher`` for the argument tuple
     ``args``, called as ``fn(args)``; compiled (or loaded from numba's cache) without running.
     It skips numba's dispatcher, which types every argument on every call (~2 us per call for
-    the 82 flat arguments of a threaded range); the arguments must keep their types (SWMBatch
+    the 81 flat arguments of a threaded range); the arguments must keep their types (SWMBatch
     updates its arrays in place). Falls back to the dispatcher if numba's API differs."""
     sig = (numba.typeof(args),)
     try:
@@ -764,7 +764,7 @@ def compiled_entry(dispatcher, args: tuple):
 class _ThreadedEntry:
     """The threaded step: the non-finite check, then _task_step_range over ranges of the batch
     on threads (physics.threads.run_in_ranges; the GIL released), on the flat arguments
-    ``(actions, active, *consts, *state, *plant, *target, *drive, *out)`` (82 of them: their
+    ``(actions, active, *consts, *state, *plant, *target, *drive, *out)`` (81 of them: their
     unboxing is per range, small next to a range's envs). Its entry is compiled on first call
     (only if the policy uses it)."""
 
