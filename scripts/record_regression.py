@@ -17,6 +17,7 @@ t_rest = 0.05 s, t_total = 0.4 s; it was written from a worktree of commit cb5a7
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import importlib
 import inspect
@@ -44,6 +45,21 @@ def _privileged() -> dict:
     if "allocator" in fields:
         out["allocator"] = "redistribute"
     return out
+
+
+def v0_1_controllers():
+    """0.1.0's controllers where a later default changed them on purpose: the predictive PIDs
+    on an observer predicted with the env's substeps (issue 14 made it 2x coarser, its
+    effect measured in scripts/observer_substeps.py). A context manager; a no-op on a layout
+    without the option."""
+    try:
+        reg = importlib.import_module("swm_gym.control.registry")
+    except ImportError:
+        return contextlib.nullcontext()
+    params = getattr(reg, "PREDICTIVE_OBSERVER_PARAMS", None)
+    if params is None:
+        return contextlib.nullcontext()
+    return mock.patch.dict(params, {"substep_scale": 1.0})
 
 
 # (env id, kwargs) of the single-env rollouts: every action / observation mode, the moving
@@ -144,7 +160,8 @@ def harness_metrics() -> dict:
             steady_window_s=0.1,
             env_kwargs={**sc.env_kwargs, **_privileged()},
         )
-        pols = h.make_policies(POLICIES, sc)
+        with v0_1_controllers():
+            pols = h.make_policies(POLICIES, sc)
         res = h.evaluate(pols, sc, episodes=eps, seed=2_000_000)
         out[sc_name] = res["policies"]
     return out
@@ -172,6 +189,7 @@ def paper_numbers() -> dict:
         tempfile.TemporaryDirectory() as d,
         mock.patch.object(rep, "load_scenario", privileged),
         mock.patch.object(rep, "fig8_run", fig8_v0_1),
+        v0_1_controllers(),
     ):
         res = rep.reproduce(Path(d), fast=True, plots=False)
     keep = ("table1", "table4", "table5", "eigenvalues", "torque_curve", "fig7", "table8")

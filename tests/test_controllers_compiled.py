@@ -263,3 +263,53 @@ def test_lagrangian_kernel_matches_the_numpy_model():
             mass_times_one(q1[1], q2, I_a, I_t, Mv)
             M = lagrangian.mass_matrix(q1[None], I_a, I_t)[0]
             assert np.allclose(Mv, M @ q2, rtol=1e-14, atol=0)
+
+
+PREDICTIVE_OBSERVED = ("pid-observer", "pid-eso", "pid-eso-observer", "pid-scheduled-observer")
+
+
+def _observer_of(c):
+    return c.observer if hasattr(c, "observer") else c.inner.observer
+
+
+def test_the_predictive_pids_coarser_prediction_changes_little():
+    """Issue 14: the four predictive PIDs on an observer predict with RK4 substeps of <= 2x the
+    preset's (2 per 1 ms, 1 per 0.1 ms), every other observer with the env's rule (4, 1);
+    ``observer_params`` overrides it. Closed loop on the same seeded episodes the coarser
+    prediction moves pid-observer's and pid-scheduled-observer's RMS error by less than 1 %
+    (measured on these episodes: -0.18 % for both; docs/controllers.md, "The observer's
+    prediction"), and it does move it (the option is wired through)."""
+    from swm_gym.experiments.harness import evaluate, load_scenario
+
+    for name in (*PREDICTIVE_OBSERVED, "pd-observer", "pd-eso", "pd-eso-observer"):
+        for period, want in ((None, 2), (1e-4, 1)):
+            kw = {} if period is None else {"control_period": period}
+            ctx = context_from_env(_env(name, 1, **kw))
+            n = _observer_of(make_controller(name, ctx, backend="numpy")).n_sub
+            coarse = name in PREDICTIVE_OBSERVED
+            assert n == (want if coarse or period else 4), (name, period, n)
+    ctx = context_from_env(_env("pid-observer", 1))
+    fine = CONTROLLERS["pid-observer"].factory(ctx, "x", observer_params={"substep_scale": 1.0})
+    assert _observer_of(fine).n_sub == 4
+    assert _observer_of(fine.with_context(ctx)).n_sub == 4
+    with pytest.raises(ValueError, match="substep_scale"):
+        CONTROLLERS["pid-observer"].factory(ctx, "x", observer_params={"substep_scale": 0})
+    with pytest.raises(ValueError, match="unknown key"):
+        CONTROLLERS["pid-observer"].factory(ctx, "x", observer_params={"substeps": 2})
+    with pytest.raises(ValueError, match="no observer"):
+        CONTROLLERS["pid"].factory(
+            context_from_env(_env("pid", 1)), "x", observer_params={"n_sub": 2}
+        )
+
+    sc = dataclasses.replace(load_scenario("paper_fig9"), episode_steps=300, steady_window_s=0.1)
+    for name in ("pid-observer", "pid-scheduled-observer"):
+        spec = CONTROLLERS[name]
+        env = gym.make(sc.env_id, **{**sc.env_kwargs, **spec.env_overrides})
+        ctx = context_from_env(env)
+        env.close()
+        a = spec.factory(ctx, name)
+        b = spec.factory(ctx, f"{name} (env's substeps)", observer_params={"substep_scale": 1.0})
+        res = evaluate([a, b], sc, episodes=2, seed=2_000_000)
+        ea = res["policies"][a.name]["rms_error_deg"]
+        eb = res["policies"][b.name]["rms_error_deg"]
+        assert 1e-7 < abs(ea / eb - 1) < 0.01, (name, ea, eb)

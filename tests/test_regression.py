@@ -20,6 +20,12 @@ relative on a 6e-4 deg offset (1.6e-8 deg absolute), 5.4e-7 deg absolute on any 
 harness check therefore allows 1e-7 deg plus 1e-5 relative, still far below sensor noise
 (0.01 deg here) and any physical effect; the measured spread uses at most 0.29 of it (the
 PPO-residual agent's mean offset on paper_fig9).
+
+Deliberate changes since 0.1.0 are compared with the old behaviour switched back on
+(``record_regression.v0_1_controllers``): the predictive PIDs on an observer predict with 2
+RK4 substeps per 1 ms instead of 4 (issue 14); what that changes is measured by
+``scripts/observer_substeps.py`` and held by
+``test_controllers_compiled.py::test_the_predictive_pids_coarser_prediction_changes_little``.
 """
 
 from __future__ import annotations
@@ -106,8 +112,14 @@ def test_fig8_through_the_env_is_the_old_loop_noiseless():
 
     ref = json.loads((ROOT / "tests" / "data" / "regression_v0_1_fig8_noiseless.json").read_text())
     for c, r in ref["fig8"].items():
-        new = fig8_run(
-            default(), c, ref["t_rest_s"], ref["t_total_s"], sensor_noise_deg=0.0, **R._privileged()
-        )
+        with R.v0_1_controllers():
+            new = fig8_run(
+                default(),
+                c,
+                ref["t_rest_s"],
+                ref["t_total_s"],
+                sensor_noise_deg=0.0,
+                **R._privileged(),
+            )
         for key in ("alpha_deg", "beta_deg"):
             np.testing.assert_allclose(new[key], r[key], atol=1e-5, err_msg=f"{c} {key}")

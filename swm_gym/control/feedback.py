@@ -50,6 +50,8 @@ TUNED_GAINS = {"kp": 1.44e6, "kd": 1.68e3}
 # torques among the gains within 50 % of the best worst-case Table 8 metric on paper_fig9:
 # w = 1500 rad/s, zeta = 0.5
 PID_GAINS = {"kp": 2.25e6, "kd": 1.5e3, "ki": 3.375e8}
+# what ``observer_params`` may set (HighGainObserver's options; the disturbance state is eso)
+OBSERVER_OPTIONS = frozenset({"a1", "a2", "eps", "n_sub", "eso_bandwidth", "substep_scale"})
 
 
 def predictive_torque(
@@ -131,6 +133,14 @@ class PD:
         # conditional integration: the integral does not grow in the envs whose torque
         # request saturates the action (the others' windup stays bounded by integral_limit)
         self.anti_windup = bool(anti_windup)
+        if observer_params and not (observer or eso):
+            raise ValueError("observer_params: given, but this controller runs no observer")
+        unknown = set(observer_params or {}) - OBSERVER_OPTIONS
+        if unknown:
+            raise ValueError(
+                f"observer_params: unknown key(s) {sorted(unknown)}; "
+                f"known: {sorted(OBSERVER_OPTIONS)}"
+            )
         self.observer_params = observer_params
         # the extended-state observer (eso): the observer with a disturbance state, whose
         # estimate the feedback cancels; with full observations it runs beside the measured

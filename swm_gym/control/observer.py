@@ -112,7 +112,13 @@ class HighGainObserver:
         n_sub: int | None = None,
         disturbance: bool = False,
         eso_bandwidth: float = ESO_BANDWIDTH,
+        substep_scale: float = 1.0,
     ):
+        ok = isinstance(substep_scale, (int, float)) and not isinstance(substep_scale, bool)
+        if not (ok and math.isfinite(substep_scale) and substep_scale > 0):
+            raise ValueError(f"substep_scale: must be a finite number > 0, got {substep_scale!r}")
+        if n_sub is not None and (type(n_sub) is not int or n_sub < 1):
+            raise ValueError(f"n_sub: must be an integer >= 1, got {n_sub!r}")
         self.ctx = ctx
         self.a1, self.a2, self.eps = a1, a2, eps
         self.disturbance = bool(disturbance)
@@ -122,12 +128,15 @@ class HighGainObserver:
             self.L, self.error_matrix = eso_discrete_gains(self.eso_bandwidth, ctx.dt)
         else:
             self.L, self.error_matrix = observer_discrete_gains(self.h1, self.h2, ctx.dt)
-        # RK4 substeps of the prediction: the env's rule, <= the preset's substep each
+        # RK4 substeps of the prediction: n_sub if given, else the env's rule with the
+        # substep scaled, each <= substep_scale x the preset's substep (1: the env's own rule;
+        # the predictive PIDs use 2: docs/controllers.md, "The observer's prediction")
         self.n_sub_given = n_sub
+        self.substep_scale = float(substep_scale)
         self.n_sub = (
             n_sub
             if n_sub is not None
-            else max(1, math.ceil(ctx.dt / ctx.params.timing.substep - 1e-9))
+            else max(1, math.ceil(ctx.dt / (self.substep_scale * ctx.params.timing.substep) - 1e-9))
         )
 
     def with_context(self, ctx: ControllerContext) -> HighGainObserver:
@@ -139,6 +148,7 @@ class HighGainObserver:
             self.n_sub_given,
             self.disturbance,
             self.eso_bandwidth,
+            self.substep_scale,
         )
 
     @property

@@ -19,7 +19,7 @@ from swm_gym.control.open_loop import OpenLoop, OpenLoopFourier
 from swm_gym.control.scheduled import ScheduledPID
 from swm_gym.control.voltage import SpinDrive
 
-__all__ = ["CONTROLLERS", "ControllerSpec", "make_controller"]
+__all__ = ["CONTROLLERS", "PREDICTIVE_OBSERVER_PARAMS", "ControllerSpec", "make_controller"]
 
 
 class ControllerSpec(NamedTuple):
@@ -32,8 +32,35 @@ _FULL = {"action_mode": "torque", "observation_mode": "full"}
 _ORIENT = {"action_mode": "torque", "observation_mode": "orientation"}
 
 
+# The predictive PIDs on an observer (pid-observer, pid-eso, pid-eso-observer,
+# pid-scheduled-observer) predict with RK4 substeps of <= 2x the preset's substep: 2 per 1 ms
+# period instead of the plant's 4, which keeps their act within the env step's cost at a
+# change of the prediction far below the observer's own error (docs/controllers.md, "The
+# observer's prediction"). A user's ``observer_params`` override it key by key.
+PREDICTIVE_OBSERVER_PARAMS: dict[str, Any] = {"substep_scale": 2.0}
+
+
+def _predictive_observer(observer_params: dict | None) -> dict:
+    return {**PREDICTIVE_OBSERVER_PARAMS, **(observer_params or {})}
+
+
 def _pd(**kw: Any) -> Callable[..., PD]:
     return lambda ctx, name, **opt: PD(ctx, name=name, **kw, **opt)
+
+
+def _pid_observed(**kw: Any) -> Callable[..., PD]:
+    def make(ctx: ControllerContext, name: str, observer_params: dict | None = None, **opt: Any):
+        op = _predictive_observer(observer_params)
+        return PD(ctx, name=name, observer_params=op, predictive=True, **PID_GAINS, **kw, **opt)
+
+    return make
+
+
+def _scheduled_observed(
+    ctx: ControllerContext, name: str, observer_params: dict | None = None, **opt: Any
+) -> ScheduledPID:
+    op = _predictive_observer(observer_params)
+    return ScheduledPID(ctx, name, observer=True, observer_params=op, **opt)
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -65,7 +92,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         _pd(predictive=True, **PID_GAINS), _FULL, "tuned PID, predictive torque (beyond the paper)"
     ),
     "pid-observer": ControllerSpec(
-        _pd(observer=True, predictive=True, **PID_GAINS),
+        _pid_observed(observer=True),
         _ORIENT,
         "tuned PID, predictive torque, on the high-gain observer (orientation only)",
     ),
@@ -106,12 +133,12 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         "OL + PD (paper's gains) on an extended-state observer: rates and disturbance",
     ),
     "pid-eso": ControllerSpec(
-        _pd(predictive=True, eso=True, **PID_GAINS),
+        _pid_observed(eso=True),
         _FULL,
         "tuned PID, predictive torque, cancelling the extended-state observer's disturbance",
     ),
     "pid-eso-observer": ControllerSpec(
-        _pd(observer=True, predictive=True, eso=True, **PID_GAINS),
+        _pid_observed(observer=True, eso=True),
         _ORIENT,
         "tuned PID on the extended-state observer (orientation only)",
     ),
@@ -121,7 +148,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         "predictive PID, gains scheduled from the model and options, shaped reference, anti-windup",
     ),
     "pid-scheduled-observer": ControllerSpec(
-        lambda ctx, name, **opt: ScheduledPID(ctx, name, observer=True, **opt),
+        _scheduled_observed,
         _ORIENT,
         "pid-scheduled on the high-gain observer (orientation only)",
     ),

@@ -169,6 +169,7 @@ class ScheduledPID:
         observer: bool = False,
         backend: str = "compiled",
         num_threads: int | str | None = None,
+        observer_params: dict | None = None,
     ):
         self.ctx = ctx
         self.name = name
@@ -183,6 +184,7 @@ class ScheduledPID:
             predictive=True,
             anti_windup=True,
             name=name,
+            observer_params=observer_params,
             backend="numpy",  # the compiled act is the fused one below
         )
         self.shaper = Shaper(v_max=gn.w * E_LIN, a_max=gn.w * gn.w * E_LIN)
