@@ -103,8 +103,11 @@ class PD:
     """PD (eq. 15) on top of the OL feed-forward; optional integral action (``ki`` > 0),
     rates from the high-gain observer (``observer=True``, orientation-only observations) and
     the predictive torque of :func:`predictive_torque` (``predictive=True``). Immutable:
-    ``act(obs, state) -> (actions, state)``. ``backend``: "compiled" (default) or "numpy" (the
-    reference); ``num_threads``: the compiled build's threading (physics.threads)."""
+    ``act(obs, state) -> (actions, state)``. ``observer_params``: the observer's options
+    (:class:`~swm_gym.control.observer.HighGainObserver`: ``a1``, ``a2``, ``eps``, ``n_sub``,
+    ``substep_scale``, ``eso_bandwidth``), for the controllers that run one (``observer`` or
+    ``eso``). ``backend``: "compiled" (default) or "numpy" (the reference); ``num_threads``:
+    the compiled build's threading (physics.threads)."""
 
     def __init__(
         self,

@@ -101,7 +101,12 @@ class ObserverState(NamedTuple):
 
 
 class HighGainObserver:
-    """The paper's high-gain observer (immutable: gains from the context; state explicit)."""
+    """The paper's high-gain observer (immutable: gains from the context; state explicit).
+
+    The prediction integrates the nominal model over each period by RK4 in ``n_sub``
+    substeps: if not given, the fewest whose length is <= ``substep_scale`` x the preset's
+    substep (1, the default: the env's own rule, 4 per 1 ms; the predictive PIDs of the
+    registry use 2: docs/controllers.md, "The observer's prediction")."""
 
     def __init__(
         self,

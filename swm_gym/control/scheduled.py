@@ -160,7 +160,9 @@ class ScheduledPID:
     """``pid-scheduled``: the predictive PID with :func:`schedule`'s gains, a :class:`Shaper`
     on the reference and anti-windup (module doc). The shaper's limits: the reference may move
     at w e_lin (a ramp's tracking error of a loop of bandwidth w is then about e_lin) and
-    accelerate at w^2 e_lin."""
+    accelerate at w^2 e_lin. ``observer``: rates from the high-gain observer (orientation-only
+    observations), configured by ``observer_params`` (HighGainObserver's options, as for
+    :class:`PD`)."""
 
     def __init__(
         self,
