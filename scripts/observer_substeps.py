@@ -88,10 +88,11 @@ def prediction_error(name: str, periods: int = 400, num_envs: int = 8) -> dict:
     """How far the observer's one-period prediction moves with its substeps: a closed loop of
     ``name`` (numpy reference, default prediction) on SWM-v0 under its random torques records
     every prediction's inputs (estimate, commanded currents and torque, disturbance estimate);
-    each is re-integrated with the env's substep count, the default's and 64 (the reference),
-    and compared with what the observer corrects each period (the estimate minus the
-    prediction) and with the rate estimate's error against the true state. Maxima over the
-    second half of the run, tilt angles (alpha, beta) only."""
+    each is re-integrated with the env's substep count, the default's and 64 (the reference).
+    Their largest deviations from the reference are set beside what the observer corrects each
+    period (the estimate minus the prediction, RMS and max) and the rate estimate's RMS error
+    against the true state (and the true rates' RMS). The second half of the run, tilt angles
+    (alpha, beta) only."""
     spec = CONTROLLERS[name]
     env = gym.make_vec("SWM-v0", num_envs=num_envs, **spec.env_overrides)
     obs, _ = env.reset(seed=0)
@@ -106,13 +107,14 @@ def prediction_error(name: str, periods: int = 400, num_envs: int = 8) -> dict:
 
     ob.predict = recording
     state = pol.init_state(num_envs)
-    innov, est_err = [], []
+    innov, est_err, rates = [], [], []
     for _ in range(periods):
+        true = env.true_state()  # the instant the observation is of
         actions, state = pol.act(obs, state)
-        obs, *_ = env.step(actions)
         st = state.observer if hasattr(state, "observer") else state.inner.observer
-        true = env.unwrapped.true_state() if hasattr(env, "unwrapped") else env.true_state()
-        est_err.append(np.abs(st.x2[:, :2] - true.rates[:, :2]).max())
+        est_err.append(st.x2[:, :2] - true.rates[:, :2])  # the estimate of that instant
+        rates.append(true.rates[:, :2].copy())
+        obs, *_ = env.step(actions)
     env.close()
     steady = slice(periods // 2, periods)
     env_rule = _observer_of(_make(name, pol.ctx, VARIANTS[ENV_RULE], backend="numpy")).n_sub
@@ -125,14 +127,17 @@ def prediction_error(name: str, periods: int = 400, num_envs: int = 8) -> dict:
             dev[k].append((np.abs(p1 - ref[0])[:, :2].max(), np.abs(p2 - ref[1])[:, :2].max()))
     for a, b in zip(calls[steady][1:], calls[steady][:-1], strict=False):
         p1, _ = predict(*b)
-        innov.append(np.abs(a[0] - p1)[:, :2].max())  # the estimate's correction, tilt
+        innov.append(a[0][:, :2] - p1[:, :2])  # the estimate's correction, tilt
     out: dict = {"n_sub": variants}
     for k, d in dev.items():
         arr = np.array(d)
         out[f"{k}_angle_error_vs_64_rad"] = float(arr[:, 0].max())
         out[f"{k}_rate_error_vs_64_rad_s"] = float(arr[:, 1].max())
-    out["correction_per_period_rad"] = float(np.max(innov))
-    out["rate_estimate_error_vs_true_rad_s"] = float(np.max(est_err[steady]))
+    corr, rate_err = np.array(innov), np.array(est_err[steady])
+    out["correction_per_period_rms_rad"] = float(np.sqrt(np.mean(corr**2)))
+    out["correction_per_period_max_rad"] = float(np.abs(corr).max())
+    out["rate_estimate_error_rms_rad_s"] = float(np.sqrt(np.mean(rate_err**2)))
+    out["rate_rms_rad_s"] = float(np.sqrt(np.mean(np.array(rates[steady]) ** 2)))
     return out
 
 
