@@ -49,9 +49,11 @@ def _pd(**kw: Any) -> Callable[..., PD]:
 
 
 def _pid_observed(**kw: Any) -> Callable[..., PD]:
+    gains: dict[str, Any] = {**PID_GAINS, **kw}
+
     def make(ctx: ControllerContext, name: str, observer_params: dict | None = None, **opt: Any):
         op = _predictive_observer(observer_params)
-        return PD(ctx, name=name, observer_params=op, predictive=True, **PID_GAINS, **kw, **opt)
+        return PD(ctx, name=name, observer_params=op, predictive=True, **gains, **opt)
 
     return make
 
