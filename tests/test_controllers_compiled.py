@@ -282,18 +282,38 @@ def test_the_predictive_pids_coarser_prediction_changes_little():
     from swm_gym.experiments.harness import evaluate, load_scenario
 
     for name in (*PREDICTIVE_OBSERVED, "pd-observer", "pd-eso", "pd-eso-observer"):
+        coarse = name in PREDICTIVE_OBSERVED
         for period, want in ((None, 2), (1e-4, 1)):
             kw = {} if period is None else {"control_period": period}
             ctx = context_from_env(_env(name, 1, **kw))
-            n = _observer_of(make_controller(name, ctx, backend="numpy")).n_sub
-            coarse = name in PREDICTIVE_OBSERVED
-            assert n == (want if coarse or period else 4), (name, period, n)
+            expected = want if coarse or period else 4
+            for backend in ("numpy", "compiled"):
+                c = make_controller(name, ctx, backend=backend)
+                # kept by with_context (the harness and Fig. 8 rebuild controllers with it)
+                new = c.with_context(dataclasses.replace(ctx, spin_rate=ctx.spin_rate / 2))
+                for ctl in (c, new):
+                    assert _observer_of(ctl).n_sub == expected, (name, period, backend)
+                    if backend == "compiled":  # what the compiled act integrates with
+                        assert ctl._kernel.consts.n_sub == expected, (name, period)
     ctx = context_from_env(_env("pid-observer", 1))
-    fine = CONTROLLERS["pid-observer"].factory(ctx, "x", observer_params={"substep_scale": 1.0})
-    assert _observer_of(fine).n_sub == 4
+    fine = make_controller("pid-observer", ctx, observer_params={"substep_scale": 1.0})
+    assert _observer_of(fine).n_sub == 4 and fine._kernel.consts.n_sub == 4
     assert _observer_of(fine.with_context(ctx)).n_sub == 4
-    with pytest.raises(ValueError, match="substep_scale"):
-        CONTROLLERS["pid-observer"].factory(ctx, "x", observer_params={"substep_scale": 0})
+    assert (
+        _observer_of(make_controller("pid-observer", ctx, observer_params={"n_sub": 3})).n_sub == 3
+    )
+    assert (
+        _observer_of(
+            make_controller("pd-observer", ctx, observer_params={"n_sub": np.int64(3)})
+        ).n_sub
+        == 3
+    )
+    for bad in (0, -1.0, float("nan"), True, "2", 1e-12):
+        with pytest.raises(ValueError, match="substep_scale"):
+            make_controller("pid-observer", ctx, observer_params={"substep_scale": bad})
+    for bad in (0, 2.5, True, 10**6):
+        with pytest.raises(ValueError, match="n_sub"):
+            make_controller("pid-observer", ctx, observer_params={"n_sub": bad})
     with pytest.raises(ValueError, match="unknown key"):
         CONTROLLERS["pid-observer"].factory(ctx, "x", observer_params={"substeps": 2})
     with pytest.raises(ValueError, match="no observer"):

@@ -137,7 +137,10 @@ class PD:
         # request saturates the action (the others' windup stays bounded by integral_limit)
         self.anti_windup = bool(anti_windup)
         if observer_params and not (observer or eso):
-            raise ValueError("observer_params: given, but this controller runs no observer")
+            raise ValueError(
+                f"observer_params {sorted(observer_params)}: given to {name!r}, which runs no "
+                "observer (observer=False, eso=False)"
+            )
         unknown = set(observer_params or {}) - OBSERVER_OPTIONS
         if unknown:
             raise ValueError(

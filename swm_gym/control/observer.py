@@ -22,6 +22,7 @@ estimated without bias (tests/test_controllers.py).
 from __future__ import annotations
 
 import math
+import numbers
 from typing import NamedTuple
 
 import numpy as np
@@ -29,6 +30,7 @@ import numpy as np
 from swm_gym.control.context import ControllerContext, model_torque
 from swm_gym.physics.lagrangian import lagrangian_accel
 from swm_gym.physics.paper_numbers import PAPER_GAINS
+from swm_gym.physics.params import MAX_SUBSTEPS
 
 __all__ = [
     "ESO_BANDWIDTH",
@@ -105,7 +107,8 @@ class HighGainObserver:
 
     The prediction integrates the nominal model over each period by RK4 in ``n_sub``
     substeps: if not given, the fewest whose length is <= ``substep_scale`` x the preset's
-    substep (1, the default: the env's own rule, 4 per 1 ms; the predictive PIDs of the
+    substep (1, the default: the env's rule at rest, 4 per 1 ms, where the env adds substeps
+    at high spin rates and halves them with ``fidelity="fast"``; the predictive PIDs of the
     registry use 2: docs/controllers.md, "The observer's prediction")."""
 
     def __init__(
@@ -119,11 +122,13 @@ class HighGainObserver:
         eso_bandwidth: float = ESO_BANDWIDTH,
         substep_scale: float = 1.0,
     ):
-        ok = isinstance(substep_scale, (int, float)) and not isinstance(substep_scale, bool)
+        ok = isinstance(substep_scale, numbers.Real) and not isinstance(substep_scale, bool)
         if not (ok and math.isfinite(substep_scale) and substep_scale > 0):
             raise ValueError(f"substep_scale: must be a finite number > 0, got {substep_scale!r}")
-        if n_sub is not None and (type(n_sub) is not int or n_sub < 1):
-            raise ValueError(f"n_sub: must be an integer >= 1, got {n_sub!r}")
+        if n_sub is not None:
+            if not isinstance(n_sub, numbers.Integral) or isinstance(n_sub, bool) or n_sub < 1:
+                raise ValueError(f"n_sub: must be an integer >= 1, got {n_sub!r}")
+            n_sub = int(n_sub)
         self.ctx = ctx
         self.a1, self.a2, self.eps = a1, a2, eps
         self.disturbance = bool(disturbance)
@@ -133,16 +138,22 @@ class HighGainObserver:
             self.L, self.error_matrix = eso_discrete_gains(self.eso_bandwidth, ctx.dt)
         else:
             self.L, self.error_matrix = observer_discrete_gains(self.h1, self.h2, ctx.dt)
-        # RK4 substeps of the prediction: n_sub if given, else the env's rule with the
-        # substep scaled, each <= substep_scale x the preset's substep (1: the env's own rule;
-        # the predictive PIDs use 2: docs/controllers.md, "The observer's prediction")
+        # RK4 substeps of the prediction: n_sub if given, else each <= substep_scale x the
+        # preset's substep (1: the env's rule at rest; the predictive PIDs use 2:
+        # docs/controllers.md, "The observer's prediction")
         self.n_sub_given = n_sub
         self.substep_scale = float(substep_scale)
-        self.n_sub = (
-            n_sub
-            if n_sub is not None
-            else max(1, math.ceil(ctx.dt / (self.substep_scale * ctx.params.timing.substep) - 1e-9))
-        )
+        if n_sub is None:
+            steps = ctx.dt / (self.substep_scale * ctx.params.timing.substep)
+            if not steps <= MAX_SUBSTEPS:
+                raise ValueError(
+                    f"substep_scale: {substep_scale!r} gives more than {MAX_SUBSTEPS} RK4 "
+                    "substeps per control period"
+                )
+            n_sub = max(1, math.ceil(steps - 1e-9))
+        elif n_sub > MAX_SUBSTEPS:
+            raise ValueError(f"n_sub: at most {MAX_SUBSTEPS} RK4 substeps, got {n_sub}")
+        self.n_sub = n_sub
 
     def with_context(self, ctx: ControllerContext) -> HighGainObserver:
         return HighGainObserver(

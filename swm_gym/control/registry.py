@@ -167,9 +167,12 @@ def make_controller(
     ctx: ControllerContext,
     backend: str = "compiled",
     num_threads: int | str | None = None,
+    **options: Any,
 ) -> Any:
     """A controller by name (see :data:`CONTROLLERS`); ``backend`` "compiled" (default) or
-    "numpy" (the reference), ``num_threads`` the compiled build's threading (physics.threads)."""
+    "numpy" (the reference), ``num_threads`` the compiled build's threading (physics.threads);
+    ``options`` go to its factory (e.g. ``observer_params={"substep_scale": 1.0}`` for a
+    controller with an observer)."""
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
-    return CONTROLLERS[name].factory(ctx, name, backend=backend, num_threads=num_threads)
+    return CONTROLLERS[name].factory(ctx, name, backend=backend, num_threads=num_threads, **options)
