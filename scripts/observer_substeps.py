@@ -146,12 +146,10 @@ def _observer_of(pol):
 
 
 def _predict_with(ob, n_sub: int, x1, x2, u, T, x3):
-    saved = ob.n_sub
-    ob.n_sub = n_sub
-    try:
-        return type(ob).predict(ob, x1, x2, u, T, x3)
-    finally:
-        ob.n_sub = saved
+    """``ob``'s prediction with ``n_sub`` substeps: the same observer otherwise (it is
+    immutable, so another one is built)."""
+    other = type(ob)(ob.ctx, ob.a1, ob.a2, ob.eps, n_sub, ob.disturbance, ob.eso_bandwidth)
+    return other.predict(x1, x2, u, T, x3)
 
 
 def main(argv: list[str] | None = None) -> None:
