@@ -21,7 +21,6 @@ evaluated exactly as it was trained. Needs the ``train`` extra (torch, stable-ba
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -34,6 +33,7 @@ from swm_baselines.safe_format import load_policy
 from swm_gym.control.context import context_from_env
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.layout import layout
+from swm_gym.files.readers import load_json
 
 __all__ = [
     "KINDS",
@@ -336,6 +336,10 @@ def _check_meta(meta: Any, where: str) -> dict:
         raise ValueError(f"{where}: unknown agent kind {meta['kind']!r}")
     if meta.get("algorithm", "ppo") not in ("ppo", "recurrent_ppo"):
         raise ValueError(f"{where}: unknown algorithm {meta['algorithm']!r}")
+    for key, hi in (("observation_dim", 1 << 16), ("frame_stack", 64)):
+        v = meta.get(key, 1)
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
+            raise ValueError(f"{where}: {key} must be an integer in [1, {hi}], got {v!r}")
     return dict(meta)
 
 
@@ -383,9 +387,9 @@ def load_agent(name_or_path: str, scenario=None, trust_pickle: bool = False):
     if not meta_path.is_file():
         raise ValueError(f"agent {name_or_path!r}: no metadata {meta_path} beside the model")
     try:
-        meta = _check_meta(json.loads(meta_path.read_text()), str(meta_path))
-    except json.JSONDecodeError as e:
-        raise ValueError(f"agent {name_or_path!r}: corrupt metadata {meta_path}: {e}") from e
+        meta = _check_meta(load_json(meta_path, max_bytes=16 << 20), str(meta_path))
+    except ValueError as e:
+        raise ValueError(f"agent {name_or_path!r}: {e}") from None
     if p.suffix == ".pt":
         model = load_policy(p, meta, f"agent {name_or_path!r}")
     else:

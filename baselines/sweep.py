@@ -42,6 +42,7 @@ from __future__ import annotations
 import copy
 import csv
 import hashlib
+import io
 import itertools
 import json
 import math
@@ -54,7 +55,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from swm_baselines.checkpoint import latest_checkpoint
+from swm_gym.envs.seeding import spawn_seeds
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
+from swm_gym.files.atomic import save_figure, write_text
+from swm_gym.files.outdir import claim_out_dir
+from swm_gym.files.readers import load_yaml
 
 __all__ = ["DEFAULTS", "gather", "load_sweep", "run_sweep", "select"]
 
@@ -80,6 +86,7 @@ SCHEDULERS = ("fifo", "asha")
 SPACES = ("grid", "choice", "uniform", "loguniform", "randint")
 VALIDATION_KEYS = {"suite", "only", "episodes", "seed"}
 METRICS = ("rms_error_penalized_deg", "rms_error_deg", "rms_feedback_torque_nm")
+MAX_CONFIGS = 10_000  # configurations of a sweep (a grid or num_samples): more is a typo
 
 
 def load_sweep(path: str | Path) -> dict[str, Any]:
@@ -90,7 +97,7 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"sweep: no such file {p}")
-    data = yaml.safe_load(p.read_text())
+    data = load_yaml(p)
     if not isinstance(data, dict) or set(data) != {"sweep"} or not isinstance(data["sweep"], dict):
         raise ValueError(f"{p}: expected one top-level key 'sweep' holding a mapping")
     sw = dict(data["sweep"])
@@ -123,9 +130,10 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{p}: search must be one of {SEARCHES}, got {out['search']!r}")
     if out["scheduler"] not in SCHEDULERS:
         raise ValueError(f"{p}: scheduler must be one of {SCHEDULERS}, got {out['scheduler']!r}")
-    for k in ("num_samples", "cpus_per_trial"):
-        if not (isinstance(out[k], int) and out[k] >= 1):
-            raise ValueError(f"{p}: {k} must be an integer >= 1, got {out[k]!r}")
+    for k, hi in (("num_samples", MAX_CONFIGS), ("cpus_per_trial", 1024)):
+        v = out[k]
+        if isinstance(v, bool) or not (isinstance(v, int) and 1 <= v <= hi):
+            raise ValueError(f"{p}: {k} must be an integer in [1, {hi:,}], got {v!r}")
     for k in ("seed", "first_seed"):
         if not (isinstance(out[k], int) and out[k] >= 0):
             raise ValueError(f"{p}: {k} must be an integer >= 0, got {out[k]!r}")
@@ -167,10 +175,16 @@ def load_sweep(path: str | Path) -> dict[str, Any]:
             ok = len(vals) == 2 and all(isinstance(x, int | float) for x in vals)
             if not ok or not vals[0] < vals[1] or (kind == "loguniform" and vals[0] <= 0):
                 raise ValueError(f"{p}: search_space.{key}.{kind}: [low, high], low < high")
+        if len(vals) > MAX_CONFIGS:
+            raise ValueError(f"{p}: search_space.{key}.{kind}: at most {MAX_CONFIGS:,} values")
         if out["search"] == "grid" and kind != "grid":
             raise ValueError(f"{p}: search: grid takes only grid spaces ({key} is {kind})")
         if out["search"] == "optuna" and kind == "grid":
             raise ValueError(f"{p}: search: optuna takes no grid spaces ({key}); use choice")
+    if out["search"] == "grid":
+        n_grid = math.prod(len(next(iter(s.values()))) for s in space.values())
+        if n_grid > MAX_CONFIGS:
+            raise ValueError(f"{p}: the grid has {n_grid:,} configurations (<= {MAX_CONFIGS:,})")
     # every configuration the space can give is a valid training config (checked up front)
     out["_env_id"] = _train_config(out, {}, out["first_seed"])[0]
     for params in _corners(space):
@@ -212,7 +226,7 @@ def _train_config(sw: dict, params: dict, seed: int) -> tuple[str, dict]:
     """(env id, the training config of a run) with its validation by train.load_config."""
     from swm_baselines.train import load_config
 
-    data = yaml.safe_load(Path(sw["train"]).read_text())
+    data = load_yaml(sw["train"])
     env_id, cfg = next(iter(data.items()))
     cfg = _apply({**(cfg or {}), **sw["overrides"]}, params)
     cfg["seed"] = int(seed)
@@ -270,23 +284,13 @@ def configurations(sw: dict) -> list[dict]:
     return out
 
 
-def _latest_checkpoint(folder: Path) -> Path | None:
-    best, best_n = None, -1
-    for p in (folder / "checkpoints").glob("model_*.pt"):
-        m = re.fullmatch(r"model_(\d+)", p.stem)
-        if m and p.with_suffix(".json").is_file() and p.with_suffix(".npz").is_file():
-            if int(m.group(1)) > best_n:
-                best, best_n = p, int(m.group(1))
-    return best
-
-
 def validate_run(sw: dict, run_dir: Path) -> dict:
     """The run's final model through the harness on the validation scenarios; writes and
     returns ``validation.json`` (per scenario: the summary and the per-episode metric)."""
     from swm_baselines.agents import load_agent
 
     res = _validate(sw, lambda sc: load_agent(str(run_dir / "model.pt"), sc))
-    (run_dir / "validation.json").write_text(json.dumps(res, indent=1) + "\n")
+    write_text(run_dir / "validation.json", json.dumps(res, indent=1) + "\n")
     return res
 
 
@@ -302,7 +306,7 @@ def validate_reference(sw: dict, name: str, out: Path) -> dict:
             return cached
     res = _validate(sw, lambda sc: make_policies([name], sc)[0])
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(res, indent=1) + "\n")
+    write_text(path, json.dumps(res, indent=1) + "\n")
     return res
 
 
@@ -318,7 +322,8 @@ def _validate(sw: dict, policy_for) -> dict:
     per = {}
     for sc in scs:
         pol = policy_for(sc)
-        m = evaluate([pol], sc, v["episodes"], v["seed"])["policies"][pol.name]
+        seeds = spawn_seeds(v["seed"], v["episodes"], "sweep_validation")
+        m = evaluate([pol], sc, v["episodes"], seeds)["policies"][pol.name]
         per[sc.name] = {
             **{k: m.get(k) for k in METRICS},
             "failure_rate": m.get("failure_rate"),
@@ -339,8 +344,8 @@ def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
     env_id, cfg = _train_config(sw, params, seed)
     cid = config_id(params)
     run_dir = out / "trials" / cid / f"seed_{seed}"
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir.parent / "params.json").write_text(json.dumps(params, indent=1, sort_keys=True))
+    claim_out_dir(run_dir, "swm-gym sweep (a trial)", lock=False).release()  # ours: marked
+    write_text(run_dir.parent / "params.json", json.dumps(params, indent=1, sort_keys=True))
     cfg_path = run_dir / "config.yaml"
     text = yaml.safe_dump({env_id: cfg}, sort_keys=True)
     if cfg_path.exists() and cfg_path.read_text() != text:
@@ -348,7 +353,7 @@ def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
             f"sweep: {run_dir} was trained with another config ({cfg_path}); use another --out "
             "or remove the folder"
         )
-    cfg_path.write_text(text)
+    write_text(cfg_path, text)
     if (run_dir / "validation.json").is_file() and (run_dir / "model.json").is_file():
         return json.loads((run_dir / "validation.json").read_text())
     if not (run_dir / "model.json").is_file():
@@ -358,7 +363,7 @@ def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
                 report({"timesteps": row["timesteps"], sw["metric"]: row.get(sw["metric"])})
 
         # checkpoints are taken at rollout starts, so the last one is short of n_timesteps
-        train(cfg_path, run_dir, resume=_latest_checkpoint(run_dir), quiet=True, on_eval=on_eval)
+        train(cfg_path, run_dir, resume=latest_checkpoint(run_dir), quiet=True, on_eval=on_eval)
     return validate_run(sw, run_dir)
 
 
@@ -424,7 +429,13 @@ def run_sweep(
         if address:
             ray.init(address=address, log_to_driver=not quiet)
         else:
-            ray.init(include_dashboard=False, log_to_driver=not quiet)
+            # a local cluster listens on the loopback only (docs/rl.md: joining a real one)
+            ray.init(
+                include_dashboard=False,
+                log_to_driver=not quiet,
+                _node_ip_address="127.0.0.1",
+                dashboard_host="127.0.0.1",
+            )
     try:
         cpus = float(ray.cluster_resources().get("CPU", 1))
         max_conc = sw["max_concurrent"] or max(1, int(cpus // sw["cpus_per_trial"]))
@@ -548,8 +559,8 @@ def gather(out: Path, sw: dict, seeds: list[int]) -> dict:
                     wall_time_s=meta.get("wall_time_s"),
                     env_share=meta.get("env_share"),
                 )
-            elif _latest_checkpoint(run) is not None:
-                row.update(status="partial", timesteps=_done_timesteps(_latest_checkpoint(run)))
+            elif latest_checkpoint(run) is not None:
+                row.update(status="partial", timesteps=_done_timesteps(latest_checkpoint(run)))
             elif run.exists():
                 row["status"] = "started"
             rows.append(row)
@@ -601,14 +612,15 @@ def write_table(table: dict, out: Path) -> list[Path]:
                                  for c, e in table["configs"].items()}}  # fmt: skip
     slim["runs"] = {c: {str(s): r["mean"] for s, r in e["runs"].items()}
                     for c, e in table["configs"].items()}  # fmt: skip
-    paths[0].write_text(json.dumps(slim, indent=1, default=str) + "\n")
+    write_text(paths[0], json.dumps(slim, indent=1, default=str) + "\n")
     fields: list[str] = []
     for r in table["rows"]:
         fields += [k for k in r if k not in fields]
-    with paths[1].open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
-        w.writerows(table["rows"])
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=fields)
+    w.writeheader()
+    w.writerows(table["rows"])
+    write_text(paths[1], buf.getvalue())
     m = table["metric"]
     v = table["validation"]
     lines = [
@@ -651,7 +663,7 @@ def write_table(table: dict, out: Path) -> list[Path]:
     )
     if table.get("errors"):
         lines += ["", "Trial errors:", *[f"- {e.splitlines()[0]}" for e in table["errors"]]]
-    paths[2].write_text("\n".join(lines) + "\n")
+    write_text(paths[2], "\n".join(lines) + "\n")
     png = _plot_curves(table, out)
     return paths + ([png] if png else [])
 
@@ -700,6 +712,6 @@ def _plot_curves(table: dict, out: Path) -> Path | None:
     ax.legend(fontsize=7)
     fig.tight_layout()
     path = out / "learning_curves.png"
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path

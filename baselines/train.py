@@ -19,9 +19,7 @@ held-out results in docs/results.md use seeds that neither touches.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import json
 import math
 import os
 import platform
@@ -31,14 +29,20 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from swm_baselines.safe_format import load_checkpoint_state, save_checkpoint_state, save_policy
+from swm_baselines.checkpoint import Chain, latest_checkpoint, load_checkpoint, save_checkpoint
+from swm_baselines.logs import append_row, count_rows, cut_to, progress_csv, read_rows
+from swm_baselines.safe_format import save_policy
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.config import task_config
+from swm_gym.envs.seeding import spawn_seeds
 from swm_gym.experiments.scenarios import scenario_names
+from swm_gym.files.atomic import atomic_write, save_figure
+from swm_gym.files.outdir import claim_out_dir
+from swm_gym.files.readers import load_yaml
 
 __all__ = ["DEFAULTS", "load_config", "train"]
 
@@ -88,16 +92,25 @@ POLICY_KWARGS = {"net_arch", "log_std_init", "activation_fn", "ortho_init"}
 LSTM_KWARGS = {"lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm"}
 ALGORITHMS = {"ppo": "MlpPolicy", "recurrent_ppo": "MlpLstmPolicy"}  # algorithm: its policy
 ACTIVATIONS = ("tanh", "relu")
+# sizes past these are typos, not runs (n_envs: the native batch; 1e10 steps: months here)
+LIMITS = {
+    "n_envs": 4096,
+    "n_steps": 1 << 20,
+    "batch_size": 1 << 24,
+    "n_epochs": 1000,
+    "frame_stack": 64,
+    "eval_episodes": 4096,
+    "torch_threads": 1024,
+    "n_timesteps": 10**10,
+}
 
 
 def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
     """(env id, config with defaults filled in); ValueError naming any bad key or value."""
-    import yaml
-
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"config: no such file {p}")
-    data = yaml.safe_load(p.read_text())
+    data = load_yaml(p)
     if not isinstance(data, dict) or len(data) != 1:
         raise ValueError(f"{p}: expected one top-level key (the env id, e.g. SWM-v0)")
     env_id, cfg = next(iter(data.items()))
@@ -127,11 +140,17 @@ def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
         "checkpoint_freq",
         "torch_threads",
     ):
-        if not (isinstance(out[k], int) and out[k] >= (0 if k in ("seed", "eval_seed") else 1)):
-            raise ValueError(f"{p}: {k} must be a positive integer, got {out[k]!r}")
-    out["n_timesteps"] = int(float(out["n_timesteps"]))
-    if out["n_timesteps"] < 1:
-        raise ValueError(f"{p}: n_timesteps must be >= 1")
+        v, lo = out[k], (0 if k in ("seed", "eval_seed") else 1)
+        if isinstance(v, bool) or not (isinstance(v, int) and v >= lo):
+            raise ValueError(f"{p}: {k} must be an integer >= {lo}, got {v!r}")
+        if k in LIMITS and v > LIMITS[k]:
+            raise ValueError(f"{p}: {k} must be <= {LIMITS[k]:,}, got {v:,}")
+    n = out["n_timesteps"]
+    if isinstance(n, bool) or not isinstance(n, int | float) or not math.isfinite(n):
+        raise ValueError(f"{p}: n_timesteps must be a finite number, got {n!r}")
+    if not 1 <= n <= LIMITS["n_timesteps"]:
+        raise ValueError(f"{p}: n_timesteps must be in [1, {LIMITS['n_timesteps']:.0e}], got {n!r}")
+    out["n_timesteps"] = int(n)
     if (out["n_steps"] * out["n_envs"]) % out["batch_size"]:
         raise ValueError(f"{p}: batch_size must divide n_steps * n_envs")
     for k in (
@@ -209,9 +228,10 @@ def _check_values(p: Path, out: dict[str, Any], env_id: str) -> None:
         raise bad("residual_scale", "> 0 for a residual agent")
     pk = out["policy_kwargs"]
     arch = pk.get("net_arch")
-    if not (isinstance(arch, list) and arch and all(isinstance(n, int) and n > 0 for n in arch)):
+    ok = isinstance(arch, list) and 1 <= len(arch) <= 16
+    if not (ok and all(type(n) is int and 0 < n <= 4096 for n in arch)):
         raise ValueError(
-            f"{p}: policy_kwargs.net_arch must be a list of positive ints, got {arch!r}"
+            f"{p}: policy_kwargs.net_arch must be a list of 1-16 ints in [1, 4096], got {arch!r}"
         )
     if pk.get("activation_fn") not in ACTIVATIONS:
         raise ValueError(
@@ -276,18 +296,11 @@ def _part_kwargs(cfg: dict) -> list[dict]:
     return [_env_kwargs(cfg, m) for m in (cfg["env_mixture"] or [{}])]
 
 
-class Chain(NamedTuple):
-    """One part of the training env: its envs, their timing and their preprocessing."""
-
-    pre: Any  # PreprocessVecEnv
-    timed: Any  # TimedVecEnv
-    base: Any  # SWMSB3VecEnv
-
-
 def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
     """The training VecEnv and its parts: per part of the mixture, native batched SWM envs ->
     timing -> agent preprocessing; the parts side by side (ConcatVecEnv) -> VecMonitor
-    (episode statistics). Env i of the whole (parts in order) is seeded ``seed + i``."""
+    (episode statistics). Env i of the whole (parts in order) is seeded with the i-th of
+    ``spawn_seeds(seed, n_envs, "train_envs")``: two training seeds share no env stream."""
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecMonitor
 
@@ -300,10 +313,11 @@ def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
     # the id's registered options (SWMTrack-v0: the moving target) under the config's
     parts = [{**spec.kwargs, **kw} for kw in _part_kwargs(cfg)]
     per = n_envs // len(parts)
+    seeds = spawn_seeds(seed, n_envs, "train_envs")
     chains = []
     for k, kw in enumerate(parts):
         base = SWMSB3VecEnv(per, max_episode_steps=max_steps, **kw)
-        base.seed(seed + k * per)
+        base.seed_envs(seeds[k * per : (k + 1) * per])
         timed = TimedVecEnv(base)
         pre = Preprocess(
             cfg["agent"],
@@ -342,213 +356,44 @@ def _hardware() -> str:
     return f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}"
 
 
-def _appending_csv(filename: str):
-    """SB3's CSV output format, appending to an existing progress.csv instead of truncating it
-    (SB3 opens it with "w+"); a new column rewrites the file in place, never shorter."""
-    from stable_baselines3.common.logger import CSVOutputFormat
-
-    class AppendingCSV(CSVOutputFormat):
-        def __init__(self, filename: str):
-            path = Path(filename)
-            if path.exists() and path.stat().st_size > 0:
-                self.file = open(filename, "r+")  # the logger closes it
-                header = self.file.readline().rstrip("\n")
-                self.keys = header.split(",") if header else []
-                self.file.seek(0, 2)
-            else:
-                self.file = open(filename, "w+")
-                self.keys = []
-            self.separator = ","
-            self.quotechar = '"'
-
-    return AppendingCSV(filename)
-
-
-def _chains(venv) -> tuple[Any, list[Chain]]:
-    """(VecMonitor, the parts) of make_env's VecEnv."""
-    return venv, [Chain(p, p.venv, p.venv.venv) for p in venv.venv.venvs]
-
-
-def _prefix(k: int, n: int) -> str:
-    # one part: the keys of the single-part format (swm-checkpoint-v1 as before mixtures)
-    return "" if n == 1 else f"part{k}."
-
-
-def _flatten_state(st: Any, key: str, out: dict[str, np.ndarray]) -> None:
-    """A controller's state (nested NamedTuples of arrays, None for unused parts) as flat
-    arrays ``key.field[.sub]`` (the PID's integral: ``pre.base.integral``)."""
-    if st is None or (isinstance(st, tuple) and not hasattr(st, "_fields") and not st):
-        return
-    if isinstance(st, np.ndarray):
-        out[key] = st.copy()
-    elif isinstance(st, tuple) and hasattr(st, "_fields"):
-        for f in st._fields:
-            _flatten_state(getattr(st, f), f"{key}.{f}", out)
-    else:
-        raise ValueError(f"checkpoint: cannot save a controller state of {type(st).__name__}")
-
-
-def _unflatten_state(template: Any, key: str, arrays: dict[str, np.ndarray]) -> Any:
-    """The inverse of :func:`_flatten_state` on the fresh state ``template`` (popping the
-    arrays it uses); ValueError for a missing or mis-shaped array."""
-    if template is None or (isinstance(template, tuple) and not hasattr(template, "_fields")):
-        return template
-    if isinstance(template, np.ndarray):
-        if key not in arrays:
-            raise ValueError(f"resume: the checkpoint has no {key} (another residual base?)")
-        a = arrays.pop(key)
-        if a.shape != template.shape:
-            raise ValueError(f"resume: {key} has shape {a.shape}, expected {template.shape}")
-        return a.astype(template.dtype)
-    return template._replace(
-        **{
-            f: _unflatten_state(getattr(template, f), f"{key}.{f}", arrays)
-            for f in template._fields
-        }
-    )
-
-
-def _get_train_state(model, venv) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """Everything besides the weights that decides how training continues: the envs, the
-    wrappers' memory, PPO's last observation and episode starts, numpy's global RNG (PPO's
-    minibatch shuffling) and the episode statistics."""
-    mon, chains = _chains(venv)
-    arrays: dict[str, np.ndarray] = {}
-    values: dict[str, Any] = {}
-    part_values = []
-    for k, ch in enumerate(chains):
-        pf = _prefix(k, len(chains))
-        a, v = ch.base.get_state()
-        arrays.update({pf + key: x for key, x in a.items()})
-        part_values.append(v)
-        st = ch.pre.state
-        arrays[pf + "pre.stack"] = st.stack.copy()
-        arrays[pf + "pre.raw"] = st.raw.copy()
-        _flatten_state(st.base, pf + "pre.base", arrays)
-    if len(chains) == 1:
-        values.update(part_values[0])
-    else:
-        values["parts"] = part_values
-    arrays["ppo.last_obs"] = np.asarray(model._last_obs).copy()
-    lstm = getattr(model, "_last_lstm_states", None)  # RecurrentPPO: the rollout's LSTM state
-    if lstm is not None:
-        for net, hc in (("pi", lstm.pi), ("vf", lstm.vf)):
-            for name, t in zip("hc", hc, strict=True):
-                arrays[f"ppo.lstm.{net}.{name}"] = t.detach().cpu().numpy().copy()
-    arrays["ppo.last_episode_starts"] = np.asarray(model._last_episode_starts).copy()
-    arrays["monitor.episode_returns"] = mon.episode_returns.copy()
-    arrays["monitor.episode_lengths"] = mon.episode_lengths.copy()
-    # SB3's rollout buffer shuffles minibatches with numpy's legacy global RNG
-    kind, keys, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002
-    arrays["numpy.mt19937"] = np.asarray(keys)
-    values.update(
-        numpy_rng=[kind, int(pos), int(has_gauss), float(cached)],
-        episode_count=int(mon.episode_count),
-        ep_info_buffer=list(model.ep_info_buffer or []),
-        n_updates=int(model._n_updates),
-        num_timesteps=int(model.num_timesteps),
-        episode_num=int(model._episode_num),
-        env_time_s=[float(c.timed.env_time) for c in chains],
-        env_steps=[int(c.timed.steps) for c in chains],
-        base_time_s=[float(c.pre.base_time) for c in chains],
-    )
-    return arrays, values
-
-
-def _set_train_state(model, venv, arrays: dict, values: dict) -> None:
-    from collections import deque
-
-    from swm_baselines.agents import PreprocessState
-
-    mon, chains = _chains(venv)
-    arrays = dict(arrays)
-    model._last_obs = arrays.pop("ppo.last_obs")
-    if getattr(model, "_last_lstm_states", None) is not None:
-        import torch
-
-        keys = [f"ppo.lstm.{n}.{x}" for n in ("pi", "vf") for x in "hc"]
-        if not set(keys) <= set(arrays):
-            raise ValueError("resume: the checkpoint has no LSTM state (not a recurrent run)")
-        h = [torch.as_tensor(arrays.pop(k)) for k in keys]
-        model._last_lstm_states = type(model._last_lstm_states)((h[0], h[1]), (h[2], h[3]))
-    model._last_episode_starts = arrays.pop("ppo.last_episode_starts")
-    mon.episode_returns[:] = arrays.pop("monitor.episode_returns")
-    mon.episode_lengths[:] = arrays.pop("monitor.episode_lengths")
-    mon.episode_count = values["episode_count"]
-    kind, pos, has_gauss, cached = values["numpy_rng"]
-    np.random.set_state((kind, arrays.pop("numpy.mt19937"), pos, has_gauss, cached))  # noqa: NPY002
-    n = len(chains)
-    part_values = [values] if n == 1 else values.get("parts")
-    if not isinstance(part_values, list) or len(part_values) != n:
-        raise ValueError(f"resume: the checkpoint's env has another number of parts than {n}")
-    for k, ch in enumerate(chains):
-        pf = _prefix(k, n)
-        if n == 1:
-            mine = dict(arrays)
-        else:
-            mine = {key[len(pf) :]: x for key, x in arrays.items() if key.startswith(pf)}
-        stack, raw = mine.pop("pre.stack"), mine.pop("pre.raw")
-        ctrl = ch.pre.pre.base  # the residual base controller (None for the other kinds)
-        template = ctrl.init_state(ch.base.num_envs) if ctrl is not None else None
-        base_state = _unflatten_state(template, "pre.base", mine)
-        ch.pre.state = PreprocessState(stack, raw, base_state)
-        ch.base.set_state(mine, part_values[k])
-    model.ep_info_buffer = deque(values["ep_info_buffer"], maxlen=model._stats_window_size)
-    model.ep_success_buffer = deque(maxlen=model._stats_window_size)
-    model._n_updates = values["n_updates"]
-    model.num_timesteps = values["num_timesteps"]
-    model._episode_num = values["episode_num"]
-
-    def per_part(v):  # swm-checkpoint-v1 before mixtures kept one number
-        return v if isinstance(v, list) else [v]
-
-    for ch, t, st, bt in zip(
-        chains,
-        per_part(values["env_time_s"]),
-        per_part(values["env_steps"]),
-        per_part(values["base_time_s"]),
-        strict=True,
-    ):
-        ch.timed.env_time, ch.timed.steps, ch.pre.base_time = t, st, bt
-
-
-def _save_checkpoint(model, venv, stem: Path, meta: dict, schedule: dict) -> Path:
-    """A resumable checkpoint in the safe format: ``stem.pt`` (weights, optimizer, torch RNG;
-    weights_only), ``stem.npz`` (arrays; no pickle), ``stem.json`` (the rest)."""
-    arrays, values = _get_train_state(model, venv)
-    save_checkpoint_state(model, stem.with_suffix(".pt"))
-    np.savez(stem.with_suffix(".npz"), **arrays)
-    full = {**meta, "format": "swm-checkpoint-v1", "train_state": values, "schedule": schedule}
-    stem.with_suffix(".json").write_text(json.dumps(full, indent=1, default=str) + "\n")
-    return stem.with_suffix(".pt")
-
-
-def _load_checkpoint(model, venv, ckpt: Path, cfg: dict, obs_dim: int) -> dict:
-    meta_path, npz = ckpt.with_suffix(".json"), ckpt.with_suffix(".npz")
-    for f in (meta_path, npz):
-        if not f.is_file():
-            raise ValueError(f"resume: {f} is missing beside {ckpt}")
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"resume: corrupt {meta_path}: {e}") from e
-    if meta.get("format") != "swm-checkpoint-v1":
-        raise ValueError(f"resume: {meta_path} is not a swm-gym checkpoint")
-    if meta.get("kind") != cfg["agent"] or meta.get("observation_dim") != obs_dim:
+def _resolve_resume(resume: str | Path | None, out: Path, trust_pickle: bool) -> Path | None:
+    """The checkpoint to resume from (``latest``: the latest complete one in ``out``)."""
+    if resume is None:
+        return None
+    if str(resume) == "latest":
+        ckpt = latest_checkpoint(out)
+        if ckpt is None:
+            raise ValueError(f"resume: no complete checkpoint in {out / 'checkpoints'}")
+        return ckpt
+    ckpt = Path(resume)
+    if not ckpt.is_file():
+        raise ValueError(f"resume: no such checkpoint {ckpt}")
+    if ckpt.suffix == ".zip" and not trust_pickle:
         raise ValueError(
-            f"resume: {ckpt} is a {meta.get('kind')!r} agent with {meta.get('observation_dim')} "
-            f"observations; the config trains {cfg['agent']!r} with {obs_dim}"
+            f"resume: {ckpt} is an SB3 zip, which is unpickled on load (a crafted file runs "
+            "arbitrary code); resume from a safe checkpoint (checkpoints/model_N.pt) or pass "
+            "--trust-pickle if you trust this file"
         )
-    if meta.get("algorithm", "ppo") != cfg["algorithm"]:
-        raise ValueError(
-            f"resume: {ckpt} was trained with {meta.get('algorithm', 'ppo')}; the config "
-            f"trains {cfg['algorithm']}"
-        )
-    load_checkpoint_state(model, ckpt)
-    with np.load(npz, allow_pickle=False) as z:
-        arrays = {k: z[k] for k in z.files}
-    _set_train_state(model, venv, arrays, meta["train_state"])
-    return meta
+    if ckpt.suffix not in (".pt", ".zip"):
+        raise ValueError(f"resume: {ckpt} is neither a checkpoint .pt nor an SB3 .zip")
+    return ckpt
+
+
+def _build(algo: Any, venv, cfg: dict) -> Any:
+    import torch
+
+    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
+    pk = dict(cfg["policy_kwargs"])
+    pk["activation_fn"] = act[pk["activation_fn"]]
+    lr0 = float(cfg["learning_rate"])
+    # SB3 calls a schedule with the remaining fraction of the run (1 -> 0)
+    lr = (lambda f: lr0 * f) if cfg["learning_rate_schedule"] == "linear" else lr0
+    keys = ("target_kl", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda")
+    keys += ("clip_range", "ent_coef", "vf_coef", "max_grad_norm", "seed")
+    return algo(
+        cfg["policy"], venv, learning_rate=lr, policy_kwargs=pk, device="cpu", verbose=0,
+        **{k: cfg[k] for k in keys},
+    )  # fmt: skip
 
 
 def train(
@@ -558,12 +403,18 @@ def train(
     quiet: bool = False,
     trust_pickle: bool = False,
     on_eval: Callable[[dict], None] | None = None,
+    overwrite: bool = False,
 ) -> dict:
     """Train (or resume) an agent; see the module docstring. Resuming a safe checkpoint
-    (``checkpoints/model_N.pt``) continues exactly: weights, optimizer, RNGs, env states and
-    the evaluation / checkpoint schedule. The logs are appended to, never truncated. SIGINT
-    finishes the current update, saves a checkpoint and stops (a second SIGINT quits).
-    ``on_eval(row)`` is called with each periodic evaluation's row (a sweep reports it)."""
+    (``checkpoints/model_N.pt``, or ``"latest"``: the latest complete one in ``out``)
+    continues exactly: weights, optimizer, RNGs, env states, the logger's pending values,
+    the evaluation / checkpoint schedule and the time counters (swm_baselines.checkpoint);
+    the logs are cut back to the checkpoint's rows (the later ones move to
+    ``*.superseded_N.csv``) and continue as an uninterrupted run's. ``out`` is claimed
+    (swm_gym.files.claim_out_dir: locked while training, refused if it holds a user's files
+    unless ``overwrite``). SIGINT or SIGTERM finishes the current update, saves a checkpoint
+    and stops (a second SIGINT quits). ``on_eval(row)`` is called with each periodic
+    evaluation's row (a sweep reports it)."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import BaseCallback
@@ -571,61 +422,47 @@ def train(
 
     env_id, cfg = load_config(config)
     out = Path(out)
-    ckpt = Path(resume) if resume is not None else None
-    if ckpt is not None and not ckpt.is_file():
-        raise ValueError(f"resume: no such checkpoint {ckpt}")
-    if ckpt is not None and ckpt.suffix == ".zip" and not trust_pickle:
-        raise ValueError(
-            f"resume: {ckpt} is an SB3 zip, which is unpickled on load (a crafted file runs "
-            "arbitrary code); resume from a safe checkpoint (checkpoints/model_N.pt) or pass "
-            "--trust-pickle if you trust this file"
-        )
-    if ckpt is not None and ckpt.suffix not in (".pt", ".zip"):
-        raise ValueError(f"resume: {ckpt} is neither a checkpoint .pt nor an SB3 .zip")
+    claim = claim_out_dir(out, f"swm-gym train --config {config}", overwrite=overwrite)
+    try:
+        return _train(
+            env_id, cfg, config, out, _resolve_resume(resume, out, trust_pickle), quiet, on_eval,
+            (torch, PPO, BaseCallback, Logger), resume,
+        )  # fmt: skip
+    finally:
+        claim.release()
+
+
+def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume) -> dict:
+    torch, PPO, BaseCallback, Logger = libs
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg["torch_threads"])
     venv, chains = make_env(env_id, cfg, cfg["n_envs"], cfg["seed"])
     obs_dim = venv.observation_space.shape[0]
     validate = Validation.from_config(env_id, cfg)
-    act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
-    pk = dict(cfg["policy_kwargs"])
-    pk["activation_fn"] = act[pk["activation_fn"]]
-    lr0 = float(cfg["learning_rate"])
-    # SB3 calls a schedule with the remaining fraction of the run (1 -> 0)
-    lr = (lambda f: lr0 * f) if cfg["learning_rate_schedule"] == "linear" else lr0
     algo: Any = PPO
     if cfg["algorithm"] == "recurrent_ppo":
         from sb3_contrib import RecurrentPPO
 
         algo = RecurrentPPO
-    model = algo(
-        cfg["policy"],
-        venv,
-        learning_rate=lr,
-        target_kl=cfg["target_kl"],
-        n_steps=cfg["n_steps"],
-        batch_size=cfg["batch_size"],
-        n_epochs=cfg["n_epochs"],
-        gamma=cfg["gamma"],
-        gae_lambda=cfg["gae_lambda"],
-        clip_range=cfg["clip_range"],
-        ent_coef=cfg["ent_coef"],
-        vf_coef=cfg["vf_coef"],
-        max_grad_norm=cfg["max_grad_norm"],
-        policy_kwargs=pk,
-        seed=cfg["seed"],
-        device="cpu",
-        verbose=0,
-    )
-    schedule = {
-        "next_eval": cfg["eval_freq"],
-        "next_ckpt": cfg["checkpoint_freq"],
-        "last_eval": -1,
-    }
+    model = _build(algo, venv, cfg)
+    progress_path, evals_path = out / "progress.csv", out / "evaluations.csv"
+    model.set_logger(Logger(str(out), [progress_csv(progress_path)]))
+    schedule = {"next_eval": cfg["eval_freq"], "next_ckpt": cfg["checkpoint_freq"], "last_eval": -1}
+    # what earlier segments of this run spent (summed into the totals) and did
+    prior = {"wall_time_s": 0.0, "eval_time_s": 0.0, "iterations": 0}
     if ckpt is not None and ckpt.suffix == ".pt":
-        schedule = _load_checkpoint(model, venv, ckpt, cfg, obs_dim)["schedule"]
+        manifest = load_checkpoint(model, venv, ckpt, cfg, obs_dim)
+        schedule = manifest["schedule"]
+        ts = manifest["train_state"]
+        for k in prior:
+            prior[k] = type(prior[k])(ts.get(k, 0))
+        rows = ts.get("log_rows")
+        if isinstance(rows, dict):  # v1 checkpoints kept no row counts: the logs stay
+            cut_to(progress_path, int(rows.get("progress", 0)), str(model.num_timesteps))
+            cut_to(evals_path, int(rows.get("evaluations", 0)), str(model.num_timesteps))
     elif ckpt is not None:  # a trusted SB3 zip: weights and counters; the envs start anew
         model = algo.load(str(ckpt), env=venv, device="cpu")
+        model.set_logger(Logger(str(out), [progress_csv(progress_path)]))
         if model.observation_space.shape != (obs_dim,):
             raise ValueError(f"resume: {ckpt} was trained on another observation shape")
         schedule["next_eval"] = model.num_timesteps + cfg["eval_freq"]
@@ -636,20 +473,27 @@ def train(
             f"resume: {ckpt} is at {model.num_timesteps:,} steps, already n_timesteps = "
             f"{cfg['n_timesteps']:,}: nothing to train (raise n_timesteps in the config)"
         )
-    formats = [_appending_csv(str(out / "progress.csv"))]
     if cfg["tensorboard"]:
-        formats.append(_tensorboard(out / "tb"))
-    model.set_logger(Logger(str(out), formats))
-    evals_path = out / "evaluations.csv"
+        model.logger.output_formats.append(_tensorboard(out / "tb"))
     t_start = time.perf_counter()
     meta_extra = {"env_id": env_id, "config": cfg, "config_file": str(config)}
-    stop = {"requested": False, "saved": None}
+    stop: dict[str, Any] = {"requested": False, "saved": None}
 
     class Callback(BaseCallback):
         def __init__(self):
             super().__init__()
-            self.t_last = time.perf_counter()
-            self.eval_time = 0.0
+            self.eval_time = prior["eval_time_s"]
+            self.iterations = prior["iterations"]
+
+        def _on_training_start(self) -> None:
+            # SB3 counts time and iterations per learn() call: continue the earlier segments'
+            model.start_time -= int(prior["wall_time_s"] * 1e9)
+            model._num_timesteps_at_start = 0  # fps: over the whole run
+            dump = model.dump_logs
+            model.dump_logs = lambda iteration=0: dump(iteration + prior["iterations"])
+
+        def _on_rollout_end(self) -> None:
+            self.iterations += 1
 
         def _on_rollout_start(self) -> None:
             # rollout boundaries: a checkpoint here resumes exactly
@@ -658,8 +502,17 @@ def train(
                 if n >= schedule["next_ckpt"]:
                     schedule["next_ckpt"] += cfg["checkpoint_freq"]
                 stem = out / "checkpoints" / f"model_{n}"
+                extra = {
+                    "wall_time_s": prior["wall_time_s"] + time.perf_counter() - t_start,
+                    "eval_time_s": self.eval_time,
+                    "iterations": self.iterations,
+                    "log_rows": {
+                        "progress": count_rows(progress_path),
+                        "evaluations": count_rows(evals_path),
+                    },
+                }
                 meta = _meta(cfg, obs_dim, meta_extra)
-                stop["saved"] = _save_checkpoint(model, venv, stem, meta, dict(schedule))
+                stop["saved"] = save_checkpoint(model, venv, stem, meta, dict(schedule), extra)
 
         def _on_step(self) -> bool:
             n = self.num_timesteps
@@ -676,29 +529,31 @@ def train(
             schedule["last_eval"] = n
             t0 = time.perf_counter()
             m = validate(model, _meta(cfg, obs_dim, {}))
-            row = {"timesteps": n, "wall_s": time.perf_counter() - t_start, **m["mean"]}
+            wall = prior["wall_time_s"] + time.perf_counter() - t_start
+            row = {"timesteps": n, "wall_s": wall, **m["mean"]}
             for k, v in row.items():
                 if k != "timesteps":
                     model.logger.record(f"eval/{k}", v)
-            _append_row(evals_path, row)
+            append_row(evals_path, row)
             self.eval_time += time.perf_counter() - t0
             if on_eval is not None:
                 on_eval(row)
 
-    def on_sigint(signum, frame):
+    def on_stop(signum, frame):
         stop["requested"] = True
         signal.signal(signal.SIGINT, signal.default_int_handler)  # a second one quits
+        name = signal.Signals(signum).name
         print(
-            "\ninterrupt: finishing this update, then saving a checkpoint (Ctrl-C again "
+            f"\n{name}: finishing this update, then saving a checkpoint (Ctrl-C again "
             "to quit without)",
             file=sys.stderr,
         )
 
     cb = Callback()
-    old_handler = signal.getsignal(signal.SIGINT)
     in_main = threading.current_thread() is threading.main_thread()
-    if in_main:
-        signal.signal(signal.SIGINT, on_sigint)
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
+    for s in old:
+        signal.signal(s, on_stop)
     try:
         model.learn(
             total_timesteps=remaining,
@@ -707,8 +562,9 @@ def train(
             progress_bar=bool(cfg["progress_bar"]) and not quiet,
         )
     finally:
-        if in_main:
-            signal.signal(signal.SIGINT, old_handler)
+        for s, h in old.items():
+            signal.signal(s, h)
+        model.__dict__.pop("dump_logs", None)  # the offset wrapper (it would not pickle)
     if stop["saved"] is not None and stop["requested"]:  # stopped at a checkpoint
         model.logger.close()
         venv.close()
@@ -717,37 +573,34 @@ def train(
             "interrupted": True,
             "checkpoint": str(stop["saved"]),
             "timesteps": int(model.num_timesteps),
-            "wall_time_s": time.perf_counter() - t_start,
+            "wall_time_s": prior["wall_time_s"] + time.perf_counter() - t_start,
             "env_share": None,
         }
     cb.evaluate(model.num_timesteps)
-    wall = time.perf_counter() - t_start
+    wall = prior["wall_time_s"] + time.perf_counter() - t_start
     env_time = sum(c.timed.env_time for c in chains)
+    base_time = sum(c.pre.base_time for c in chains)
+    own = wall - cb.eval_time  # PPO's own time: the wall time less the periodic evaluations
     extra = {
         **meta_extra,
         "timesteps": int(model.num_timesteps),
-        "wall_time_s": wall,
+        "wall_time_s": wall,  # summed over the segments of a resumed run
         "eval_time_s": cb.eval_time,
         # the residual agents' base controller runs in the preprocessing, outside the env
-        "base_controller_time_s": sum(c.pre.base_time for c in chains),
+        "base_controller_time_s": base_time,
         "env_time_s": env_time,
-        # the env's share of PPO's own time (wall time less the periodic evaluations)
-        "env_share": env_time / (wall - cb.eval_time) if wall > cb.eval_time else None,
-        # the residual base controller's share of the same
-        "base_share": (
-            sum(c.pre.base_time for c in chains) / (wall - cb.eval_time)
-            if wall > cb.eval_time
-            else None
-        ),
+        "env_share": env_time / own if own > 0 else None,
+        "base_share": base_time / own if own > 0 else None,
         "hardware": _hardware(),
         "torch": torch.__version__,
         "versions": versions(),
+        "seeds": {"scheme": "SeedSequence(seed).spawn (swm_gym.envs.seeding)", "seed": cfg["seed"]},
         "command": f"swm-gym train --config {config} --out {out}"
         + (f" --resume {resume}" if resume else ""),
-        "resumed_from": str(resume) if resume else None,
+        "resumed_from": str(ckpt) if ckpt else None,
     }
     _save(model, out / "model", cfg, obs_dim, extra)
-    model.logger.close()  # SB3's CSV writer keeps progress.csv open otherwise
+    model.logger.close()
     venv.close()
     _plot_curves(out)
     return extra
@@ -802,6 +655,8 @@ class Validation:
         self.scenarios = scenarios
         self.contexts = [scenario_context(sc, kind)[0] for sc in scenarios]
         self.episodes, self.seed = episodes, seed
+        # the episodes' own streams (the same for every training seed: paired across seeds)
+        self.seeds = spawn_seeds(seed, episodes, "train_eval")
 
     @classmethod
     def from_config(cls, env_id: str, cfg: dict) -> Validation:
@@ -825,7 +680,7 @@ class Validation:
         per: dict[str, dict] = {}
         for sc, ctx in zip(self.scenarios, self.contexts, strict=True):
             pol = RLPolicy(model, meta, ctx, name="agent")
-            per[sc.name] = evaluate([pol], sc, self.episodes, self.seed)["policies"]["agent"]
+            per[sc.name] = evaluate([pol], sc, self.episodes, self.seeds)["policies"]["agent"]
         mean = {}
         for k in self.METRICS:
             vals = [m.get(k) for m in per.values()]
@@ -836,7 +691,7 @@ class Validation:
 def _save(model, path: Path, cfg: dict, obs_dim: int, extra: dict) -> None:
     """The final agent: ``model.pt`` + ``model.json`` (safe format, what ``agent:`` loads)
     and ``model.zip`` (SB3's own format, for SB3 users; pickled)."""
-    model.save(str(path))
+    atomic_write(path.with_suffix(".zip"), lambda f: model.save(f))
     save_policy(model, path, _meta(cfg, obs_dim, extra), cfg["policy_kwargs"])
 
 
@@ -852,14 +707,14 @@ def _plot_curves(out: Path) -> None:
     prog = out / "progress.csv"
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.5))
     if prog.exists():
-        rows = _rows(prog)
+        rows = read_rows(prog)
         x = [float(r["time/total_timesteps"]) for r in rows if r.get("rollout/ep_rew_mean")]
         y = [float(r["rollout/ep_rew_mean"]) for r in rows if r.get("rollout/ep_rew_mean")]
         ax[0].plot(x, y)
     ax[0].set_xlabel("timesteps")
     ax[0].set_ylabel("training episode return")
     if ev.exists():
-        rows = _rows(ev)
+        rows = read_rows(ev)
         x = [int(r["timesteps"]) for r in rows]
         ax[1].plot(x, [float(r["rms_error_deg"] or np.nan) for r in rows], "o-", label="RMS")
         ax[1].plot(x, [float(r["max_ss_error_deg"] or np.nan) for r in rows], "s-", label="max ss")
@@ -868,29 +723,5 @@ def _plot_curves(out: Path) -> None:
     ax[1].set_xlabel("timesteps")
     ax[1].set_ylabel("eval error [deg] (random_torques)")
     fig.tight_layout()
-    fig.savefig(out / "learning_curve.png", dpi=110)
+    save_figure(fig, out / "learning_curve.png")
     plt.close(fig)
-
-
-def _append_row(path: Path, row: dict) -> None:
-    """Append a row to a CSV; a row with new columns rewrites the file with the union of the
-    columns (old rows keep their values, empty in the new columns): never a shifted column."""
-    old = _rows(path) if path.exists() and path.stat().st_size else []
-    fields = list(old[0]) if old else []
-    new = [k for k in row if k not in fields]
-    if old and not new:
-        with path.open("a", newline="") as f:
-            csv.DictWriter(f, fieldnames=fields).writerow(row)
-        return
-    fields += new
-    tmp = path.with_suffix(".tmp")
-    with tmp.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=fields)
-        w.writeheader()
-        w.writerows([*old, row])
-    tmp.replace(path)
-
-
-def _rows(path: Path) -> list[dict]:
-    with path.open(newline="") as f:
-        return list(csv.DictReader(f))

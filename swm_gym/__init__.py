@@ -57,11 +57,12 @@ def _register_variants() -> tuple[str, ...]:
     the package stays light); tests/test_env.py checks each against the scenario's env."""
     from importlib import resources
 
-    import yaml
     from gymnasium.envs.registration import registry
 
+    from swm_gym.files.readers import parse_yaml
+
     text = resources.files("swm_gym").joinpath("data/suites/standard.yaml").read_text()
-    data = yaml.safe_load(text)
+    data = parse_yaml(text, "suite standard")
     defaults = data.get("defaults") or {}
     ids = []
     for entry in data["scenarios"]:

@@ -17,7 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -25,9 +27,17 @@ import numpy as np
 
 import swm_gym.physics.params as P
 from swm_gym.experiments.bench import run_bench
-from swm_gym.experiments.harness import evaluate, load_scenario, make_policies, write_results
+from swm_gym.experiments.harness import (
+    Interrupted,
+    evaluate,
+    load_scenario,
+    make_policies,
+    write_results,
+)
 from swm_gym.experiments.reproduce import reproduce
 from swm_gym.experiments.suite import load_suite, run_benchmark, write_leaderboard
+from swm_gym.files import DiskFullError, claim_out_dir
+from swm_gym.files.atomic import save_figure, write_text
 from swm_gym.physics.paper_numbers import paper_numbers
 from swm_gym.physics.spin import run_open_loop_spin
 from swm_gym.physics.switching import symmetry
@@ -81,8 +91,9 @@ def _demo(args: argparse.Namespace) -> int:
     )
     print(f"simulated {args.duration} s in {wall:.1f} s wall ({run.n_sub} RK4 substeps/ms)")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "demo.json").write_text(
+    claim_out_dir(out, "swm-gym demo", overwrite=args.overwrite).release()
+    write_text(
+        out / "demo.json",
         json.dumps(
             {
                 "level": args.level,
@@ -93,7 +104,7 @@ def _demo(args: argparse.Namespace) -> int:
                 "held": bool(run.held[0]),
             },
             indent=1,
-        )
+        ),
     )
     try:
         import matplotlib
@@ -115,7 +126,7 @@ def _demo(args: argparse.Namespace) -> int:
     ax[1].set_xlabel("time [s]")
     fig.suptitle(f"Open-loop switching spin, n = {args.level}, dt_s = {args.switch_interval_ms} ms")
     fig.tight_layout()
-    fig.savefig(out / "demo.png", dpi=110)
+    save_figure(fig, out / "demo.png")
     print(f"wrote {out / 'demo.json'} and {out / 'demo.png'}")
     return 0
 
@@ -129,13 +140,14 @@ def _train(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    try:
-        load_config(args.config)  # validated before anything is written
-        check_out_dir(args.out)
-        res = train(args.config, args.out, resume=args.resume, trust_pickle=args.trust_pickle)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    load_config(args.config)  # validated before anything is written
+    res = train(
+        args.config,
+        args.out,
+        resume=args.resume,
+        trust_pickle=args.trust_pickle,
+        overwrite=args.overwrite,
+    )
     if res.get("interrupted"):
         print(f"interrupted at {res['timesteps']:,} steps; checkpoint {res['checkpoint']}")
         return 130
@@ -153,12 +165,9 @@ def _sweep(args: argparse.Namespace) -> int:
     except ImportError as e:
         print(f"error: swm-gym sweep needs the train and sweep extras: {e}", file=sys.stderr)
         return 2
-    try:
-        load_sweep(args.config)  # validated before Ray starts or anything is written
+    load_sweep(args.config)  # validated before Ray starts or anything is written
+    with claim_out_dir(args.out, "swm-gym sweep", overwrite=args.overwrite):
         res = run_sweep(args.config, args.seeds, args.out, address=args.address)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
     sel = res["selected"]
     done = sum(r["status"] == "done" for r in res["rows"])
     print(
@@ -221,12 +230,8 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _reproduce(args: argparse.Namespace) -> int:
-    try:
-        check_out_dir(args.out)
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    res = reproduce(Path(args.out), fast=args.fast)
+    with claim_out_dir(args.out, "swm-gym reproduce", overwrite=args.overwrite):
+        res = reproduce(Path(args.out), fast=args.fast)
     print((Path(args.out) / "paper.md").read_text())
     print(f"wrote {Path(args.out) / 'paper.json'} in {res['wall_time_s']:.0f} s")
     return 0
@@ -239,9 +244,13 @@ def _paper_numbers(_args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    res = run_bench(
-        Path(args.out), steps=args.steps, repeat=args.repeat, controllers=not args.no_controllers
-    )
+    with claim_out_dir(args.out, "swm-gym bench", overwrite=args.overwrite):
+        res = run_bench(
+            Path(args.out),
+            steps=args.steps,
+            repeat=args.repeat,
+            controllers=not args.no_controllers,
+        )
     print(
         f"SWM-v0 single env {res['swm_single_steps_per_s']:,.0f} steps/s, Pendulum-v1 (same "
         f"run) {res['pendulum_single_steps_per_s']:,.0f}"
@@ -264,44 +273,27 @@ def _bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def check_out_dir(out: str) -> Path:
-    """The output folder, created and probed for writing before any long job runs;
-    ValueError naming the problem (a file in the way, no permission)."""
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise ValueError(f"--out: {out!r} is a file, not a folder")
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-        probe = p / ".swm_gym_write_probe"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise ValueError(f"--out: cannot write into {out!r}: {e.strerror or e}") from None
-    return p
-
-
 def _evaluate(args: argparse.Namespace) -> int:
-    try:
-        if args.episodes < 1:
-            raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
-        check_out_dir(args.out)
+    if args.episodes < 1:
+        raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+    with claim_out_dir(args.out, "swm-gym evaluate", overwrite=args.overwrite):
         sc = load_scenario(args.scenario)
         policies = make_policies(args.policies, sc, trust_pickle=args.trust_pickle)
-        res = evaluate(
-            policies, sc, args.episodes, args.seed, vector=args.env == "vector", clean=args.clean
-        )
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return _show(write_results(res, Path(args.out)), Path(args.out, "results.md"))
+        try:
+            res = evaluate(
+                policies, sc, args.episodes, args.seed, vector=args.env == "vector",
+                clean=args.clean,
+            )  # fmt: skip
+        except Interrupted as e:
+            return _partial(e.results, write_results, args.out, bool(e.results["policies"]))
+        return _show(write_results(res, Path(args.out)), Path(args.out, "results.md"))
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    try:
-        if args.episodes < 1:
-            raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
-        check_out_dir(args.out)
-        load_suite(args.suite, args.scenarios)  # validated before the run
+    if args.episodes < 1:
+        raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+    load_suite(args.suite, args.scenarios)  # validated before the run
+    with claim_out_dir(args.out, "swm-gym benchmark", overwrite=args.overwrite):
         board = run_benchmark(
             args.policies,
             args.suite,
@@ -310,10 +302,19 @@ def _benchmark(args: argparse.Namespace) -> int:
             trust_pickle=args.trust_pickle,
             only=args.scenarios,
         )
-    except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return _show(write_leaderboard(board, Path(args.out)), Path(args.out, "leaderboard.md"))
+        if board.get("partial"):
+            return _partial(board, write_leaderboard, args.out, bool(board["scenarios"]))
+        return _show(write_leaderboard(board, Path(args.out)), Path(args.out, "leaderboard.md"))
+
+
+def _partial(res: dict, write, out: str, anything: bool) -> int:
+    """An interrupted run: what finished is written (marked partial); exit 130."""
+    if anything:
+        write(res, Path(out))
+        print(f"interrupted: {res['partial']}; wrote the finished part to {out}", file=sys.stderr)
+    else:
+        print(f"interrupted: {res['partial']}; nothing finished, nothing written", file=sys.stderr)
+    return 130
 
 
 def _show(files: list[Path], table: Path) -> int:
@@ -337,6 +338,11 @@ def main(argv: list[str] | None = None) -> int:
     d.add_argument("--switch-interval-ms", type=float, default=8.0)
     d.add_argument("--duration", type=float, default=2.5)
     d.add_argument("--out", default="out/demo")
+    d.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an existing --out that swm-gym did not make (refused otherwise)",
+    )
     d.set_defaults(func=_demo)
     e = sub.add_parser("evaluate", help="evaluate policies on a scenario (JSON, Markdown, plots)")
     e.add_argument(
@@ -363,6 +369,11 @@ def main(argv: list[str] | None = None) -> int:
         "disturbance-attributable error; twice the time)",
     )
     e.add_argument("--out", required=True)
+    e.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an existing --out that swm-gym did not make (refused otherwise)",
+    )
     e.set_defaults(func=_evaluate)
     bm = sub.add_parser(
         "benchmark", help="a suite of scenarios, every policy, a leaderboard (docs/benchmark.md)"
@@ -379,6 +390,11 @@ def main(argv: list[str] | None = None) -> int:
     bm.add_argument("--seed", type=int, default=2_000_000)
     bm.add_argument("--out", required=True)
     bm.add_argument("--trust-pickle", action="store_true", help="as for evaluate")
+    bm.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an existing --out that swm-gym did not make (refused otherwise)",
+    )
     bm.set_defaults(func=_benchmark)
     b = sub.add_parser(
         "bench", help="env, controllers and harness speed as ratios (writes DIR/bench.json)"
@@ -389,17 +405,26 @@ def main(argv: list[str] | None = None) -> int:
     b.add_argument(
         "--no-controllers", action="store_true", help="skip the controllers and the harness"
     )
+    b.add_argument("--overwrite", action="store_true", help="as for evaluate")
     b.set_defaults(func=_bench)
     t = sub.add_parser("train", help="train a PPO agent (configs/ppo_swm*.yaml; train extra)")
     t.add_argument("--config", required=True, help="YAML, e.g. configs/ppo_swm.yaml")
     t.add_argument("--out", required=True)
     t.add_argument(
-        "--resume", default=None, help="a checkpoint (checkpoints/model_N.pt) to continue from"
+        "--resume",
+        default=None,
+        help="a checkpoint (checkpoints/model_N.pt) to continue from, or 'latest' (the latest "
+        "complete checkpoint in --out)",
     )
     t.add_argument(
         "--trust-pickle",
         action="store_true",
         help="allow resuming from a pickled SB3 zip (loading one runs the code it carries)",
+    )
+    t.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an existing --out that swm-gym did not make (refused otherwise)",
     )
     t.set_defaults(func=_train)
     sw = sub.add_parser(
@@ -412,15 +437,48 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument(
         "--address", default=None, help="a Ray cluster's address (default: a local ray.init())"
     )
+    sw.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an existing --out that swm-gym did not make (refused otherwise)",
+    )
     sw.set_defaults(func=_sweep)
     r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures (DIR/paper.*)")
     r.add_argument("--out", required=True)
     r.add_argument("--fast", action="store_true", help="short episodes (a quick check)")
+    r.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="write into an existing --out that swm-gym did not make (refused otherwise)",
+    )
     r.set_defaults(func=_reproduce)
     n = sub.add_parser("paper-numbers", help="print Tables 1, 4, 5 and the eigenvalues (JSON)")
     n.set_defaults(func=_paper_numbers)
     args = ap.parse_args(argv)
-    return int(args.func(args))
+    return run_command(args)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """Run a parsed command: a ValueError (bad input, a bad file, a folder in use) is one
+    line and exit 2, a full disk one line and exit 1, an interrupt one line and exit 130;
+    SIGTERM is an interrupt too (``train`` saves a checkpoint on either)."""
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, on_term)
+    try:
+        return int(args.func(args))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except DiskFullError as e:
+        print(f"error: {e.strerror}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"interrupted: swm-gym {args.cmd} stopped", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from gymnasium.vector.utils import batch_space
 from swm_gym.envs.config import TaskConfig, task_config
 from swm_gym.envs.layout import INFO_FIELDS, markdown_table
 from swm_gym.envs.render import render_frame
+from swm_gym.envs.seeding import check_seed
 from swm_gym.envs.task import SWMBatch, TrueState
 from swm_gym.physics.geometry import quat_to_matrix
 from swm_gym.physics.params import SWMParams
@@ -228,6 +229,7 @@ class SWMEnv(gym.Env):
         self._task.external = t[None]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        seed = check_seed(seed)  # numpy integers too; one message for the rest
         super().reset(seed=seed)
         if seed is None and not hasattr(self, "_seeded"):
             seed = int(self.np_random.integers(2**63 - 1))
@@ -417,9 +419,8 @@ class SWMVectorEnv(VectorEnv):
     def set_state(self, arrays: dict[str, np.ndarray], values: dict[str, Any]) -> None:
         """Restore :meth:`get_state`; the run continues as if never interrupted."""
         arrays = dict(arrays)
-        ar, el = arrays.pop("vector.autoreset"), arrays.pop("vector.elapsed")
-        if ar.shape != self._autoreset.shape:
-            raise ValueError(f"env state: for {ar.shape[0]} envs, this env has {self.num_envs}")
+        ar = _counter(arrays.pop("vector.autoreset", None), "vector.autoreset", self.num_envs, 1)
+        el = _counter(arrays.pop("vector.elapsed", None), "vector.elapsed", self.num_envs, 10**9)
         self._task.set_state(arrays, values)
         self._autoreset[:] = ar
         self._elapsed[:] = el
@@ -431,12 +432,13 @@ class SWMVectorEnv(VectorEnv):
             if not hasattr(self, "_seeded"):
                 base = int(np.random.SeedSequence().entropy) % (2**62)  # type: ignore[arg-type]
                 seeds = [int(base) + i for i in range(self.num_envs)]
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
+        elif isinstance(seed, list | tuple):
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
-            seeds = list(seed)
+            seeds = [check_seed(s) for s in seed]
+        else:
+            s0 = check_seed(seed)  # numpy integers too; one message for the rest
+            seeds = [s0 + i for i in range(self.num_envs)]  # type: ignore[operator]
         options = dict(options or {})
         mask = _reset_mask(options.pop("reset_mask", None), self.num_envs)
         idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
@@ -533,3 +535,13 @@ SWMEnv.__doc__ = (SWMEnv.__doc__ or "").replace(
     "{OBS_TABLES}",
     "\n\n    ".join(markdown_table(m).replace("\n", "\n    ") for m in ("full", "orientation")),
 )
+
+
+def _counter(a: Any, key: str, n: int, hi: int) -> np.ndarray:
+    """A restored per-env counter (or flag, ``hi`` = 1): (n,) integers in [0, hi]."""
+    if not isinstance(a, np.ndarray) or a.shape != (n,) or a.dtype.kind not in "biu":
+        shape = getattr(a, "shape", None)
+        raise ValueError(f"env state: {key} must be ({n},) integers, got {shape}")
+    if a.size and (int(a.min()) < 0 or int(a.max()) > hi):
+        raise ValueError(f"env state: {key} must be in [0, {hi}]")
+    return a

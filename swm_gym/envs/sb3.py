@@ -16,6 +16,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from swm_gym.envs import SWMVectorEnv
+from swm_gym.envs.seeding import check_seed
 
 __all__ = ["SWMSB3VecEnv"]
 
@@ -37,6 +38,13 @@ class SWMSB3VecEnv(VecEnv):
         self._actions: np.ndarray | None = None
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self.max_episode_steps = max_episode_steps
+
+    def seed_envs(self, seeds: list[int]) -> None:
+        """Seed sub-env i with ``seeds[i]`` at the next reset (SB3's ``seed(s)`` gives
+        ``s + i``; the trainer passes independent streams, envs.seeding.spawn_seeds)."""
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed_envs: {len(seeds)} seeds for {self.num_envs} envs")
+        self._seeds = [check_seed(s) for s in seeds]
 
     def reset(self) -> np.ndarray:
         if all(s is None for s in self._seeds):
@@ -93,8 +101,13 @@ class SWMSB3VecEnv(VecEnv):
 
     def set_state(self, arrays: dict[str, np.ndarray], values: dict[str, Any]) -> None:
         arrays = dict(arrays)
-        self._elapsed[:] = arrays.pop("sb3.elapsed")
+        el = arrays.pop("sb3.elapsed", None)
+        if not isinstance(el, np.ndarray) or el.shape != self._elapsed.shape:
+            raise ValueError(f"env state: sb3.elapsed must be ({self.num_envs},) integers")
+        if el.dtype.kind not in "iu" or (el.size and not 0 <= el.min() <= el.max() <= 10**9):
+            raise ValueError("env state: sb3.elapsed must be integers in [0, 1e9]")
         self.venv.set_state(arrays, values)
+        self._elapsed[:] = el
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
         return [getattr(self.venv, attr_name)] * len(self._idx(indices))

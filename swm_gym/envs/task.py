@@ -20,6 +20,7 @@ from swm_gym.envs.disturbances import (
     evaluate_disturbance_into,
 )
 from swm_gym.envs.layout import INFO_FIELDS
+from swm_gym.envs.state_check import check_batch_state
 from swm_gym.envs.task_kernel import (
     Drive,
     Plant,
@@ -662,23 +663,15 @@ class SWMBatch:
 
     def set_state(self, arrays: dict[str, np.ndarray], values: dict[str, Any]) -> None:
         """Restore :meth:`get_state` (in place: the kernel's arrays stay the same objects);
-        ValueError if it does not fit this batch."""
-        mine, _ = self.get_state()
-        if set(arrays) != set(mine):
-            raise ValueError(f"env state: keys differ ({sorted(set(arrays) ^ set(mine))})")
-        for key, v in arrays.items():
-            if v.shape != mine[key].shape:
-                raise ValueError(
-                    f"env state: {key} has shape {v.shape}, this env {mine[key].shape}"
-                )
-        if len(values["rngs"]) != self.B:
-            raise ValueError(f"env state: {len(values['rngs'])} envs, this batch has {self.B}")
+        every field is checked first (envs.state_check: shape, dtype, finite, ranges and
+        index bounds), and a ValueError naming the first bad one leaves the batch as it was."""
+        arrays, values = check_batch_state(self, arrays, values)
         for key, v in arrays.items():
             group, name = key.split(".", 1)
             src = self.dist if group == "dist" else getattr(self, group)
             getattr(src, name)[...] = v
-        self.dist_kind = list(values["dist_kind"])
-        self._budget = int(values["budget"])
+        self.dist_kind = values["dist_kind"]
+        self._budget = values["budget"]
         for r, s in zip(self.rngs, values["rngs"], strict=True):
             r.bit_generator.state = s
 

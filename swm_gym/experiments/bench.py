@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 import swm_gym  # noqa: F401  (registers the ids)
+from swm_gym.files.atomic import write_text
 
 
 def _best(fn, repeat: int) -> float:
@@ -271,5 +272,5 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool =
         ],
     }
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bench.json").write_text(json.dumps(res, indent=1))
+    write_text(out / "bench.json", json.dumps(res, indent=1))
     return res

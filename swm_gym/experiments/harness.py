@@ -24,6 +24,7 @@ import numpy as np
 import swm_gym  # (registers the ids)
 from swm_gym.control.context import context_from_env
 from swm_gym.envs import true_state
+from swm_gym.envs.seeding import check_seed
 from swm_gym.experiments.metrics import Recorder, bootstrap_ci, paired
 from swm_gym.experiments.policies import (
     Policy,
@@ -65,14 +66,14 @@ def _policy_kwargs(policy: Policy, sc: Scenario) -> dict:
     return kw
 
 
-def _rollout_vector(policy: Policy, sc: Scenario, episodes: int, seed: int):
+def _rollout_vector(policy: Policy, sc: Scenario, episodes: int, seeds: list[int]):
     venv: Any = gym.make_vec(
         sc.env_id,
         num_envs=episodes,
         max_episode_steps=sc.episode_steps,
         **_policy_kwargs(policy, sc),
     )
-    obs, _ = venv.reset(seed=seed)
+    obs, _ = venv.reset(seed=list(seeds))
     if sc.external_torque is not None:
         venv.unwrapped.set_external_torque(np.tile(sc.external_torque, (episodes, 1)))
     state = policy.init_state(episodes)
@@ -92,13 +93,13 @@ def _rollout_vector(policy: Policy, sc: Scenario, episodes: int, seed: int):
     return rec
 
 
-def _rollout_single(policy: Policy, sc: Scenario, episodes: int, seed: int):
+def _rollout_single(policy: Policy, sc: Scenario, episodes: int, seeds: list[int]):
     rec = None
     for i in range(episodes):
         env: Any = gym.make(
             sc.env_id, max_episode_steps=sc.episode_steps, **_policy_kwargs(policy, sc)
         )
-        obs, _ = env.reset(seed=seed + i)
+        obs, _ = env.reset(seed=seeds[i])
         if sc.external_torque is not None:
             env.unwrapped.set_external_torque(np.array(sc.external_torque))
         if rec is None:
@@ -162,45 +163,82 @@ def provenance() -> dict[str, Any]:
     }
 
 
+# the recorder's floats per episode step (metrics.Recorder) and the most one run may hold
+RECORD_BYTES = 14 * 8
+MAX_RECORD_BYTES = 1 << 30
+
+
 def evaluate(
     policies: list[Policy],
     scenario: Scenario,
     episodes: int,
-    seed: int,
+    seed: int | list[int],
     vector: bool = True,
     clean: bool = False,
 ) -> dict:
-    """Run every policy on the same ``episodes`` seeded episodes (episode i: seed + i); returns
+    """Run every policy on the same ``episodes`` seeded episodes (episode i: seed + i, or
+    ``seed[i]`` for a list of per-episode seeds, e.g. ``envs.seeding.spawn_seeds``); returns
     the results dict ``{"scenario", "episodes", "seed", "seeds", "policies": {name: metrics},
     "paired": ..., "version", "commit", "machine"}`` (plus traces for plots under the private
     key ``_traces``). ``clean``: also run every policy on the same episodes with the
     disturbance off, adding ``clean_rms_error_deg`` and the disturbance-attributable error
     sqrt(e^2 - e_clean^2) (``disturbance_rms_error_deg``) per episode and in the summary."""
-    if episodes < 1:
-        raise ValueError("episodes: must be >= 1")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes: must be an integer >= 1, got {episodes!r}")
+    need = episodes * scenario.episode_steps * RECORD_BYTES
+    if need > MAX_RECORD_BYTES:
+        raise ValueError(
+            f"episodes x episode_steps = {episodes} x {scenario.episode_steps} would record "
+            f"{need / 2**30:.1f} GiB per policy (at most {MAX_RECORD_BYTES / 2**30:.0f} GiB): "
+            "run fewer or shorter episodes"
+        )
+    if isinstance(seed, list | tuple):
+        seeds = [check_seed(s) for s in seed]
+        if len(seeds) != episodes:
+            raise ValueError(f"seed: {len(seeds)} per-episode seeds for {episodes} episodes")
+    else:
+        s0 = check_seed(seed)
+        if s0 is None:
+            raise ValueError("seed: an evaluation needs a seed")
+        seeds = [s0 + i for i in range(episodes)]
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "episodes": episodes,
-        "seed": seed,
-        "seeds": [seed + i for i in range(episodes)],
+        "seed": seeds[0] if not isinstance(seed, list | tuple) else None,
+        "seeds": seeds,
         "env": "vector" if vector else "single",
         **provenance(),
         "policies": {},
         "_traces": {},
     }
     rollout = _rollout_vector if vector else _rollout_single
-    for pol in policies:
-        rec = rollout(pol, scenario, episodes, seed)
-        summary, _ = rec.metrics(scenario)
-        if clean:
-            clean_summary, _ = rollout(pol, clean_scenario(scenario), episodes, seed).metrics(
-                scenario
+    for k, pol in enumerate(policies):
+        try:
+            rec = rollout(pol, scenario, episodes, seeds)
+            summary, _ = rec.metrics(scenario)
+            if clean:
+                clean_rec = rollout(pol, clean_scenario(scenario), episodes, seeds)
+                _add_clean(summary, clean_rec.metrics(scenario)[0])
+        except KeyboardInterrupt:  # the finished policies are kept, marked partial
+            out["partial"] = (
+                f"interrupted during policy {pol.name!r}: {k} of {len(policies)} policies "
+                "finished; the others are not in these results"
             )
-            _add_clean(summary, clean_summary)
+            out["paired"] = {"rms_error_penalized_deg": paired(out)}
+            raise Interrupted(out) from None
         out["policies"][pol.name] = summary
         out["_traces"][pol.name] = rec
     out["paired"] = {"rms_error_penalized_deg": paired(out)}
     return out
+
+
+class Interrupted(KeyboardInterrupt):
+    """An interrupted :func:`evaluate` (SIGINT): ``results`` holds the finished policies,
+    with ``results["partial"]`` saying what is missing."""
+
+    def __init__(self, results: dict):
+        super().__init__(results.get("partial", "interrupted"))
+        self.results = results
 
 
 def _add_clean(summary: dict, clean: dict) -> None:

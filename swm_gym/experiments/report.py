@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from swm_gym.files.atomic import save_figure, write_text
+
 __all__ = ["write_results"]
 
 
@@ -14,7 +16,7 @@ def write_results(res: dict, out: Path) -> list[Path]:
     """Write ``results.json``, ``results.md`` and (with matplotlib) plots into ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     clean = {k: v for k, v in res.items() if not k.startswith("_")}
-    (out / "results.json").write_text(json.dumps(clean, indent=1))
+    write_text(out / "results.json", json.dumps(clean, indent=1))
     cols = [
         "rms_error_deg",
         "rms_error_penalized_deg",
@@ -30,8 +32,10 @@ def write_results(res: dict, out: Path) -> list[Path]:
     first: dict = next(iter(res["policies"].values()), {})
     if "clean_rms_error_deg" in first:
         cols[1:1] = ["clean_rms_error_deg", "disturbance_rms_error_deg"]
-    lines = [
-        f"# {res['scenario']}: {res['episodes']} episodes, seed {res['seed']}",
+    seed = "per-episode seeds" if res.get("seed") is None else f"seed {res['seed']}"
+    lines = [f"**PARTIAL**: {res['partial']}.", ""] if res.get("partial") else []
+    lines += [
+        f"# {res['scenario']}: {res['episodes']} episodes, {seed}",
         "",
         "Means over episodes; [lo, hi]: bootstrap 95 % interval of the mean. rms_current_a is "
         "the copper loss (spin-dominated), the effort columns are rms_inclination_current_a, "
@@ -50,7 +54,7 @@ def write_results(res: dict, out: Path) -> list[Path]:
                 cell += f" [{ci[0]:.3g}, {ci[1]:.3g}]"
             cells.append(cell)
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    (out / "results.md").write_text("\n".join(lines) + "\n")
+    write_text(out / "results.md", "\n".join(lines) + "\n")
     written = [out / "results.json", out / "results.md"]
     try:
         import matplotlib
@@ -71,7 +75,7 @@ def write_results(res: dict, out: Path) -> list[Path]:
     ax[1].set_xlabel("time [s]")
     ax[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "inclination.png", dpi=110)
+    save_figure(fig, out / "inclination.png")
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, rec in res["_traces"].items():
@@ -93,6 +97,6 @@ def write_results(res: dict, out: Path) -> list[Path]:
     ax.set_xlabel("inclination error in the second half [deg]")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "error_distribution.png", dpi=110)
+    save_figure(fig, out / "error_distribution.png")
     plt.close(fig)
     return [*written, out / "inclination.png", out / "error_distribution.png"]

@@ -31,6 +31,7 @@ from swm_gym.control.open_loop import load_fourier_law, push_pull_inclination
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs import true_state
 from swm_gym.experiments.harness import evaluate, load_scenario, make_policies
+from swm_gym.files.atomic import save_figure, write_text
 from swm_gym.physics import switching
 from swm_gym.physics.geometry import zyz_to_xyz
 from swm_gym.physics.paper_numbers import eigenvalues
@@ -380,8 +381,8 @@ def reproduce(out: Path, fast: bool = False, plots: bool = True) -> dict[str, An
         figures = _plots(out, res, traces, traces_f)
     res["figures"] = figures
     res["wall_time_s"] = time.perf_counter() - t0
-    (out / "paper.json").write_text(json.dumps(res, indent=1) + "\n")
-    (out / "paper.md").write_text(_markdown(res))
+    write_text(out / "paper.json", json.dumps(res, indent=1) + "\n")
+    write_text(out / "paper.md", _markdown(res))
     _log(
         f"wrote {out / 'paper.json'}, {out / 'paper.md'} and {len(figures)} figures "
         f"in {res['wall_time_s']:.0f} s"
@@ -563,7 +564,7 @@ def readings_figure(out: Path, readings: dict[str, Any]) -> str:
     handles, labels = axs[0].get_legend_handles_labels()
     fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=len(names))
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.savefig(out / "table8_readings.png", dpi=110)
+    save_figure(fig, out / "table8_readings.png")
     plt.close(fig)
     return "table8_readings.png"
 
@@ -588,7 +589,7 @@ def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
     ax.set_ylabel("f(φ) [N·m/A]")
     ax.set_title("torque curve (default preset, calibrated)")
     fig.tight_layout()
-    fig.savefig(out / "torque_curve.png", dpi=110)
+    save_figure(fig, out / "torque_curve.png")
     plt.close(fig)
     files.append("torque_curve.png")
     # Fig. 7
@@ -603,7 +604,7 @@ def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
     axs[0].set_ylabel("u_αβ,j (solid exact, dashed Fourier)")
     axs[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "fig7_ol_currents.png", dpi=110)
+    save_figure(fig, out / "fig7_ol_currents.png")
     plt.close(fig)
     files.append("fig7_ol_currents.png")
     # Fig. 8: the first 60 ms at rest (angles, magnetic torque), ol and pid
@@ -624,7 +625,7 @@ def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
     axs[0].legend(fontsize=7, ncol=2)
     axs[1].legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(out / "fig8_initialization.png", dpi=110)
+    save_figure(fig, out / "fig8_initialization.png")
     plt.close(fig)
     files.append("fig8_initialization.png")
     # ... then the spin-up to 187.5 rpm with the tilt held
@@ -644,7 +645,7 @@ def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
     axs[0].set_title("rest → α = 5° → spin-up to 187.5 rpm (clean plant, 1 ms)")
     axs[0].legend(fontsize=7, ncol=3)
     fig.tight_layout()
-    fig.savefig(out / "fig8_spin_up.png", dpi=110)
+    save_figure(fig, out / "fig8_spin_up.png")
     plt.close(fig)
     files.append("fig8_spin_up.png")
     # Fig. 9: the whole run and the last 40 ms (the steady state with its stepping ripple)
@@ -673,7 +674,7 @@ def _plots(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]:
         fig.suptitle(f"Fig. 9: T_ext = [0.05, 0, 0] N·m, 187.5 rpm, control period {cp}")
         axs[0, 1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
         fig.tight_layout()
-        fig.savefig(out / f"fig9_controllers{tag}.png", dpi=110)
+        save_figure(fig, out / f"fig9_controllers{tag}.png")
         plt.close(fig)
         files.append(f"fig9_controllers{tag}.png")
     return files

@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-import yaml
 
 import swm_gym
 from swm_gym.envs.config import task_config
+from swm_gym.files.readers import parse_yaml
 
 __all__ = ["Scenario", "env_kwargs", "load_scenario", "scenario_names"]
 
@@ -97,7 +97,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         if not res.is_file():
             raise ValueError(f"scenario: {name_or_path!r} not found; known: {scenario_names()}")
         text, where, stem = res.read_text(), f"scenario {name_or_path}", name_or_path
-    data: Any = yaml.safe_load(text) or {}
+    data: Any = parse_yaml(text, where) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{where}: must be a mapping")
     fields = {f.name for f in dataclasses.fields(Scenario)}

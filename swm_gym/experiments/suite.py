@@ -20,11 +20,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from swm_gym.experiments.harness import evaluate, make_policies, provenance
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
 from swm_gym.experiments.scenarios import Scenario
+from swm_gym.files.atomic import save_figure, write_text
+from swm_gym.files.readers import parse_yaml
 
 __all__ = ["load_suite", "run_benchmark", "suite_names", "write_leaderboard"]
 
@@ -50,7 +51,9 @@ def suite_names() -> list[str]:
     return sorted(p.name[:-5] for p in _suite_dir().iterdir() if p.name.endswith(".yaml"))
 
 
-def load_suite(name_or_path: str, only: str | None = None) -> tuple[str, list[Scenario]]:
+def load_suite(
+    name_or_path: str, only: str | list[str] | None = None
+) -> tuple[str, list[Scenario]]:
     """(suite name, scenarios) of a shipped suite or a YAML path; ValueError naming the
     problem (unknown suite, key or scenario option). ``only``: a comma list of scenario names
     or shell-style patterns (``physical_*``) that selects some of them."""
@@ -64,7 +67,7 @@ def load_suite(name_or_path: str, only: str | None = None) -> tuple[str, list[Sc
         if not res.is_file():
             raise ValueError(f"suite: {name_or_path!r} not found; known: {suite_names()}")
         text, where = res.read_text(), f"suite {name_or_path}"
-    data = yaml.safe_load(text) or {}
+    data = parse_yaml(text, where) or {}
     if not isinstance(data, dict) or set(data) - {"name", "defaults", "scenarios"}:
         raise ValueError(f"{where}: keys must be name, defaults, scenarios")
     defaults = data.get("defaults") or {}
@@ -83,6 +86,10 @@ def load_suite(name_or_path: str, only: str | None = None) -> tuple[str, list[Sc
     if len(set(names)) != len(names):
         raise ValueError(f"{where}: duplicate scenario names")
     if only is not None:
+        if isinstance(only, list | tuple) and all(isinstance(x, str) for x in only):
+            only = ",".join(only)  # a YAML list (a sweep's validation.only) as a comma list
+        if not isinstance(only, str):
+            raise ValueError(f"--scenarios: a comma list or a list of names, got {only!r}")
         pats = [x.strip() for x in only.split(",") if x.strip()]
         for pat in pats:
             if not any(fnmatch.fnmatchcase(n, pat) for n in names):
@@ -120,11 +127,18 @@ def run_benchmark(
         "scenarios": {},
         "_traces": {},
     }
-    for sc in scenarios:
+    for k, sc in enumerate(scenarios):
         pols = make_policies(policies, sc, trust_pickle=trust_pickle)
+        try:
+            res = evaluate(pols, sc, episodes, seed, clean=clean)
+        except KeyboardInterrupt:  # drop the running scenario, keep the finished ones
+            board["partial"] = (
+                f"interrupted during scenario {sc.name!r}: {k} of {len(scenarios)} scenarios "
+                "finished; the others are not in this leaderboard"
+            )
+            break
         for p in pols:
             board["groups"][p.name] = _group(p)
-        res = evaluate(pols, sc, episodes, seed, clean=clean)
         board["scenarios"][sc.name] = {
             "scenario": dataclasses.asdict(sc),
             "policies": {
@@ -204,9 +218,10 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
     """``leaderboard.json``, ``leaderboard.md`` and (with matplotlib) the plots."""
     out.mkdir(parents=True, exist_ok=True)
     clean = {k: v for k, v in board.items() if not k.startswith("_")}
-    (out / "leaderboard.json").write_text(json.dumps(clean, indent=1))
+    write_text(out / "leaderboard.json", json.dumps(clean, indent=1))
     groups = board["groups"]
-    L = [
+    L = [f"**PARTIAL**: {board['partial']}.", ""] if board.get("partial") else []
+    L += [
         f"# Leaderboard: suite {board['suite']}, {board['episodes']} episodes per scenario "
         f"(seeds {board['seed']}..{board['seed'] + board['episodes'] - 1}), "
         f"{board.get('wall_time_s', 0):.0f} s",
@@ -252,7 +267,7 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
                     f"{_f(m.get('rms_feedback_torque_nm'))} | {_f(m.get('rms_torque_rate_nm'))} |"
                 )
             L.append("")
-    (out / "leaderboard.md").write_text("\n".join(L) + "\n")
+    write_text(out / "leaderboard.md", "\n".join(L) + "\n")
     return [out / "leaderboard.json", out / "leaderboard.md", *_plots(board, out)]
 
 
@@ -295,7 +310,7 @@ def _plots(board: dict, out: Path) -> list[Path]:
         ax.axis("off")
     fig.supxlabel("penalized RMS error [deg] (95 % CI)")
     fig.tight_layout()
-    fig.savefig(out / "error_by_scenario.png", dpi=110)
+    save_figure(fig, out / "error_by_scenario.png")
     plt.close(fig)
     files.append(out / "error_by_scenario.png")
     # 2. error vs feedback effort
@@ -313,7 +328,7 @@ def _plots(board: dict, out: Path) -> list[Path]:
     ax.set_title("error vs effort (one point per scenario)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "error_vs_effort.png", dpi=110)
+    save_figure(fig, out / "error_vs_effort.png")
     plt.close(fig)
     files.append(out / "error_vs_effort.png")
     # 3. tilt trace of episode 0 in the first scenario, small multiples, target and band
@@ -337,7 +352,7 @@ def _plots(board: dict, out: Path) -> list[Path]:
     fig.supxlabel("time [s]")
     fig.supylabel(f"α [deg], {s0}, episode 0")
     fig.tight_layout()
-    fig.savefig(out / "tilt_traces.png", dpi=110)
+    save_figure(fig, out / "tilt_traces.png")
     plt.close(fig)
     files.append(out / "tilt_traces.png")
     return files

@@ -11,8 +11,6 @@ import dataclasses
 import math
 from typing import Any
 
-import yaml
-
 import swm_gym.physics.params as P
 import swm_gym.physics.torque_curve as TC
 from swm_gym.physics.calibration import derive_calibrated_curve
@@ -74,8 +72,9 @@ def from_dict(data: dict[str, Any], base: P.SWMParams | None = None) -> P.SWMPar
 def load_yaml(path: str) -> P.SWMParams:
     """Parameters from a YAML file: an optional ``preset`` (params.PRESETS) plus overrides in the
     sections of :func:`from_dict`. Unknown keys raise ValueError."""
-    with open(path) as fh:
-        data = yaml.safe_load(fh) or {}
+    from swm_gym.files.readers import load_yaml as read_yaml
+
+    data = read_yaml(path) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: must be a mapping")
     presets = P.PRESETS
