@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-LAYERS = ["physics", "envs", "control", "experiments"]  # each may import only those before it
+LAYERS = ["files", "physics", "envs", "control", "experiments"]  # each imports only those before
 
 
 def _imports(path: Path) -> set[str]:

@@ -222,7 +222,9 @@ def test_unwritable_out_and_unknown_policy_fail_before_running(tmp_path):
     f.write_text("x")
     r = _cli("evaluate", "--policies", "pid", "--scenario", "paper_fig9", "--out", str(f))
     assert r.returncode == 2 and "is a file" in r.stderr
-    r = _cli("evaluate", "--policies", "pidd", "--scenario", "paper_fig9", "--out", str(tmp_path))
+    r = _cli(
+        "evaluate", "--policies", "pidd", "--scenario", "paper_fig9", "--out", str(tmp_path / "o")
+    )
     assert r.returncode == 2 and "unknown policy 'pidd'" in r.stderr
     r = _cli("reproduce", "--fast", "--out", str(f))
     assert r.returncode == 2 and "is a file" in r.stderr

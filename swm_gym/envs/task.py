@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -55,6 +56,10 @@ __all__ = [
     "warm_state",
 ]
 
+# the warm start's Python loop: ~185 us per period (SWMPhysical-v0, tilt-locked, measured on
+# the 2-core CI machine); above WARM_WARN_PERIODS periods (~4 s) the env says what it costs
+WARM_S_PER_PERIOD = 185e-6
+WARM_WARN_PERIODS = 20_000
 BLOCK = 256  # disturbance / sensor-noise samples evaluated per refill
 # reset(options=...) keys (docs/envs.md, "Starting state")
 RESET_OPTIONS = ("spin_start_s", "euler_deg")
@@ -135,6 +140,16 @@ def warm_state(
     t_star, _ = _steady_tick(params, switch_interval)
     t_w = t_star + 32 * switch_interval
     n_steps = round(t_w / dt)
+    if n_steps > WARM_WARN_PERIODS:
+        warnings.warn(
+            f"the warm start at control_period = {dt:g} s runs {n_steps:,} periods of the "
+            f"switching law in Python: about {n_steps * WARM_S_PER_PERIOD:.0f} s (measured "
+            f"~{WARM_S_PER_PERIOD * 1e6:.0f} us per period), once per env; a control period "
+            f">= {t_w / WARM_WARN_PERIODS:.0e} s starts in under "
+            f"{WARM_WARN_PERIODS * WARM_S_PER_PERIOD:.0f} s",
+            UserWarning,
+            stacklevel=2,
+        )
     w = level * sym.psi_min / switch_interval
     kp = kernel_params(params)
     gamma0 = switching.row_detent_angles(g)[0]
