@@ -4,11 +4,11 @@ PY := $(VENV)/bin/python
 
 .PHONY: compare benchmark demo test test-fast lint docs bench reproduce spin-map torque-curve clean
 
-$(VENV)/.dev: pyproject.toml
+$(VENV)/.dev: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0  # the CPU build on disk; meets the train extra's range
-	$(PY) -m pip install -q -e ".[dev,train,sweep,docs,zoo,video]"
+	$(PY) -m pip install -q -c constraints.txt -e ".[dev,train,sweep,docs,zoo,video]"
 	touch $@
 
 compare: $(VENV)/.dev         ## the main job: the quick benchmark suite, every policy, a leaderboard

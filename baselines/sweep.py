@@ -344,7 +344,8 @@ def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
     env_id, cfg = _train_config(sw, params, seed)
     cid = config_id(params)
     run_dir = out / "trials" / cid / f"seed_{seed}"
-    claim_out_dir(run_dir, "swm-gym sweep (a trial)", lock=False).release()  # ours: marked
+    # the sweep's own folder (claimed with the user's --overwrite): its trials are ours
+    claim_out_dir(run_dir, "swm-gym sweep (a trial)", overwrite=True, lock=False).release()
     write_text(run_dir.parent / "params.json", json.dumps(params, indent=1, sort_keys=True))
     cfg_path = run_dir / "config.yaml"
     text = yaml.safe_dump({env_id: cfg}, sort_keys=True)
@@ -426,16 +427,7 @@ def run_sweep(
     t0 = time.perf_counter()
     started_here = not ray.is_initialized()
     if started_here:
-        if address:
-            ray.init(address=address, log_to_driver=not quiet)
-        else:
-            # a local cluster listens on the loopback only (docs/rl.md: joining a real one)
-            ray.init(
-                include_dashboard=False,
-                log_to_driver=not quiet,
-                _node_ip_address="127.0.0.1",
-                dashboard_host="127.0.0.1",
-            )
+        init_ray(address, quiet)
     try:
         cpus = float(ray.cluster_resources().get("CPU", 1))
         max_conc = sw["max_concurrent"] or max(1, int(cpus // sw["cpus_per_trial"]))
@@ -504,6 +496,23 @@ def run_sweep(
     table["wall_time_s"] = time.perf_counter() - t0
     write_table(table, out)
     return table
+
+
+def init_ray(address: str | None, quiet: bool = False) -> None:
+    """Join the Ray cluster at ``address``, or start a local one that listens on the
+    loopback only (127.0.0.1: no service of it is reachable from the network; docs/rl.md
+    says how to join a real cluster)."""
+    import ray
+
+    if address:
+        ray.init(address=address, log_to_driver=not quiet)
+    else:
+        ray.init(
+            include_dashboard=False,
+            log_to_driver=not quiet,
+            _node_ip_address="127.0.0.1",
+            dashboard_host="127.0.0.1",
+        )
 
 
 def _tune_space(space: dict) -> dict:

@@ -379,6 +379,12 @@ def _resolve_resume(resume: str | Path | None, out: Path, trust_pickle: bool) ->
     return ckpt
 
 
+def _nonneg(v: Any, key: str) -> int:
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ValueError(f"resume: the checkpoint's {key} must be an integer >= 0, got {v!r}")
+    return v
+
+
 def _build(algo: Any, venv, cfg: dict) -> Any:
     import torch
 
@@ -422,7 +428,13 @@ def train(
 
     env_id, cfg = load_config(config)
     out = Path(out)
-    claim = claim_out_dir(out, f"swm-gym train --config {config}", overwrite=overwrite)
+    # resuming from a checkpoint inside out says that out is a training folder (copied ones too)
+    inside = (
+        resume is not None
+        and str(resume) != "latest"
+        and out.resolve() in Path(resume).resolve().parents
+    )
+    claim = claim_out_dir(out, f"swm-gym train --config {config}", overwrite=overwrite or inside)
     try:
         return _train(
             env_id, cfg, config, out, _resolve_resume(resume, out, trust_pickle), quiet, on_eval,
@@ -450,16 +462,17 @@ def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume) -> dict
     schedule = {"next_eval": cfg["eval_freq"], "next_ckpt": cfg["checkpoint_freq"], "last_eval": -1}
     # what earlier segments of this run spent (summed into the totals) and did
     prior = {"wall_time_s": 0.0, "eval_time_s": 0.0, "iterations": 0}
+    log_rows = None
     if ckpt is not None and ckpt.suffix == ".pt":
         manifest = load_checkpoint(model, venv, ckpt, cfg, obs_dim)
         schedule = manifest["schedule"]
         ts = manifest["train_state"]
         for k in prior:
-            prior[k] = type(prior[k])(ts.get(k, 0))
-        rows = ts.get("log_rows")
-        if isinstance(rows, dict):  # v1 checkpoints kept no row counts: the logs stay
-            cut_to(progress_path, int(rows.get("progress", 0)), str(model.num_timesteps))
-            cut_to(evals_path, int(rows.get("evaluations", 0)), str(model.num_timesteps))
+            v = ts.get(k, 0)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0 <= v < math.inf:
+                raise ValueError(f"resume: {ckpt}: train_state.{k} must be a number >= 0")
+            prior[k] = type(prior[k])(v)
+        log_rows = ts.get("log_rows")
     elif ckpt is not None:  # a trusted SB3 zip: weights and counters; the envs start anew
         model = algo.load(str(ckpt), env=venv, device="cpu")
         model.set_logger(Logger(str(out), [progress_csv(progress_path)]))
@@ -473,6 +486,9 @@ def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume) -> dict
             f"resume: {ckpt} is at {model.num_timesteps:,} steps, already n_timesteps = "
             f"{cfg['n_timesteps']:,}: nothing to train (raise n_timesteps in the config)"
         )
+    if isinstance(log_rows, dict):  # v1 checkpoints kept no row counts: the logs stay
+        for path, key in ((progress_path, "progress"), (evals_path, "evaluations")):
+            cut_to(path, _nonneg(log_rows.get(key), f"log_rows.{key}"), str(model.num_timesteps))
     if cfg["tensorboard"]:
         model.logger.output_formats.append(_tensorboard(out / "tb"))
     t_start = time.perf_counter()

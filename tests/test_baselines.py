@@ -34,6 +34,7 @@ SWM-v0:
   seed: 7
 """
 
+WALL = {"time/fps", "time/time_elapsed", "eval/wall_s", "wall_s"}  # wall-clock columns
 SHORT = Scenario(name="short", env_kwargs={"disturbance": "mixed"}, episode_steps=150,
                  steady_window_s=0.05)  # fmt: skip
 
@@ -126,11 +127,19 @@ def test_tiny_training_run_checkpoints_and_exact_resume(tmp_path):
     assert straight.keys() == resumed.keys()
     for k in straight:  # the same weights as the uninterrupted run: the resume is exact
         assert torch_equal(straight[k], resumed[k]), k
-    # the logs were appended to, not rewritten: the old rows are all still there, first
+
+    # the logs were cut back to the checkpoint's rows and continued as before: the same rows
+    # but for the wall-clock columns, and the rows replaced are kept beside them
+    def cells(lines):
+        head = lines[0].split(",")
+        keep = [i for i, k in enumerate(head) if k not in WALL]
+        return [[r.split(",")[i] for i in keep] for r in lines]
+
     progress2 = (out / "progress.csv").read_text().splitlines()
-    assert progress2[: len(progress)] == progress and len(progress2) > len(progress)
+    assert cells(progress2) == cells(progress)
     evals2 = (out / "evaluations.csv").read_text().splitlines()
-    assert evals2[: len(evals)] == evals and len(evals2) > len(evals)
+    assert cells(evals2) == cells(evals)
+    assert (out / "progress.superseded_512.csv").is_file()
     # resuming a finished run says so and touches no log
     size = (out / "progress.csv").stat().st_size
     done = out / "checkpoints" / "model_done"
@@ -188,13 +197,13 @@ def test_bad_and_crafted_model_files_give_clear_errors_and_run_nothing(tmp_path)
     # corrupt weights
     (tmp_path / "bad.pt").write_bytes(b"not a torch file")
     shutil.copy(out / "model.json", tmp_path / "bad.json")
-    with pytest.raises(ValueError, match="cannot load"):
+    with pytest.raises(ValueError, match="cannot load|does not fit"):
         load_agent(str(tmp_path / "bad.pt"))
     # metadata that does not match the weights
     shutil.copy(out / "model.pt", tmp_path / "mism.pt")
     spec = dict(meta["policy"], net_arch=[8])
     (tmp_path / "mism.json").write_text(json.dumps({**meta, "policy": spec}))
-    with pytest.raises(ValueError, match="cannot load"):
+    with pytest.raises(ValueError, match="cannot load|does not fit"):
         load_agent(str(tmp_path / "mism.pt"))
     # weights whose metadata is missing, a name that is not shipped
     shutil.copy(out / "model.pt", tmp_path / "alone.pt")
@@ -206,7 +215,7 @@ def test_bad_and_crafted_model_files_give_clear_errors_and_run_nothing(tmp_path)
     marker = tmp_path / "pwned"
     torch.save({"x": _Payload(str(marker))}, tmp_path / "evil.pt")
     shutil.copy(out / "model.json", tmp_path / "evil.json")
-    with pytest.raises(ValueError, match="cannot load"):
+    with pytest.raises(ValueError, match="cannot load|does not fit"):
         load_agent(str(tmp_path / "evil.pt"))
     evil_zip = tmp_path / "evil.zip"
     with zipfile.ZipFile(out / "model.zip") as src, zipfile.ZipFile(evil_zip, "w") as dst:

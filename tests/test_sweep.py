@@ -4,6 +4,7 @@ of two tiny trials on a local Ray."""
 
 import csv
 import json
+import os
 import shutil
 
 import numpy as np
@@ -241,3 +242,27 @@ def test_sweep_smoke_two_tiny_trials_on_local_ray(tmp_path):
     again = run_sweep(p, seeds=1, out=out, quiet=True)
     assert (run / "model.pt").stat().st_mtime_ns == mtime
     assert again["selected"] == res["selected"]
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="Ray 2.58's gcs_server, raylet and workers listen on '::' and its RuntimeEnvAgent on "
+    "the node's address even with _node_ip_address='127.0.0.1' (issue 27 stays open on this)",
+)
+def test_a_local_ray_listens_on_the_loopback_only():
+    """During a sweep Ray's services listen on every interface ('::')."""
+    ray = pytest.importorskip("ray")
+    psutil = pytest.importorskip("psutil")
+    from swm_baselines.sweep import init_ray
+
+    init_ray(None, quiet=True)
+    try:
+        mine = {p.pid for p in psutil.Process().children(recursive=True)} | {os.getpid()}
+        listening = [
+            c.laddr.ip
+            for c in psutil.net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN and c.pid in mine
+        ]
+    finally:
+        ray.shutdown()
+    assert listening and all(ip in ("127.0.0.1", "::1") for ip in listening), listening

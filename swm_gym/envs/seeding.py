@@ -40,11 +40,11 @@ def check_seed(seed: Any) -> int | None:
 def spawn_seeds(root: int, n: int, purpose: str) -> list[int]:
     """``n`` independent integer seeds of stream ``purpose`` (a key of :data:`PURPOSES`)
     under the root seed ``root`` (see the module doc)."""
-    root = check_seed(root)
-    if root is None:
+    checked = check_seed(root)
+    if checked is None:
         raise ValueError(SEED_ERROR.format(None))
     if purpose not in PURPOSES:
         raise ValueError(f"purpose: one of {sorted(PURPOSES)}, got {purpose!r}")
-    seq = np.random.SeedSequence(root, spawn_key=(PURPOSES[purpose],))
+    seq = np.random.SeedSequence(checked, spawn_key=(PURPOSES[purpose],))
     words = [c.generate_state(4, dtype=np.uint32) for c in seq.spawn(int(n))]
     return [int.from_bytes(w.astype("<u4").tobytes(), "little") for w in words]

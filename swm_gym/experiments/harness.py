@@ -193,7 +193,9 @@ def evaluate(
             "run fewer or shorter episodes"
         )
     if isinstance(seed, list | tuple):
-        seeds = [check_seed(s) for s in seed]
+        seeds = [int(check_seed(s) or 0) if s is not None else -1 for s in seed]
+        if -1 in seeds:
+            raise ValueError("seed: every episode needs a seed")
         if len(seeds) != episodes:
             raise ValueError(f"seed: {len(seeds)} per-episode seeds for {episodes} episodes")
     else:

@@ -128,9 +128,9 @@ def claim_out_dir(
             f"--out: {p} is not empty and was not written by swm-gym ({shown}); choose an empty "
             "or new folder, or pass --overwrite to write into it anyway"
         )
-    fd = _take_lock(p, command) if lock else None
+    lock_fd = _take_lock(p, command) if lock else None
     if not marker.is_file():
         from swm_gym.files.atomic import write_json
 
         write_json(marker, {"written_by": "swm-gym", "first_command": command})
-    return OutDir(p, fd)
+    return OutDir(p, lock_fd)
