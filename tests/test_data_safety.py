@@ -628,5 +628,6 @@ def test_a_costly_warm_start_says_what_it_costs(monkeypatch):
     from swm_gym.envs import task
 
     monkeypatch.setattr(task, "WARM_WARN_PERIODS", 500)  # 1 ms: ~1,260 periods
+    task.warm_state.cache_clear()  # computed once per config and process: compute it anew
     with pytest.warns(UserWarning, match=r"warm start at control_period = 0.001 s runs 1,\d+"):
         gym.make("SWMPhysical-v0")
