@@ -65,11 +65,13 @@ def _in_range(a: dict, key: str, nominal: Any, r: float) -> None:
         raise _bad(key, f"is outside the config's range (nominal x [1 - {r}, 1 + {r}])")
 
 
-def check_batch_state(batch: Any, arrays: dict, values: dict) -> tuple[dict, dict[str, Any]]:
+def check_batch_state(
+    batch: Any, arrays: dict, values: dict, BLOCK: int
+) -> tuple[dict, dict[str, Any]]:
     """(arrays, values) of a checkpoint checked against ``batch`` (an SWMBatch) and
-    converted to its dtypes; ValueError naming the first field that fails."""
+    converted to its dtypes (``BLOCK``: the batch's samples per refill); ValueError naming
+    the first field that fails."""
     from swm_gym.envs.disturbances import KINDS
-    from swm_gym.envs.task import BLOCK
 
     mine, _ = batch.get_state()
     a = _arrays(batch, arrays, mine)

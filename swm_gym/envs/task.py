@@ -680,7 +680,7 @@ class SWMBatch:
         """Restore :meth:`get_state` (in place: the kernel's arrays stay the same objects);
         every field is checked first (envs.state_check: shape, dtype, finite, ranges and
         index bounds), and a ValueError naming the first bad one leaves the batch as it was."""
-        arrays, values = check_batch_state(self, arrays, values)
+        arrays, values = check_batch_state(self, arrays, values, BLOCK)
         for key, v in arrays.items():
             group, name = key.split(".", 1)
             src = self.dist if group == "dist" else getattr(self, group)
