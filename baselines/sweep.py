@@ -499,20 +499,33 @@ def run_sweep(
 
 
 def init_ray(address: str | None, quiet: bool = False) -> None:
-    """Join the Ray cluster at ``address``, or start a local one that listens on the
-    loopback only (127.0.0.1: no service of it is reachable from the network; docs/rl.md
-    says how to join a real cluster)."""
+    """Join the Ray cluster at ``address``, or start a local one whose services all listen
+    on the loopback only (no service of it is reachable from the network; docs/rl.md says
+    how to join a real cluster).
+
+    Ray turns ``_node_ip_address="127.0.0.1"`` into the machine's routable address, and its
+    gcs_server, raylet and workers then listen on every interface. Its single-machine mode
+    (``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, the default on macOS and Windows) keeps the node
+    address at 127.0.0.1, and every service then binds the loopback. The variable is read
+    when Ray is imported, in this process and in every process Ray starts, so it is set in
+    the environment and, if Ray is already imported here, in its constants too.
+    """
+    if not address:
+        os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
     import ray
 
     if address:
         ray.init(address=address, log_to_driver=not quiet)
-    else:
-        ray.init(
-            include_dashboard=False,
-            log_to_driver=not quiet,
-            _node_ip_address="127.0.0.1",
-            dashboard_host="127.0.0.1",
-        )
+        return
+    from ray._private import ray_constants
+
+    ray_constants.ENABLE_RAY_CLUSTER = False
+    ray.init(
+        include_dashboard=False,
+        log_to_driver=not quiet,
+        _node_ip_address="127.0.0.1",
+        dashboard_host="127.0.0.1",
+    )
 
 
 def _tune_space(space: dict) -> dict:

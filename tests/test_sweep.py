@@ -244,19 +244,16 @@ def test_sweep_smoke_two_tiny_trials_on_local_ray(tmp_path):
     assert again["selected"] == res["selected"]
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Ray 2.58's gcs_server, raylet and workers listen on '::' and its RuntimeEnvAgent on "
-    "the node's address even with _node_ip_address='127.0.0.1' (issue 27 stays open on this)",
-)
 def test_a_local_ray_listens_on_the_loopback_only():
-    """During a sweep Ray's services listen on every interface ('::')."""
+    """Every service of a local sweep's Ray listens on the loopback (IPv4, IPv6 or
+    IPv4-mapped), none on every interface or the routable address."""
     ray = pytest.importorskip("ray")
     psutil = pytest.importorskip("psutil")
     from swm_baselines.sweep import init_ray
 
     init_ray(None, quiet=True)
     try:
+        assert ray.get(ray.remote(lambda: os.getpid()).remote()) != os.getpid()  # a worker runs
         mine = {p.pid for p in psutil.Process().children(recursive=True)} | {os.getpid()}
         listening = [
             c.laddr.ip
@@ -265,4 +262,10 @@ def test_a_local_ray_listens_on_the_loopback_only():
         ]
     finally:
         ray.shutdown()
-    assert listening and all(ip in ("127.0.0.1", "::1") for ip in listening), listening
+    import ipaddress
+
+    def loopback(ip: str) -> bool:
+        a = ipaddress.ip_address(ip)
+        return a.is_loopback or bool(getattr(a, "ipv4_mapped", None) and a.ipv4_mapped.is_loopback)
+
+    assert listening and all(loopback(ip) for ip in listening), listening
