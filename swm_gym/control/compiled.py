@@ -35,12 +35,19 @@ equality tests compare against the numpy path on the same table
 (physics.tabulated_curve.TabulatedCurve in the context's parameters), which separates the
 transcription from the curve's approximation, and also against the unchanged numpy path.
 
-Floating point: fused multiply-adds are allowed (:data:`FASTMATH`: "contract", and "nsz"); the
-reciprocal and function approximations of physics.kernel.FASTMATH ("arcp", "afn") gained
-nothing measurable here and are left out. The Fourier law (:func:`_fourier_one`) is compiled
-without any. The act of one env is a function of its own with these flags, called from a
-plain loop over the envs (as in envs.task_kernel): with the per-env code inlined into a
-fast-math loop over the envs, the serial and the threaded build (compiled in separate
+Floating point: strict IEEE arithmetic, no fast-math flags (:data:`FASTMATH` is empty). With
+fused multiply-adds allowed ("contract", as before), a controller's results depended on how
+the code was compiled: the first run after an install (compiling in-process) and later runs
+(loading numba's cache) gave different last bits (``pd``: 0.5938310856049109 against
+0.59383108560491 deg on the same episodes), which near-unstable episodes amplified to 12 % of a
+scenario mean. Bisected on a rollout of ``pd`` cold and warm: controllers with any of
+"contract", {"contract", "nsz"} differ, with none (or "nsz" alone) they are bit-identical
+whatever the env kernel's own flags (physics.kernel.FASTMATH; the env alone is identical either
+way). Measured cost (one process each, the same machine, N = 16 envs): 0-5 % per act, 7 % for
+pid-observer (docs/controllers.md, "Compiled controllers"). tests/test_compile_cache.py checks
+every controller cold and warm in CI. The act of one env is a function of its own, called
+from a plain loop over the envs (as in envs.task_kernel): with the per-env code inlined into
+a fast-math loop over the envs, the serial and the threaded build (compiled in separate
 modules) came out different in the last bit of the observer's prediction (measured from the
 cache); this way they are bit-identical (tests/test_controllers_compiled.py).
 
@@ -87,8 +94,9 @@ __all__ = [
 ]
 
 BACKENDS = ("compiled", "numpy")
-# fast-math flags of the kernels: contraction (FMA) only, and no signed zeros (module doc)
-FASTMATH = {"contract", "nsz"}
+# fast-math flags of the controllers' kernels: none, so that the results do not depend on how
+# or when the code was compiled (module doc, "Floating point")
+FASTMATH: set[str] = set()
 
 # observation columns the kernels read (Model.cols; -1 where the mode has none)
 _ALPHA, _BETA, _SG, _CG, _ADOT, _BDOT, _SPIN, _AT, _BT, _SF, _CF = range(11)

@@ -5,9 +5,12 @@
 torque model, is in swm_gym.task_kernel). The numpy functions stay the reference: every formula
 here is a transcription of theirs, except that g(c) is read from a cubic-spline table in
 s = sqrt(1 - |c|) (2048 cells; g is smooth and even in s, so the table is accurate to ~1e-9
-of the peak and costs a few ns instead of an arccos and one exp per curve term), and that
-fast-math contraction (FMA) is allowed (no reassociation, so the serial and threaded builds
-give identical results; no no-NaN assumption, so non-finite states stay detectable).
+of the peak and costs a few ns instead of an arccos and one exp per curve term). The
+arithmetic is strict IEEE (no fast-math flags: :data:`FASTMATH` is empty), so the results do
+not depend on how or when the code was compiled, in-process or from numba's cache
+(tests/test_compile_cache.py), nor on the serial or threaded build; dropping the flags the
+kernels had before (contraction, reciprocals, approximate functions) cost nothing measurable
+in the env step (docs/benchmarks.md).
 tests/test_kernel.py checks the kernels against the numpy reference. Per-rotor parameters
 (inertia, friction, curve scale) are arrays, so a vector env with domain randomization runs
 in one call.
@@ -20,8 +23,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-# fast-math flags without no-NaN / no-Inf (non-finite states must stay detectable)
-FASTMATH = {"contract", "arcp", "nsz", "afn"}
+# fast-math flags of the env's kernels: none. With {"contract", "arcp", "nsz", "afn"} (before
+# v1) a rollout compiled in-process and one loaded from numba's cache differed in the last bits
+# (tests/test_compile_cache.py; control.compiled, "Floating point"); strict IEEE arithmetic
+# gives the same bits however and whenever the code was compiled
+FASTMATH: set[str] = set()
 
 __all__ = [
     "KernelParams",
