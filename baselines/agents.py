@@ -300,6 +300,9 @@ class RLPolicy:
         self.name = name
         self.ctx = ctx
         self.recurrent = meta.get("algorithm", "ppo") == "recurrent_ppo"
+        # the env id it was trained on (leaderboards label it: an agent trained on v0 and
+        # evaluated on v1 says so)
+        self.trained_on = meta.get("env_id")
         self.env_overrides = {
             "action_mode": "torque",
             "observation_mode": "orientation" if meta["kind"] == "orientation" else "full",

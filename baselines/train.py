@@ -105,6 +105,10 @@ LIMITS = {
 }
 
 
+# the env ids a config may train on (the shipped agents: v0; docs/envs.md, "Versions")
+TRAIN_ENV_IDS = ("SWM-v0", "SWMTrack-v0", "SWM-v1", "SWMTrack-v1")
+
+
 def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
     """(env id, config with defaults filled in); ValueError naming any bad key or value."""
     p = Path(path)
@@ -114,8 +118,8 @@ def load_config(path: str | Path) -> tuple[str, dict[str, Any]]:
     if not isinstance(data, dict) or len(data) != 1:
         raise ValueError(f"{p}: expected one top-level key (the env id, e.g. SWM-v0)")
     env_id, cfg = next(iter(data.items()))
-    if env_id not in ("SWM-v0", "SWMTrack-v0"):
-        raise ValueError(f"{p}: unknown env id {env_id!r}; use SWM-v0 or SWMTrack-v0")
+    if env_id not in TRAIN_ENV_IDS:
+        raise ValueError(f"{p}: unknown env id {env_id!r}; use one of {', '.join(TRAIN_ENV_IDS)}")
     cfg = dict(cfg or {})
     unknown = set(cfg) - set(DEFAULTS)
     if unknown:
@@ -684,7 +688,7 @@ class Validation:
             scs = [s for s in scs if s.env_id == env_id]
         else:
             sc = load_scenario(cfg["eval_scenario"])
-            if sc.env_id == "SWM-v0" and env_id != sc.env_id:  # on the training env's task
+            if sc.env_id in ("SWM-v0", "SWM-v1") and env_id != sc.env_id:  # the training task
                 sc = dataclasses.replace(sc, env_id=env_id)
             scs = [sc]
         return cls(scs, cfg["agent"], cfg["eval_episodes"], cfg["eval_seed"])

@@ -32,7 +32,7 @@ SWM-v0:
   normalize_obs: true
   policy_kwargs: {net_arch: [256, 256], log_std_init: -1.5, activation_fn: tanh, lstm_hidden_size: 64}
   seed: 1
-  eval_suite: standard
+  eval_suite: standard_v0  # the agents are trained on v0 (retraining on v1: issue 31)
   eval_episodes: 2
   eval_seed: 100000
   eval_freq: 500000

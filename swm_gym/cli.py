@@ -21,6 +21,7 @@ import signal
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -468,6 +469,11 @@ def run_command(args: argparse.Namespace) -> int:
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, on_term)
+    # the v0 ids stay on purpose (their recorded results, the agents trained on them): the
+    # command line names them deliberately, so Gymnasium's "out of date" notice is not shown
+    warnings.filterwarnings(
+        "ignore", message=r".*The environment SWM\S*-v0 is out of date", category=DeprecationWarning
+    )
     try:
         return int(args.func(args))
     except ValueError as e:

@@ -35,8 +35,9 @@ SWM-v0:
 """
 
 WALL = {"time/fps", "time/time_elapsed", "eval/wall_s", "wall_s"}  # wall-clock columns
-SHORT = Scenario(name="short", env_kwargs={"disturbance": "mixed"}, episode_steps=150,
-                 steady_window_s=0.05)  # fmt: skip
+# on v0, where the shipped agents were trained (their metadata's env_id)
+SHORT = Scenario(name="short", env_id="SWM-v0", env_kwargs={"disturbance": "mixed"},
+                 episode_steps=150, steady_window_s=0.05)  # fmt: skip
 
 
 def _cfg(tmp_path, agent="residual", stack=1, steps=1024):
@@ -168,8 +169,16 @@ def test_pretrained_agents_load_and_evaluate_deterministically(name):
     b = evaluate([pol], SHORT, episodes=2, seed=5)["policies"][pol.name]
     c = evaluate([pol], SHORT, episodes=2, seed=5, vector=False)["policies"][pol.name]
     assert a == b
-    # single env = vector env up to float32 batch-size effects in torch's matmul (B=1 vs B=2)
-    assert_metrics_close(a, c, rel=1e-4, abs_=1e-6)
+
+    # single env = vector env up to float32 batch-size effects in torch's matmul (B=1 vs B=2);
+    # the intervals of 2 episodes (t quantile 12.7 on the log spread) amplify those 10x
+    def split(m):
+        return ({k: v for k, v in m.items() if not k.endswith("_gmean_ci95")},
+                {k: v for k, v in m.items() if k.endswith("_gmean_ci95")})  # fmt: skip
+
+    (a1, a2), (c1, c2) = split(a), split(c)
+    assert_metrics_close(a1, c1, rel=1e-4, abs_=1e-6)
+    assert_metrics_close(a2, c2, rel=2e-3, abs_=1e-6)
 
 
 class _Payload:

@@ -126,8 +126,11 @@ def test_controller_allocation_is_the_envs():
 
 
 def _hold(name, steps=600, T_ext=None):
+    # the controllers' designs on their design assumption, v0's exact full state (v1's
+    # measured state: docs/envs.md, "Versions")
     sc = Scenario(
         name="t",
+        env_id="SWM-v0",
         env_kwargs=dict(CLEAN),
         external_torque=T_ext,
         episode_steps=steps,

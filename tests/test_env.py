@@ -15,7 +15,7 @@ import swm_gym.physics.params
 from swm_gym.envs import SWMEnv, SWMVectorEnv, nominal_params
 from swm_gym.envs.layout import TERMINATION_NAMES
 
-IDS = ["SWM-v0", "SWMTrack-v0"]
+IDS = ["SWM-v0", "SWMTrack-v0", "SWM-v1", "SWMTrack-v1"]
 MODES = [(a, o) for a in ("torque", "current") for o in ("full", "orientation")]
 INFO_KEYS = {
     "tilt_error_deg",
@@ -55,9 +55,10 @@ def test_gymnasium_check_env(env_id, action_mode, obs_mode, render_mode, monkeyp
 @pytest.mark.parametrize(("action_mode", "obs_mode"), MODES)
 def test_sb3_check_env(env_id, action_mode, obs_mode):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id, action_mode=action_mode, observation_mode=obs_mode)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
-        sb3_checker.check_env(gym.make(env_id, action_mode=action_mode, observation_mode=obs_mode))
+        sb3_checker.check_env(env)
     assert [str(x.message) for x in w] == []
 
 
@@ -441,11 +442,16 @@ def test_variant_ids_are_the_standard_suites_scenarios():
     from swm_gym.experiments.scenarios import env_kwargs
     from swm_gym.experiments.suite import load_suite
 
-    _, scs = load_suite("standard")
-    assert swm_gym.VARIANT_IDS == tuple(swm_gym.variant_id(sc.name) for sc in scs)
+    _, scs0 = load_suite("standard_v0")
+    _, scs1 = load_suite("standard")
+    scs1 = [sc for sc in scs1 if sc.env_id.endswith("-v1")]  # SWMPhysical-v1: issue 32
+    assert swm_gym.VARIANT_IDS == tuple(swm_gym.variant_id(sc.name) for sc in scs0) + tuple(
+        swm_gym.variant_id(sc.name, 1) for sc in scs1
+    )
     assert swm_gym.variant_id("amp_0.5") == "SWM-amp_0p5-v0"
-    for sc in scs:
-        v = gym.make(swm_gym.variant_id(sc.name))
+    assert {sc.env_id for sc in scs0} == {"SWM-v0", "SWMPhysical-v0"}
+    for version, sc in [(0, sc) for sc in scs0] + [(1, sc) for sc in scs1]:
+        v = gym.make(swm_gym.variant_id(sc.name, version))
         ref = gym.make(sc.env_id, **env_kwargs(sc))
         assert v.spec.max_episode_steps == sc.episode_steps
         assert repr(v.unwrapped.cfg) == repr(ref.unwrapped.cfg), sc.name

@@ -323,7 +323,7 @@ def test_the_compiled_step_stays_bound_to_the_batchs_own_arrays():
         own = _leaves((t.actions, t.active, t.consts, t.state, t.plant, t.target, t.drive, t.out))
         serial = _leaves(bound(t._kernel.serial.args[0][0]))
         threaded = [a for a in t._kernel.parallel.args if isinstance(a, np.ndarray)]
-        assert len(own) == len(serial) == len(threaded) == 52
+        assert len(own) == len(serial) == len(threaded) == 55
         for i, (a, b, c) in enumerate(zip(own, serial, threaded, strict=True)):
             assert a is b and a is c, i
 

@@ -41,7 +41,7 @@ SWM-v0:
 
 SUITE = """
 name: tiny
-defaults: {episode_steps: 60, steady_window_s: 0.02}
+defaults: {env_id: SWM-v0, episode_steps: 60, steady_window_s: 0.02}
 scenarios:
   - {name: a, env_kwargs: {disturbance: mixed, disturbance_max: 0.2}}
   - {name: b, env_kwargs: {spin_level: 2, switch_interval: 0.008}}

@@ -18,7 +18,10 @@ from swm_gym.physics.params import PRESETS, SWMParams, default
 from swm_gym.physics.torque import ALLOCATORS
 
 __all__ = [
+    "LATENCY_RULES",
     "RANDOMIZE_DEFAULTS",
+    "RNG_STREAMS",
+    "SENSOR_MODELS",
     "TaskConfig",
     "action_from_torque",
     "task_config",
@@ -31,6 +34,18 @@ MAX_DELAY = 32
 SPIN_UP_MODES = ("free", "tilt_locked")
 # "fast": half the RK4 substeps (opt-in; its error: docs/model.md section 8)
 FIDELITIES = ("default", "fast")
+# what the observation is made of (docs/envs.md, "Sensors"): v0's "orientation_only" (the
+# orientation mode measured, the full state exact), v1's "measured" (every observation through
+# the sensor model: noisy, quantized angles and rates from their filtered difference) and
+# "privileged" (everything exact: for debugging, refused by the leaderboards)
+SENSOR_MODELS = ("orientation_only", "measured", "privileged")
+# the random streams of an env: v0's one stream for every draw ("shared") or one stream per
+# purpose spawned from the seed (SeedSequence(seed).spawn: start, target, plant, disturbance,
+# sensor), so that switching one off leaves the others bit-identical ("independent")
+RNG_STREAMS = ("shared", "independent")
+# what the actuation delay delays: v0's "whole_command" (its fractional part also delays the
+# switching law's spin currents) or v1's "inclination_only" (the spin currents never)
+LATENCY_RULES = ("whole_command", "inclination_only")
 # the disturbance timeline's length bound: 1e6 periods (1000 s at 1 ms; 4.8 MB of OU knots
 # per env)
 MAX_HORIZON_STEPS = 1_000_000
@@ -85,6 +100,10 @@ class TaskConfig:
     spin_up: str = "free"
     allocator: str = "exact"
     fidelity: str = "default"
+    sensor_model: str = "orientation_only"
+    rate_filter_hz: float = 200.0
+    rng_streams: str = "shared"
+    latency_rule: str = "whole_command"
 
     def __post_init__(self) -> None:
         given: Any = self.params
@@ -161,6 +180,29 @@ class TaskConfig:
             self.fidelity in FIDELITIES,
             "fidelity",
             f"must be one of {FIDELITIES}, got {self.fidelity!r}",
+        )
+        req(
+            self.sensor_model in SENSOR_MODELS,
+            "sensor_model",
+            f"must be one of {SENSOR_MODELS}, got {self.sensor_model!r}",
+        )
+        fc = self.rate_filter_hz
+        nyquist = 0.5 / self.params.timing.control_period
+        req(
+            isinstance(fc, int | float) and math.isfinite(fc) and 0 < fc <= nyquist,
+            "rate_filter_hz",
+            f"must be in (0, {nyquist:g}] Hz (the Nyquist rate of the control period), got {fc!r}",
+        )
+        object.__setattr__(self, "rate_filter_hz", float(fc))
+        req(
+            self.rng_streams in RNG_STREAMS,
+            "rng_streams",
+            f"must be one of {RNG_STREAMS}, got {self.rng_streams!r}",
+        )
+        req(
+            self.latency_rule in LATENCY_RULES,
+            "latency_rule",
+            f"must be one of {LATENCY_RULES}, got {self.latency_rule!r}",
         )
         req(
             self.spin_up in SPIN_UP_MODES,
@@ -293,6 +335,26 @@ class TaskConfig:
         if not isinstance(self.randomize, dict):
             return None
         return {**RANDOMIZE_DEFAULTS, **self.randomize}
+
+    @property
+    def measured_state(self) -> bool:
+        """Every observed angle and rate comes from the sensor model (sensor_model
+        "measured"): noisy, quantized angles and rates from their filtered difference."""
+        return self.sensor_model == "measured"
+
+    @property
+    def noisy_modes(self) -> bool:
+        """Whether this config's observation carries sensor noise (the orientation mode of v0,
+        every mode of the measured sensor model; never the privileged one)."""
+        if self.sensor_model == "privileged":
+            return False
+        return self.measured_state or self.observation_mode == "orientation"
+
+    @property
+    def rate_alpha(self) -> float:
+        """The rate filter's gain per control period: y += alpha (x - y), the first-order
+        low-pass of cutoff rate_filter_hz sampled exactly (alpha = 1 - exp(-2 pi f dt))."""
+        return -math.expm1(-2 * math.pi * self.rate_filter_hz * self.params.timing.control_period)
 
     @property
     def action_dim(self) -> int:

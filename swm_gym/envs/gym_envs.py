@@ -84,7 +84,12 @@ class SWMEnv(gym.Env):
     ``observation_mode="full"`` (default), Box float32 (13,), and
     ``observation_mode="orientation"``, Box float32 (10,): measured angles only (the paper's
     Hall-sensor assembly), each with Gaussian noise of ``sensor_noise_deg`` (0.01 deg). The
-    tables below are generated from the declared layout (swm_gym.envs.layout).
+    tables below are generated from the declared layout (swm_gym.envs.layout). In v1
+    (``sensor_model="measured"``) the full state is measured too: its angles are the sensor's
+    (noise, then ``encoder_resolution_deg``), its rates the first-order low-pass
+    (``rate_filter_hz``, 200 Hz) of the measured angles' difference; in v0
+    (``"orientation_only"``) the full state is exact. ``"privileged"`` makes every
+    observation exact (debugging only; the suites refuse it).
 
     theta is the electrical angle of the switching row the next period applies (the row's
     detent is at gamma = theta/p): the controller's own spin command, which a model-based
@@ -141,17 +146,28 @@ class SWMEnv(gym.Env):
     actuation_delay (0: control periods, may be fractional), sensing_delay (0: whole periods),
     encoder_resolution_deg (0: exact), spin_up ("free" or "tilt_locked": the warm start's
     spin-up with the tilt held at zero), allocator ("exact" or "redistribute"),
-    privileged_allocation (False: the orientation mode's driver allocates at the sensed pose),
-    fidelity ("default"; "fast": half the RK4 substeps, opt-in, its error in docs/model.md
-    section 8).
+    privileged_allocation (False: with a sensed observation, the driver allocates at the
+    sensed pose), fidelity ("default"; "fast": half the RK4 substeps, opt-in, its error in
+    docs/model.md section 8), sensor_model ("orientation_only" in v0, "measured" in v1, or
+    "privileged"), rate_filter_hz (200: the measured rates' low-pass cutoff [Hz], at most the
+    Nyquist rate), rng_streams ("shared" in v0: one generator for every draw; "independent"
+    in v1: start, target, plant, disturbance and sensor each their own, spawned from the
+    seed), latency_rule ("whole_command" in v0: the fractional actuation delay also delays
+    the spin currents; "inclination_only" in v1: only the inclination command is delayed).
     Episode length: ``gym.make(..., max_episode_steps=N)`` (2000); set ``horizon_steps``
     to N too if the disturbance events should be spread over an episode of another length.
     Unknown keywords raise TypeError; impossible values ValueError (docs/reliability.md).
 
     ## Version History
+    - v1 (``SWM-v1``, ``SWMTrack-v1``; the documented default): every observation through the
+      sensor model, full state included (``sensor_model="measured"``); one random stream per
+      purpose (``rng_streams="independent"``), so the clean twin of an episode is exact; the
+      actuation delay delays the inclination command only (``latency_rule=
+      "inclination_only"``). docs/envs.md, "Versions".
     - v0: initial release. After 0.1.0 (issue 12): the exact allocator by default (0.1's with
       ``allocator="redistribute"``, bit for bit), coil dynamics, latency and encoder options,
-      the voltage mode, SWMPhysical-v0.
+      the voltage mode, SWMPhysical-v0. Kept as it is (its rollouts match the ones recorded
+      at 8c50307 to 1e-13).
     """
 
     # render_fps is set per env to 1 / control period: a recorded video (one frame per step,

@@ -14,7 +14,8 @@ k_spin + len(ramp)``; ``0 <= row0 < rows``; unit quaternions; the plant inside t
 randomization range around the nominal plant (the substep count was chosen for it); target
 amplitudes within the workspace and frequencies >= 0; ``use_external`` 0 or 1; a disturbance
 bound >= 0; the read-ahead ``budget <= BLOCK - max(k - block_start)``; B disturbance
-kinds (None or a kind); B bit-generator states that numpy accepts.
+kinds (None or a kind); B bit-generator states that numpy accepts (a list of one per
+purpose, envs.streams.PURPOSES, with independent streams).
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ import math
 from typing import Any
 
 import numpy as np
+
+from swm_gym.envs.streams import PURPOSES
 
 __all__ = ["check_batch_state"]
 
@@ -118,10 +121,14 @@ def check_batch_state(
     if not (isinstance(rngs, list) and len(rngs) == B):
         n = len(rngs) if isinstance(rngs, list) else rngs
         raise ValueError(f"env state: {n} envs' RNG states, this batch has {B}")
+    n_streams = len(PURPOSES) if batch.cfg.rng_streams == "independent" else 0
     for i, s in enumerate(rngs):
-        probe = np.random.default_rng()
-        try:
-            probe.bit_generator.state = s
-        except (TypeError, ValueError, KeyError, OverflowError) as e:
-            raise _bad(f"rngs[{i}]", f"is not a numpy bit-generator state: {e}") from None
+        if n_streams and not (isinstance(s, list) and len(s) == n_streams):
+            raise _bad(f"rngs[{i}]", f"must be a list of {n_streams} states ({PURPOSES})")
+        for one in s if n_streams else [s]:
+            probe = np.random.default_rng()
+            try:
+                probe.bit_generator.state = one
+            except (TypeError, ValueError, KeyError, OverflowError) as e:
+                raise _bad(f"rngs[{i}]", f"is not a numpy bit-generator state: {e}") from None
     return a, {"budget": budget, "dist_kind": list(kinds), "rngs": rngs}

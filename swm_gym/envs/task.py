@@ -22,6 +22,7 @@ from swm_gym.envs.disturbances import (
 )
 from swm_gym.envs.layout import INFO_FIELDS
 from swm_gym.envs.state_check import check_batch_state
+from swm_gym.envs.streams import new_streams, restore_streams, streams_state
 from swm_gym.envs.task_kernel import (
     Drive,
     Plant,
@@ -302,6 +303,7 @@ class SWMBatch:
             sign = 1.0 if grp == 0 else -float(sym.group_sign)
             expand[np.arange(ind), grp * ind + np.arange(ind)] = sign
         ramp, self._ramp_end_row = ramp_rows(p, c.spin_level, c.switch_interval)
+        privileged = c.sensor_model == "privileged"
         # the warm start every reset uses: computed (and checked) once, here
         self.warm = warm_state(
             p, c.spin_level, c.switch_interval, c.n_sub, c.coil_dynamics, c.spin_up
@@ -309,7 +311,7 @@ class SWMBatch:
         check_warm_start(self.warm, p, c.spin_level, c.switch_interval)
         self.consts = TaskConsts(
             torque_mode=c.action_mode == "torque",
-            sensed_allocation=c.observation_mode == "orientation" and not c.privileged_allocation,
+            sensed_allocation=c.noisy_modes and not c.privileged_allocation,
             level=int(c.spin_level),
             sps=round(c.switch_interval / self.dt),
             n_sub=c.n_sub,
@@ -335,7 +337,10 @@ class SWMBatch:
             act_delay=int(c.actuation_split[0]),
             act_frac_sub=int(c.actuation_split[1]),
             sense_delay=int(c.sensing_delay),
-            enc_q=math.radians(c.encoder_resolution_deg),
+            enc_q=0.0 if privileged else math.radians(c.encoder_resolution_deg),
+            measured_state=c.measured_state,
+            rate_alpha=float(c.rate_alpha),
+            delay_spin=c.latency_rule == "whole_command",
             obs_currents=bool(c.observe_currents),
             el=electrical_params_array(p, c.action_mode == "voltage"),
             obs_src=lay.sources,
@@ -367,12 +372,15 @@ class SWMBatch:
             cmd_prev=np.zeros((B, g.m_s)),
             act_hist=np.zeros((B, int(c.actuation_split[0]) + 1, c.action_dim)),
             obs_hist=np.zeros((B, c.sensing_delay + 1, lay.dim)),
+            sens_prev=np.zeros((B, 3)),
+            sens_rate=np.zeros((B, 3)),
+            inc_prev=np.zeros((B, g.m_s)),
         )
         self.plant = Plant(
             inertia=np.tile(p.rotor.inertia, (B, 1)),
             friction=np.tile(p.rotor.friction_axes, (B, 1)),
             curve_scale=np.ones(B),
-            noise_sd=np.full(B, math.radians(c.sensor_noise_deg)),
+            noise_sd=np.full(B, self._noise_sd()),
         )
         self.target = Target(np.zeros((B, 2)), np.zeros((B, 2)), np.zeros((B, 2)))
         self.drive = Drive(
@@ -400,7 +408,7 @@ class SWMBatch:
         self.horizon = c.horizon_steps * self.dt
         self.dist = DisturbanceParams.zeros(B, self.horizon)
         self.dist_kind: list[str | None] = [None] * B
-        self.rngs = [np.random.default_rng() for _ in range(B)]
+        self.streams = [new_streams(None, c.rng_streams) for _ in range(B)]
         self._budget = 0
         # the step's inputs, written in place by the shells: the actions (B, n_act) and which
         # envs advance (the others are observed only: a vector env's autoreset step)
@@ -476,20 +484,21 @@ class SWMBatch:
         warm_tilt: list[tuple[int, float, float]] = []
         for i, seed in zip(idx, seeds, strict=True):
             if seed is not None:
-                self.rngs[i] = np.random.default_rng(seed)
-            rng = self.rngs[i]
+                self.streams[i] = new_streams(seed, c.rng_streams)
+            rs = self.streams[i]
             # draw order is part of the reproducibility contract: target, start, plant, torque
+            # (one generator in v0's shared streams; each its own in the independent ones)
             if c.target_mode == "fixed":
-                tg.amp[i] = rng.uniform(-tmax, tmax, 2)
+                tg.amp[i] = rs.target.uniform(-tmax, tmax, 2)
                 if c.target_deg is not None:  # drawn anyway: the draw order stays the same
                     tg.amp[i] = np.radians(c.target_deg)
                 tg.freq[i] = 0.0
                 tg.phase[i] = math.pi / 2  # sin(pi/2) = 1: constant target
             else:
-                tg.amp[i] = rng.uniform(0.2, 1.0, 2) * tmax
-                tg.freq[i] = rng.uniform(0.1, 1.0, 2)
-                tg.phase[i] = rng.uniform(0, 2 * math.pi, 2)
-            da, db = rng.uniform(-tilt0, tilt0, 2)
+                tg.amp[i] = rs.target.uniform(0.2, 1.0, 2) * tmax
+                tg.freq[i] = rs.target.uniform(0.1, 1.0, 2)
+                tg.phase[i] = rs.target.uniform(0, 2 * math.pi, 2)
+            da, db = rs.start.uniform(-tilt0, tilt0, 2)
             if "euler_deg" in opts:
                 da, db = np.radians(opts["euler_deg"][:2])
             if rest:
@@ -512,21 +521,22 @@ class SWMBatch:
                 # the last voltage a current-loop drive would have applied: its integrator
                 st.cmd_prev[i] = st.coil_z[i]
             st.act_hist[i] = 0.0
+            st.inc_prev[i] = 0.0
             r = c.randomized
             if r is not None:
 
-                def mult(key: str, rng=rng, r=r) -> float:
+                def mult(key: str, rng=rs.plant, r=r) -> float:
                     return 1.0 + r.get(key, 0.0) * rng.uniform(-1.0, 1.0)
 
                 pl.inertia[i] = p.rotor.inertia * mult("inertia")
                 pl.friction[i] = p.rotor.friction_axes * mult("friction")
                 pl.curve_scale[i] = mult("curve_scale")
-                pl.noise_sd[i] = math.radians(c.sensor_noise_deg) * mult("sensor_noise")
+                pl.noise_sd[i] = self._noise_sd() * mult("sensor_noise")
             self.dist_kind[i] = draw_disturbance(
                 self.dist,
                 i,
                 c.disturbance,
-                rng,
+                rs.disturbance,
                 self.horizon,
                 c.disturbance_max,
                 c.disturbance_axes,
@@ -543,7 +553,7 @@ class SWMBatch:
                 st.quat[i] = _hamilton(_hamilton(qa, qb), qw)
         idx = np.asarray(idx, dtype=np.int64)
         self._refill(idx)
-        obs = self._observe(idx).astype(np.float32)
+        obs = self._observe(idx, init=True).astype(np.float32)
         # sensing latency: until it has passed, the sensor shows the starting state
         st.obs_hist[idx] = obs[idx, None, :]
         st.gamma_prev[idx] = st.euler[idx, 2]
@@ -564,9 +574,9 @@ class SWMBatch:
         st.block_start[idx] = st.k[idx]
         t = (st.k[idx][:, None] + np.arange(BLOCK)[None, :]) * self.dt
         evaluate_disturbance_into(self.dist, idx, t, d.dist_block)  # (compiled, bit for bit)
-        if self.cfg.observation_mode == "orientation":
+        if self.cfg.noisy_modes:
             for i in idx:
-                d.noise_block[i] = self.rngs[i].normal(size=(BLOCK, 3))
+                d.noise_block[i] = self.streams[i].sensor.normal(size=(BLOCK, 3))
 
     # -- step -------------------------------------------------------------------------------
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepOut:
@@ -635,7 +645,12 @@ class SWMBatch:
         obs = self._observe(self._all_idx if idx is None else np.asarray(idx, dtype=np.int64))
         return (obs if idx is None else obs[idx]).astype(np.float32)
 
-    def _observe(self, idx: np.ndarray) -> np.ndarray:
+    def _noise_sd(self) -> float:
+        """The sensor noise std [rad] of the nominal sensor (0 for the privileged one)."""
+        c = self.cfg
+        return 0.0 if c.sensor_model == "privileged" else math.radians(c.sensor_noise_deg)
+
+    def _observe(self, idx: np.ndarray, init: bool = False) -> np.ndarray:
         obs = np.zeros((self.B, self.layout.dim))
         task_observe(
             self.consts,
@@ -646,6 +661,7 @@ class SWMBatch:
             obs,
             self.out.spin_rate_cmd,
             idx,
+            init,
         )
         return obs
 
@@ -672,7 +688,7 @@ class SWMBatch:
         values = {
             "dist_kind": list(self.dist_kind),
             "budget": int(self._budget),
-            "rngs": [r.bit_generator.state for r in self.rngs],
+            "rngs": [streams_state(r) for r in self.streams],
         }
         return arrays, values
 
@@ -687,8 +703,7 @@ class SWMBatch:
             getattr(src, name)[...] = v
         self.dist_kind = values["dist_kind"]
         self._budget = values["budget"]
-        for r, s in zip(self.rngs, values["rngs"], strict=True):
-            r.bit_generator.state = s
+        self.streams = [restore_streams(s, self.cfg.rng_streams) for s in values["rngs"]]
 
     def true_plant(self, i: int) -> dict[str, Any]:
         """Privileged: the randomized plant of env i (for tests and analysis only)."""

@@ -90,6 +90,9 @@ class TaskConsts(NamedTuple):
     act_frac_sub: int  # + this many substeps of the period with the previous command
     sense_delay: int  # sensing latency, whole control periods
     enc_q: float  # encoder resolution of the measured angles [rad] (0: none)
+    measured_state: bool  # every observation from the sensor (angles, filtered-difference rates)
+    rate_alpha: float  # the rate filter's gain per period (TaskConfig.rate_alpha)
+    delay_spin: bool  # the fractional actuation delay also delays the spin currents (v0)
     obs_currents: bool  # the observation ends with the coil currents
     el: np.ndarray  # (5,) electrical parameters (physics.kernel.electrical_params_array)
     obs_src: np.ndarray  # (nobs,) int64 signal index of each observation entry (layout)
@@ -121,6 +124,9 @@ class TaskState(NamedTuple):
     cmd_prev: np.ndarray  # (B, m_s) last period's command (currents, references or voltages)
     act_hist: np.ndarray  # (B, act_delay + 1, n_act) ring of the last actions
     obs_hist: np.ndarray  # (B, sense_delay + 1, nobs) ring of the last observations
+    sens_prev: np.ndarray  # (B, 3) the measured angles of the last tick [rad]
+    sens_rate: np.ndarray  # (B, 3) the rate filter's output [rad/s]
+    inc_prev: np.ndarray  # (B, m_s) last period's inclination part of the command
 
 
 class Plant(NamedTuple):
@@ -220,7 +226,7 @@ def _commanded(c, st, b, k):
 
 
 @njit(cache=True, inline="always")
-def _observe(c, es, target, noise, field, sig, obs):
+def _observe(c, es, target, noise, field, sig, obs, q):
     # the signal vector (envs.layout.signals), then the mode's entries gathered and clipped
     sig[_ALPHA] = es[0]
     sig[_BETA] = es[1]
@@ -235,9 +241,9 @@ def _observe(c, es, target, noise, field, sig, obs):
     sig[_BE] = es[1] - target[1]
     sig[_SF] = math.sin(field)
     sig[_CF] = math.cos(field)
-    a = _quant(es[0] + noise[0], c.enc_q)
-    b = _quant(es[1] + noise[1], c.enc_q)
-    g = _quant(es[2] + noise[2], c.enc_q)
+    a = _quant(es[0] + noise[0], q)
+    b = _quant(es[1] + noise[1], q)
+    g = _quant(es[2] + noise[2], q)
     sig[_AM] = a
     sig[_BM] = b
     sig[_SGM] = math.sin(g)
@@ -274,6 +280,30 @@ def _quant(x, q):
 
 
 @njit(cache=True, inline="always")
+def _measure(c, st, b, es, noise, update, init, m):
+    """The sensor model (docs/envs.md, "Sensors"): m[:3] the measured angles (true + noise,
+    quantized), m[3:] the rates, the first-order low-pass of the measured angles' difference
+    (gamma's wrapped to one turn); ``update`` advances the filter one tick, ``init`` starts
+    it at the true rates (the filter has settled during the spin-up)."""
+    for i in range(3):
+        m[i] = _quant(es[i] + noise[i], c.enc_q)
+    if init:
+        for i in range(3):
+            st.sens_prev[b, i] = m[i]
+            st.sens_rate[b, i] = es[3 + i]
+    elif update:
+        for i in range(3):
+            d = m[i] - st.sens_prev[b, i]
+            if i == 2:
+                d = (d + math.pi) % (2.0 * math.pi) - math.pi
+            st.sens_rate[b, i] += c.rate_alpha * (d / c.dt - st.sens_rate[b, i])
+            st.sens_prev[b, i] = m[i]
+    for i in range(3):
+        m[3 + i] = st.sens_rate[b, i]
+        noise[i] = 0.0
+
+
+@njit(cache=True, inline="always")
 def _emit_obs(c, st, b, k, fresh, obs):
     # with sensing latency the policy gets the observation of tick k - sense_delay (the ring
     # holds the reset observation before that); ``fresh`` is this tick's
@@ -293,10 +323,11 @@ def _target(tg, b, t, out):
 
 
 @njit(cache=True)
-def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx):
+def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init):
     R = np.empty((3, 3))
     target = np.empty(2)
     noise = np.empty(3)
+    m = np.empty(6)
     sig = np.empty(N_SIGNALS)
     n_rows = c.rows.shape[0]
     for b in idx:
@@ -307,7 +338,12 @@ def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx):
         for i in range(3):
             noise[i] = drive.noise_block[b, j, i] * plant.noise_sd[b]
         row = _row(c, st, b, k) % n_rows
-        _observe(c, st.euler[b], target, noise, c.theta1 + row * c.estep, sig, obs_out[b])
+        field = c.theta1 + row * c.estep
+        if c.measured_state:
+            _measure(c, st, b, st.euler[b], noise, False, init, m)
+            _observe(c, m, target, noise, field, sig, obs_out[b], 0.0)
+        else:
+            _observe(c, st.euler[b], target, noise, field, sig, obs_out[b], c.enc_q)
         if c.obs_currents:
             _observe_currents(c, st.coil_i[b], obs_out[b])
         spin_cmd_out[b] = _commanded(c, st, b, k)[1]
@@ -317,7 +353,7 @@ def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx):
 def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
     """The task step of env b (scratch arrays passed in)."""
     R, r, K, A, buf, Td, y, a, target, noise, du_acc, free, res, sig, vec, fresh = scratch[:16]
-    iwork, awork, asmall, K0 = scratch[16:]
+    iwork, awork, asmall, K0, meas, u0 = scratch[16:]
     # the allocation's torque matrix at the true pose is also RK4's first stage (reused)
     reuse_k0 = False
     cmd, lo_a, hi_a = vec[0], vec[1], vec[2]
@@ -395,6 +431,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
             for i in range(a.shape[0]):
                 uab += a[i] * c.expand[i, j]
             cmd[j] = min(max(rows[row, j] * (1.0 + 2.0 * uab), -c.u_sat), c.u_sat)
+            du_acc[j] = 2.0 * uab  # the inclination part (the latency rule's, below)
     nsat = 0
     for j in range(m_s):
         if c.voltage_mode:
@@ -410,6 +447,15 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
         # the command takes effect act_frac_sub substeps into the period (fractional latency)
         n1 = c.act_frac_sub
         prev = st.cmd_prev[b]
+        if n1 > 0 and not c.delay_spin and not c.voltage_mode:
+            # v1's rule: the spin currents of this period's row from its start, with the last
+            # period's inclination part until the command takes effect
+            for j in range(m_s):
+                if c.torque_mode:
+                    u0[j] = min(max(rows[row, j] + st.inc_prev[b, j], -c.u_sat), c.u_sat)
+                else:
+                    u0[j] = min(max(rows[row, j] * (1.0 + st.inc_prev[b, j]), -c.u_sat), c.u_sat)
+            prev = u0
         for seg in range(0 if n1 > 0 else 1, 2):
             ns = n1 if seg == 0 else c.n_sub - n1
             u = prev if seg == 0 else cmd
@@ -460,7 +506,8 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
                 )
             reuse_k0 = False  # (the second segment starts elsewhere)
         for j in range(m_s):
-            prev[j] = cmd[j]
+            st.cmd_prev[b, j] = cmd[j]
+            st.inc_prev[b, j] = du_acc[j]
         k += 1
         st.k[b] = k
     # the coil currents: the integrated ones, or the ideal drive's command
@@ -513,7 +560,12 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
     row_next = _row(c, st, b, k)
     # without sensing latency straight into the output, else through the ring (_emit_obs)
     dest = out.obs[b] if c.sense_delay == 0 else fresh
-    _observe(c, es, target, noise, c.theta1 + row_next * c.estep, sig, dest)
+    field = c.theta1 + row_next * c.estep
+    if c.measured_state:
+        _measure(c, st, b, es, noise, active[b], False, meas)
+        _observe(c, meas, target, noise, field, sig, dest, 0.0)
+    else:
+        _observe(c, es, target, noise, field, sig, dest, c.enc_q)
     if c.obs_currents:
         _observe_currents(c, cur, dest)
     if c.sense_delay > 0:
@@ -550,6 +602,8 @@ def _task_scratch(m_s, m_r, n_act, nobs):
         + 5 * m_s
         + 48
         + 3 * m_s
+        + 6
+        + m_s
     )
     o = 0
     R, o = _take(fb, o, 3, 3)
@@ -570,6 +624,8 @@ def _task_scratch(m_s, m_r, n_act, nobs):
     awork, o = _take(fb, o, m_s, 5)
     asmall, o = _take(fb, o, 6, 8)
     K0, o = _take(fb, o, 3, m_s)
+    meas, o = _take(fb, o, 1, 6)
+    u0, o = _take(fb, o, 1, m_s)
     scratch = (
         R,
         r,
@@ -591,6 +647,8 @@ def _task_scratch(m_s, m_r, n_act, nobs):
         awork,
         asmall,
         K0,
+        meas[0],
+        u0[0],
     )
     return fb, scratch
 
@@ -648,6 +706,7 @@ _J4 = _J3 + len(Target._fields)
 _J5 = _J4 + len(Drive._fields)
 _J6 = _J5 + 1
 _J7 = _J6 + 1
+_J8 = _J7 + 1
 
 
 @njit(cache=True)
@@ -661,14 +720,16 @@ def _observe_flat(*args):
         args[_J5],
         args[_J6],
         args[_J7],
+        args[_J8],
     )
 
 
-def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx) -> None:
+def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init=False) -> None:
     """Observations of the envs ``idx`` (int64 array) of the current state into the rows
     ``idx`` of ``obs_out`` (B, nobs), their Euler state into ``st.euler`` and their commanded
-    spin rate into ``spin_cmd_out`` (B,)."""
-    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out, idx)
+    spin rate into ``spin_cmd_out`` (B,); ``init`` (at a reset) starts the sensor model's rate
+    filter of those envs."""
+    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out, idx, bool(init))
 
 
 # The serial step takes one argument, a StructRef of the batch's NamedTuples and its scratch

@@ -37,7 +37,7 @@ class Scenario:
     """
 
     name: str
-    env_id: str = "SWM-v0"
+    env_id: str = "SWM-v1"
     env_kwargs: dict = field(default_factory=dict)
     external_torque: tuple[float, float, float] | None = None
     episode_steps: int = 2000

@@ -2,7 +2,7 @@
 # along every axis the issue names. Each entry is a scenario (experiments.scenarios.Scenario);
 # `defaults` apply to every entry. 1 s episodes, steady window the last 0.5 s.
 name: standard
-defaults: {episode_steps: 1000, steady_window_s: 0.5, settle_band_deg: 0.1}
+defaults: {env_id: SWM-v1, episode_steps: 1000, steady_window_s: 0.5, settle_band_deg: 0.1}
 scenarios:
   - {name: amp_0.05, env_kwargs: {disturbance: mixed, disturbance_max: 0.05}}
   - {name: amp_0.2, env_kwargs: {disturbance: mixed, disturbance_max: 0.2}}
