@@ -50,9 +50,11 @@ orientation-only observation) and estimates the rates.
 policies = make_policies("ol,pd,pd-observer,pid", scenario)
 res = evaluate(policies, scenario, episodes=4, seed=2_000_000)
 for name, m in res["policies"].items():
-    lo, hi = m["rms_error_penalized_deg_ci95"]
-    print(f"{name:12s} RMS error {m['rms_error_deg']:.4f} deg  [{lo:.4f}, {hi:.4f}]  "
-          f"failures {m['failure_rate']:.0%}")"""),
+    # the geometric mean over episodes and its 95 % interval; this case repeats one
+    # episode (a constant torque, a fixed target, no noise), so it is marked deterministic
+    g, ci = m["rms_error_deg_gmean"], m["rms_error_deg_gmean_ci95"]
+    spread = "deterministic" if m["rms_error_deg_deterministic"] else f"[{ci[0]:.4f}, {ci[1]:.4f}]"
+    print(f"{name:12s} RMS error {g:.4f} deg  {spread}  failures {m['failure_rate']:.0%}")"""),
     code("""
 fig, ax = plt.subplots(figsize=(7, 3.5))
 for name, rec in res["_traces"].items():

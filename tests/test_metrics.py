@@ -12,7 +12,15 @@ CLEAN5 = {"target_deg": (5.0, 0.0), "disturbance": None, "init_tilt_deg": 0.0}
 
 
 def _sc(**kw):
-    base = {"name": "t", "env_kwargs": dict(CLEAN5), "episode_steps": 300, "steady_window_s": 0.1}
+    # on v0: these check the metrics' definitions with v0's exact full state (v1's sensor
+    # model would add its noise to every number here)
+    base = {
+        "name": "t",
+        "env_id": "SWM-v0",
+        "env_kwargs": dict(CLEAN5),
+        "episode_steps": 300,
+        "steady_window_s": 0.1,
+    }
     return Scenario(**{**base, **kw})
 
 
@@ -51,14 +59,16 @@ def test_paired_difference_of_a_policy_with_itself_is_zero():
     b.name = "pd-tuned-again"
     res = evaluate([a, b], sc, episodes=4, seed=3)
     d = res["paired"]["rms_error_penalized_deg"]["pd-tuned"]["pd-tuned-again"]
-    assert d["mean_diff"] == 0.0 and d["ci95"] == [0.0, 0.0] and d["episodes"] == 4
-    # against another policy the difference is the mean of the per-episode differences
+    assert d["ratio"] == 1.0 and d["ci95"] is None and d["tie"] and d["episodes"] == 4
+    # against another policy: the geometric mean of the per-episode ratios, its paired
+    # t interval on log ratios, and a tie only where that interval contains 1
     res2 = evaluate(make_policies(["ol", "pid"], sc), sc, episodes=4, seed=3)
     p = paired(res2)["ol"]["pid"]
     e_ol = [e["rms_error_penalized_deg"] for e in res2["policies"]["ol"]["episodes"]]
     e_pid = [e["rms_error_penalized_deg"] for e in res2["policies"]["pid"]["episodes"]]
-    assert p["mean_diff"] == pytest.approx(np.mean(np.subtract(e_ol, e_pid)))
-    assert p["ci95"][0] <= p["mean_diff"] <= p["ci95"][1]
+    assert p["ratio"] == pytest.approx(np.exp(np.mean(np.log(np.divide(e_ol, e_pid)))))
+    assert p["ci95"][0] <= p["ratio"] <= p["ci95"][1]
+    assert p["tie"] == (p["ci95"][0] <= 1.0 <= p["ci95"][1])
 
 
 class _Push:
@@ -78,8 +88,10 @@ def test_failures_are_folded_into_the_penalized_error():
     m = evaluate([_Push(), SpinOnly()], sc, episodes=2, seed=0)["policies"]
     assert m["push"]["failure_rate"] == 1.0
     assert m["push"]["rms_error_deg"] is None  # survivors only: nobody survived
-    # the failed episodes score the workspace bound (20 deg) over the whole steady window
-    assert m["push"]["rms_error_penalized_deg"] == pytest.approx(20.0)
+    # a failed episode scores 2 sqrt(2) x the workspace bound (20 deg): above any survival
+    assert m["push"]["rms_error_penalized_deg"] == pytest.approx(2 * np.sqrt(2) * 20.0)
+    assert m["push"]["rms_error_penalized_deg_gmean"] == pytest.approx(2 * np.sqrt(2) * 20.0)
+    assert m["push"]["rms_error_penalized_deg_deterministic"]
     assert all(e["failed"] and e["rms_error_deg"] is None for e in m["push"]["episodes"])
     assert len(m["spin-only"]["episodes"]) == 2
 
@@ -102,3 +114,32 @@ def test_clean_run_attributes_the_error_to_the_disturbance():
     e, c = m["rms_error_deg"], m["clean_rms_error_deg"]
     assert c < e and m["disturbance_rms_error_deg"] == pytest.approx(np.sqrt(e * e - c * c))
     assert res["version"] and res["seeds"] == [0] and "machine" in res
+
+
+def test_error_and_effort_are_on_the_same_named_windows():
+    """Steady (the last steady_window_s) and transient (the periods before it): the error and
+    every effort metric on both, recomputed here from the recorded traces."""
+    sc = _sc(env_kwargs={"disturbance": "mixed", "disturbance_max": 0.3}, episode_steps=300,
+             steady_window_s=0.1)  # fmt: skip
+    res = evaluate(make_policies(["pid"], sc), sc, episodes=2, seed=1)
+    m, rec = res["policies"]["pid"], res["_traces"]["pid"]
+    w = round(0.1 / rec.dt)
+    T = rec.T_d.shape[0]
+    fb = np.linalg.norm(rec.T_d - rec.T_ff, axis=-1)
+    rate = np.linalg.norm(np.diff(rec.T_d, axis=0), axis=-1)
+    err = np.degrees(np.hypot(*(rec.ang - rec.tgt).transpose(2, 0, 1)))
+    for ep, row in enumerate(m["episodes"]):
+
+        def rms(x):
+            return float(np.sqrt(np.mean(x**2)))
+
+        assert row["rms_feedback_torque_nm"] == pytest.approx(rms(fb[T - w :, ep]))
+        assert row["rms_feedback_torque_transient_nm"] == pytest.approx(rms(fb[: T - w, ep]))
+        assert row["rms_torque_rate_nm"] == pytest.approx(rms(rate[T - w - 1 :, ep]))
+        assert row["rms_torque_rate_transient_nm"] == pytest.approx(rms(rate[: T - w - 1, ep]))
+        assert row["rms_error_deg"] == pytest.approx(rms(err[T - w :, ep]))
+        assert row["rms_error_transient_deg"] == pytest.approx(rms(err[: T - w, ep]))
+        assert row["rms_inclination_current_a"] == pytest.approx(
+            float(np.sqrt(np.mean(rec.inc2[T - w :, ep])))
+        )
+    assert m["rms_feedback_torque_transient_nm_gmean"] is not None

@@ -87,17 +87,37 @@ def test_linear_reading_converges_to_the_static_pd_deflection():
 
 
 @pytest.mark.slow
-def test_eso_reading_orders_table8_within_3x_of_the_paper():
-    """The reading 'paper gains + disturbance observer at 0.1 ms' reproduces Table 8's
-    ordering OL >= PD >= PD + observer on both axes, every value within 3x of the printed one
-    (docs/controllers.md). The as-shipped reading does not (OL = PD = PD + observer)."""
-    from swm_gym.experiments.reproduce import TABLE8_READINGS, _reading_verdict, table8_runs
+def test_table8_readings_say_which_inequalities_hold_and_which_reading_is_faithful():
+    """Table 8's readings, honestly (docs/controllers.md): the ESO at 0.1 ms, not the paper's
+    observer, beats PD by a factor > 2 and is within 3x of every printed value, but its
+    OL >= PD holds by less than TABLE8_TIE_DEG (PD adds nearly nothing to OL): a tie, so it
+    reproduces no ordering. The paper's observer as written at 0.1 ms is worse than PD (the
+    PD >= PD + observer inequality fails). Only faithful readings may be called
+    reproductions."""
+    from swm_gym.experiments.reproduce import (
+        TABLE8_READINGS,
+        TABLE8_TIE_DEG,
+        _reading_verdict,
+        table8_runs,
+    )
 
+    assert TABLE8_READINGS["paper_gains_eso_0.1ms"]["faithful"] is False
+    assert next(iter(TABLE8_READINGS)) == "paper_observer_0.1ms"  # as written, first
     rd = TABLE8_READINGS["paper_gains_eso_0.1ms"]
     rows, _, _ = table8_runs(2000, rd["control_period"], rd["policies"])
     v = _reading_verdict(rows)
-    assert v["ordered"] and v["within_3x"], (rows, v)
+    assert v["within_3x"] and not v["ordered"], (rows, v)
+    ineq = v["inequalities"]
+    for ax in ("alpha", "beta"):
+        assert ineq[f"PD >= PD + obs. ({ax})"]["verdict"] == "holds"
+    assert ineq["OL >= PD (alpha)"]["verdict"] == "tie"
+    assert abs(ineq["OL >= PD (alpha)"]["margin_deg"]) < TABLE8_TIE_DEG
     assert rows["pd_observer"]["alpha_deg"] < 0.5 * rows["pd"]["alpha_deg"]
+    rd = TABLE8_READINGS["paper_observer_0.1ms"]
+    rows, _, _ = table8_runs(2000, rd["control_period"], rd["policies"])
+    v = _reading_verdict(rows)
+    assert not v["ordered"]
+    assert v["inequalities"]["PD >= PD + obs. (alpha)"]["verdict"] == "fails", v
     shipped = TABLE8_READINGS["as_shipped"]
     rows, _, _ = table8_runs(2000, shipped["control_period"], shipped["policies"])
     assert not _reading_verdict(rows)["within_3x"]

@@ -9,7 +9,7 @@ from swm_gym.experiments.suite import load_suite, run_benchmark, suite_names, wr
 
 TINY = """
 name: tiny
-defaults: {episode_steps: 200, steady_window_s: 0.1}
+defaults: {env_id: SWM-v0, episode_steps: 200, steady_window_s: 0.1}  # the ranking rules on v0
 scenarios:
   - {name: a, env_kwargs: {disturbance: mixed, disturbance_max: 0.2}}
   - {name: b, env_kwargs: {target_deg: [5.0, 0.0], disturbance: null, init_tilt_deg: 0.0}}
@@ -54,7 +54,10 @@ def test_tiny_benchmark_ranks_within_groups_and_writes_the_leaderboard(tmp_path)
         p = sc["policies"]
         assert p["pid"]["rank"] == 1 and p["spin-only"]["rank"] == 2  # pid holds, spin-only not
         assert p["pd-observer"]["rank"] == 1  # alone in its group
-        assert p["pid"]["rms_error_penalized_deg_ci95"] is not None
+        # b repeats one episode (no disturbance, fixed target, v0's exact state): marked
+        det = p["pid"]["rms_error_penalized_deg_deterministic"]
+        assert det == (sc["scenario"]["name"] == "b")
+        assert (p["pid"]["rms_error_penalized_deg_gmean_ci95"] is None) == det
         assert "clean_rms_error_deg" in p["pid"] and len(p["pid"]["episodes"]) == 2
     assert board["overall"]["pid"]["mean_rank"] == 1.0
     files = write_leaderboard(board, tmp_path / "out")

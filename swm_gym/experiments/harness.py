@@ -25,7 +25,7 @@ import swm_gym  # (registers the ids)
 from swm_gym.control.context import context_from_env
 from swm_gym.envs import true_state
 from swm_gym.envs.seeding import check_seed
-from swm_gym.experiments.metrics import Recorder, bootstrap_ci, paired
+from swm_gym.experiments.metrics import Recorder, paired, summarize
 from swm_gym.experiments.policies import (
     Policy,
     SB3Policy,
@@ -252,8 +252,8 @@ def _add_clean(summary: dict, clean: dict) -> None:
             None if e is None or c is None else float(np.sqrt(max(e * e - c * c, 0.0)))
         )
         dist.append(ep["disturbance_rms_error_deg"])
-    summary["clean_rms_error_deg"] = clean["rms_error_deg"]
-    vals = [d for d in dist if d is not None]
-    summary["disturbance_rms_error_deg"] = float(np.mean(vals)) if vals else None
-    summary["disturbance_rms_error_deg_ci95"] = bootstrap_ci(vals)
+    for key in ("rms_error_deg", "rms_error_deg_gmean", "rms_error_deg_gmean_ci95",
+                "rms_error_deg_deterministic"):  # fmt: skip
+        summary["clean_" + key] = clean[key]
+    summarize(summary, "disturbance_rms_error_deg", dist)
     summary["clean_failure_rate"] = clean["failure_rate"]

@@ -19,16 +19,25 @@ Metrics per episode (the inclination error e = |(alpha - alpha_d, beta - beta_d)
   beyond the switching law), ``rms_feedback_torque_nm`` (RMS of |T_d - T_ff|: the inclination
   torque requested beyond the open-loop feed-forward T_ff at the target pose, control.context;
   for current actions T_d is the torque the inclination currents deliver),
-  ``rms_torque_rate_nm`` (RMS of |T_d(k) - T_d(k-1)|: chatter);
+  ``rms_torque_rate_nm`` (RMS of |T_d(k) - T_d(k-1)|: chatter), all three over the steady
+  window, as the error is;
+- the same on the transient window (every period before the steady window; None when the
+  episode is no longer than the window): ``rms_error_transient_deg``,
+  ``rms_inclination_current_transient_a``, ``rms_feedback_torque_transient_nm``,
+  ``rms_torque_rate_transient_nm`` (:data:`TRANSIENT`);
 - ``saturation_fraction``: mean fraction of coils at +-u_sat;
 - ``spin_rate_error``: mean spin rate minus the commanded rate over the episode [rad/s];
-- ``rms_error_penalized_deg``: as rms_error_deg, but a failed episode scores the workspace
-  bound for its remaining time (so failures count in the mean instead of dropping out);
+- ``rms_error_penalized_deg``: the episode's score: rms_error_deg for a surviving episode,
+  and for a failed one experiments.stats.fail_score (2 sqrt(2) x the workspace bound, above
+  any error a surviving episode can have), so that failing is always worse than surviving;
 - ``failure_rate``: fraction of episodes that terminated (workspace, synchronism, non-finite).
 
-Summary: means over the surviving episodes (the penalized error and the failure rate over all),
-``*_ci95`` bootstrap intervals of the mean over episodes (:func:`bootstrap_ci`), and
-``episodes``, the per-episode records. :func:`paired` compares policies on the same episodes.
+Summary: for each metric its mean over the surviving episodes (the score and the failure
+rate over all) and its geometric mean ``*_gmean`` with the 95 % interval ``*_gmean_ci95``
+(experiments.stats.gmean_ci: a t interval on log values, which reaches its nominal coverage
+where the percentile bootstrap of the mean did not; ``*_deterministic`` when every episode
+gives the same value), and ``episodes``, the per-episode records. :func:`paired` compares
+policies on the same episodes (paired ratios, ties).
 A new metric is one entry in :meth:`Recorder.metrics` (and a column in report.py if shown).
 """
 
@@ -47,8 +56,18 @@ from swm_gym.control.context import (
 )
 from swm_gym.envs.config import torque_from_action
 from swm_gym.experiments.scenarios import Scenario
+from swm_gym.experiments.stats import fail_score, gmean_ci, paired_ratio
 
-__all__ = ["Recorder", "bootstrap_ci", "iqm", "iqm_ci_over_runs", "paired"]
+__all__ = ["TRANSIENT", "Recorder", "bootstrap_ci", "iqm", "iqm_ci_over_runs", "paired"]
+
+# the metrics also reported on the transient window (the periods before the steady window),
+# as (name, unit suffix): the steady error and the efforts on the same two named windows
+TRANSIENT = (
+    ("rms_error", "_deg"),
+    ("rms_inclination_current", "_a"),
+    ("rms_feedback_torque", "_nm"),
+    ("rms_torque_rate", "_nm"),
+)
 
 
 N_BOOTSTRAP = 2000
@@ -104,9 +123,10 @@ def iqm_ci_over_runs(
 
 
 def paired(results: dict, metric: str = "rms_error_penalized_deg") -> dict:
-    """Per pair of policies (a, b): the mean over episodes of metric(a) - metric(b) with its
-    bootstrap 95 % interval. The episodes are the same for every policy (same seeds, same
-    draws), so the pairing removes the episode-to-episode spread."""
+    """Per pair of policies (a, b): the geometric mean over episodes of metric(a) /
+    metric(b) with its paired 95 % interval and whether they tie (the interval contains 1;
+    experiments.stats.paired_ratio). The episodes are the same for every policy (same seeds,
+    same draws), so the pairing removes the episode-to-episode spread."""
     pols = results["policies"]
     vals = {n: [e[metric] for e in m["episodes"]] for n, m in pols.items()}
     out: dict[str, dict] = {}
@@ -115,17 +135,20 @@ def paired(results: dict, metric: str = "rms_error_penalized_deg") -> dict:
         for b in pols:
             if a == b:
                 continue
-            d = [
-                x - y
-                for x, y in zip(vals[a], vals[b], strict=True)
-                if x is not None and y is not None
-            ]
-            out[a][b] = {
-                "mean_diff": float(np.mean(d)) if d else None,
-                "ci95": bootstrap_ci(d),
-                "episodes": len(d),
-            }
+            r = paired_ratio(vals[a], vals[b])
+            out[a][b] = {"ratio": r["ratio"], "ci95": r["ci95"], "tie": r["tie"],
+                         "episodes": r["n"]}  # fmt: skip
     return out
+
+
+def summarize(summary: dict, key: str, values: list) -> None:
+    """``key``'s mean, geometric mean and interval (or deterministic flag) into ``summary``."""
+    vals = [v for v in values if v is not None]
+    summary[key] = float(np.mean(vals)) if vals else None
+    g = gmean_ci(vals)
+    summary[f"{key}_gmean"] = g["gmean"]
+    summary[f"{key}_gmean_ci95"] = g["ci95"]
+    summary[f"{key}_deterministic"] = g["deterministic"]
 
 
 class Recorder:
@@ -203,6 +226,7 @@ class Recorder:
                 "rms_torque_rate_nm",
                 "saturation_fraction",
                 "spin_rate_error",
+                *(f"{m}_transient{u}" for m, u in TRANSIENT),
             )
         }
         fb = np.linalg.norm(self.T_d - self.T_ff, axis=-1)  # (T, E)
@@ -232,28 +256,42 @@ class Recorder:
             )
             per["settling_time_s"].append(settle)
             per["rms_current_a"].append(float(np.sqrt(np.mean(self.cur2[:, i]))))
-            per["rms_inclination_current_a"].append(float(np.sqrt(np.mean(self.inc2[:, i]))))
-            per["rms_feedback_torque_nm"].append(float(np.sqrt(np.mean(fb[:, i] ** 2))))
-            per["rms_torque_rate_nm"].append(
-                float(np.sqrt(np.mean(rate[:, i] ** 2))) if T > 1 else 0.0
-            )
+            # the efforts on the error's windows: steady (the last w periods) and transient
+            # (the periods before it; None if there are none); a rate at period k is
+            # T_d(k) - T_d(k - 1), so the steady window's rates start at index T - w - 1
+            steady, trans = slice(T - w, T), slice(0, T - w)
+            r_steady, r_trans = slice(max(T - w - 1, 0), T - 1), slice(0, max(T - w - 1, 0))
+
+            def rms(x, sl):
+                v = x[sl]
+                return float(np.sqrt(np.mean(v**2))) if v.size else None
+
+            for key, x, s_st, s_tr in (
+                ("rms_inclination_current_a", np.sqrt(self.inc2[:, i]), steady, trans),
+                ("rms_feedback_torque_nm", fb[:, i], steady, trans),
+                ("rms_torque_rate_nm", rate[:, i], r_steady, r_trans),
+                ("rms_error_deg", e[:, i], None, trans),
+            ):
+                if s_st is not None:
+                    per[key].append(rms(x, s_st) if x.size else 0.0)
+                base, unit = key.rsplit("_", 1)
+                per[f"{base}_transient_{unit}"].append(rms(x, s_tr))
             per["saturation_fraction"].append(float(np.mean(self.sat[:, i])))
             per["spin_rate_error"].append(
                 float((self.lag[-1, i] - self.lag[0, i]) / ((T - 1) * self.dt))
             )
         summary: dict[str, Any] = {}
         for key, vals in per.items():
-            vals_num = [v for v in vals if v is not None]
-            summary[key] = float(np.mean(vals_num)) if vals_num else None
+            if key in ("settling_time_s", "spin_rate_error"):  # may be 0 or negative
+                vals_num = [v for v in vals if v is not None]
+                summary[key] = float(np.mean(vals_num)) if vals_num else None
+            else:
+                summarize(summary, key, vals)
         summary["failure_rate"] = float(np.mean(self.failed))
-        # failures folded in: from the failure on the error is the workspace bound
-        pen = np.empty(e.shape[1])
-        for ep in range(e.shape[1]):
-            ei = np.where(np.arange(T) < self.fail_step[ep], e[:, ep], self.workspace_deg)
-            pen[ep] = np.sqrt(np.mean(ei[T - w :] ** 2))
-        summary["rms_error_penalized_deg"] = float(np.mean(pen))
-        summary["rms_error_penalized_deg_ci95"] = bootstrap_ci(pen)
-        summary["rms_error_deg_ci95"] = bootstrap_ci(per["rms_error_deg"])
+        # the score: a failed episode scores above any surviving one (experiments.stats)
+        pen = np.full(e.shape[1], fail_score(self.workspace_deg))
+        pen[ok] = per["rms_error_deg"]
+        summarize(summary, "rms_error_penalized_deg", pen.tolist())
         settled = per["settling_time_s"]
         summary["never_settled_fraction"] = (
             float(np.mean([s is None for s in settled])) if settled else None

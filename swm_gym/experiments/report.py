@@ -37,9 +37,12 @@ def write_results(res: dict, out: Path) -> list[Path]:
     lines += [
         f"# {res['scenario']}: {res['episodes']} episodes, {seed}",
         "",
-        "Means over episodes; [lo, hi]: bootstrap 95 % interval of the mean. rms_current_a is "
-        "the copper loss (spin-dominated), the effort columns are rms_inclination_current_a, "
-        "rms_feedback_torque_nm and rms_torque_rate_nm (swm_gym.experiments.metrics).",
+        "Geometric means over episodes; [lo, hi]: their 95 % t interval on logs ('det.': "
+        "every episode gives the same value; settling time and failure rate: means). "
+        "rms_error_penalized_deg is the episode score (a failure scores above any survival). "
+        "rms_current_a is the copper loss (spin-dominated), the effort columns are "
+        "rms_inclination_current_a, rms_feedback_torque_nm and rms_torque_rate_nm "
+        "(swm_gym.experiments.metrics).",
         "",
         "| policy | " + " | ".join(cols) + " |",
         "|---" * (len(cols) + 1) + "|",
@@ -47,10 +50,12 @@ def write_results(res: dict, out: Path) -> list[Path]:
     for name, m in res["policies"].items():
         cells = []
         for c in cols:
-            v = m.get(c)
+            v = m.get(f"{c}_gmean", m.get(c))
             cell = "–" if v is None else f"{v:.4g}"
-            ci = m.get(f"{c}_ci95")
-            if ci is not None and v is not None:
+            ci = m.get(f"{c}_gmean_ci95")
+            if m.get(f"{c}_deterministic") and v is not None:
+                cell += " (det.)"
+            elif ci is not None and v is not None:
                 cell += f" [{ci[0]:.3g}, {ci[1]:.3g}]"
             cells.append(cell)
         lines.append(f"| {name} | " + " | ".join(cells) + " |")

@@ -76,16 +76,22 @@ FINE_POLICIES = ("ol", "pd", "pd_observer", "pid")
 # Table 8's readings (docs/controllers.md, "Table 8: the readings"): how the paper's gains and
 # observer can be read, each run on the paper_fig9 case; "ol" / "pd" / "pd_observer" per
 # reading. The linear one is the paper's own model (eq. 9b), computed, not simulated in the env.
+# ``faithful``: the paper's controller and observer as written (an ambiguity of the gains'
+# units read one way); only a faithful reading may be called a reproduction.
 TABLE8_READINGS: dict[str, dict[str, Any]] = {
+    "paper_observer_0.1ms": {
+        "control_period": 1e-4,
+        "policies": {"ol": "ol", "pd": "pd", "pd_observer": "pd-observer"},
+        "what": "as written: acceleration-level gains on SI inertia, the paper's high-gain "
+        "observer (no disturbance state), 0.1 ms (the continuous-time limit)",
+        "faithful": True,
+    },
     "as_shipped": {
         "control_period": None,
         "policies": {"ol": "ol", "pd": "pd", "pd_observer": "pd-observer"},
-        "what": "acceleration-level gains on SI inertia, the paper's observer, 1 ms",
-    },
-    "paper_gains_eso_0.1ms": {
-        "control_period": 1e-4,
-        "policies": {"ol": "ol", "pd": "pd", "pd_observer": "pd-eso-observer"},
-        "what": "acceleration-level gains, the observer with a disturbance state (ESO), 0.1 ms",
+        "what": "as written at the env's 1 ms period: acceleration-level gains on SI inertia, "
+        "the paper's observer",
+        "faithful": True,
     },
     "torque_level_25us": {
         "control_period": 2.5e-5,
@@ -94,15 +100,28 @@ TABLE8_READINGS: dict[str, dict[str, Any]] = {
             "pd": "pd-torque-level",
             "pd_observer": "pd-torque-level-observer",
         },
-        "what": "torque-level gains (23 N m/rad, 1 N m s/rad), the paper's observer, 25 us",
+        "what": "the gains read at torque level (23 N m/rad, 1 N m s/rad), the paper's "
+        "observer, 25 us",
+        "faithful": True,
     },
     "unit_inertia_linear": {
         "control_period": None,
         "policies": {},
         "what": "the paper's linear model (eq. 9b) with unit inertia: torque-level gains, "
         "the paper's observer, no magnetic stiffness (OL undefined)",
+        "faithful": True,
+    },
+    "paper_gains_eso_0.1ms": {
+        "control_period": 1e-4,
+        "policies": {"ol": "ol", "pd": "pd", "pd_observer": "pd-eso-observer"},
+        "what": "not the paper's observer: acceleration-level gains, an observer with a "
+        "disturbance state (ESO) that estimates and cancels the torque, 0.1 ms",
+        "faithful": False,
     },
 }
+# an inequality of Table 8 that holds by less than this [deg] is a tie, not a reproduction
+# (as written, PD adds ~1e-4 deg to OL: the two are the same controller there)
+TABLE8_TIE_DEG = 1e-3
 FIG8_POLICIES = ("ol", "pd", "pd-observer", "pd-tuned", "pid", "pid-observer")
 FINE_PERIOD = 1e-4
 
@@ -303,26 +322,49 @@ def table8_readings(fast: bool = False) -> dict[str, Any]:
             cp = rd["control_period"] or 1e-3
             secs = 0.02 if fast else (1.0 if cp < 5e-5 else 2.0)
             rows, _, _ = table8_runs(round(secs / 1e-3), rd["control_period"], rd["policies"])
-        out[name] = {**rows, "what": rd["what"], "control_period_s": rd["control_period"]}
+        out[name] = {**rows, "what": rd["what"], "control_period_s": rd["control_period"],
+                     "faithful": rd["faithful"]}  # fmt: skip
         out[name].update(_reading_verdict(rows))
+    return out
+
+
+def _inequalities(rows: dict[str, Any]) -> dict[str, Any]:
+    """Table 8's four inequalities, OL >= PD and PD >= PD + observer on alpha and beta, each
+    with its margin [deg] and "holds" (by more than TABLE8_TIE_DEG), "tie" or "fails"."""
+    out = {}
+    for hi, lo, label in (("ol", "pd", "OL >= PD"), ("pd", "pd_observer", "PD >= PD + obs.")):
+        for ax, sym in (("alpha_deg", "alpha"), ("beta_deg", "beta")):
+            a, b = rows.get(hi), rows.get(lo)
+            if not (isinstance(a, dict) and isinstance(b, dict)):
+                out[f"{label} ({sym})"] = {"margin_deg": None, "verdict": "undefined"}
+                continue
+            m = a[ax] - b[ax]
+            verdict = (
+                "holds" if m > TABLE8_TIE_DEG else ("tie" if m >= -TABLE8_TIE_DEG else "fails")
+            )
+            out[f"{label} ({sym})"] = {"margin_deg": m, "verdict": verdict}
     return out
 
 
 def _reading_verdict(rows: dict[str, Any]) -> dict[str, Any]:
     keys = ("ol", "pd", "pd_observer")
+    ineq = _inequalities(rows)
     ok = all(isinstance(rows.get(k), dict) and rows[k].get("alpha_deg") is not None for k in keys)
     if not ok:
-        return {"ordered": None, "max_ratio_to_paper": None, "within_3x": None}
-    ordered = all(
-        rows["ol"][ax] >= rows["pd"][ax] >= rows["pd_observer"][ax]
-        for ax in ("alpha_deg", "beta_deg")
-    )
+        return {"ordered": None, "max_ratio_to_paper": None, "within_3x": None,
+                "inequalities": ineq}  # fmt: skip
+    ordered = all(v["verdict"] == "holds" for v in ineq.values())
     ratios = []
     for k in keys:
         for ax in ("alpha_deg", "beta_deg"):
             ours, theirs = rows[k][ax], PAPER_TABLE8[ax][k]
             ratios.append(max(ours / theirs, theirs / ours) if ours > 0 else math.inf)
-    return {"ordered": ordered, "max_ratio_to_paper": max(ratios), "within_3x": max(ratios) <= 3}
+    return {
+        "ordered": ordered,
+        "max_ratio_to_paper": max(ratios),
+        "within_3x": max(ratios) <= 3,
+        "inequalities": ineq,
+    }
 
 
 def reproduce(out: Path, fast: bool = False, plots: bool = True) -> dict[str, Any]:
@@ -501,14 +543,17 @@ def _readings_markdown(readings: dict[str, Any]) -> list[str]:
     if not readings:
         return []
     L = [
-        "## Table 8, every faithful reading side by side",
+        "## Table 8, every reading side by side",
         "",
         "Max steady-state |α − 5°| and |β| [deg] under T_ext = [0.05, 0, 0] N·m (the paper: OL "
-        "0.24 / 0.19, PD 0.20 / 0.07, PD + observer 0.05 / 0.04). Ordered: OL ≥ PD ≥ PD + "
-        "observer on both axes; ratio: the largest factor between a value and the printed one.",
+        "0.24 / 0.19, PD 0.20 / 0.07, PD + observer 0.05 / 0.04). The paper's observer as "
+        "written comes first; faithful: the paper's controller and observer (a reading of the "
+        f"gains' units); each inequality holds (by more than {TABLE8_TIE_DEG:g}°), ties or "
+        "fails; ratio: the largest factor between a value and the printed one.",
         "",
-        "| reading | OL α / β | PD α / β | PD + observer α / β | ordered | max ratio |",
-        "|---|---|---|---|---|---|",
+        "| reading | faithful | OL α / β | PD α / β | PD + observer α / β | OL ≥ PD α, β | "
+        "PD ≥ PD + obs. α, β | max ratio |",
+        "|---|---|---|---|---|---|---|---|",
     ]
 
     def cell(r):
@@ -516,20 +561,32 @@ def _readings_markdown(readings: dict[str, Any]) -> list[str]:
             return "– (undefined)"
         return f"{r['alpha_deg']:.3f} / {r['beta_deg']:.3f}"
 
+    def ineq(r, label):
+        got = r.get("inequalities") or {}
+        parts = []
+        for sym in ("alpha", "beta"):
+            v = got.get(f"{label} ({sym})", {})
+            m = v.get("margin_deg")
+            parts.append(v.get("verdict", "–") + ("" if m is None else f" ({m:+.1e})"))
+        return ", ".join(parts)
+
     for name, r in readings.items():
         ratio = r.get("max_ratio_to_paper")
-        ordered = {True: "yes", False: "no", None: "–"}[r.get("ordered")]
         L.append(
-            f"| {name}: {r['what']} | {cell(r.get('ol'))} | {cell(r.get('pd'))} | "
-            f"{cell(r.get('pd_observer'))} | {ordered} | "
+            f"| {name}: {r['what']} | {'yes' if r.get('faithful') else '**no**'} | "
+            f"{cell(r.get('ol'))} | {cell(r.get('pd'))} | {cell(r.get('pd_observer'))} | "
+            f"{ineq(r, 'OL >= PD')} | {ineq(r, 'PD >= PD + obs.')} | "
             + (f"{ratio:.2f}" if ratio is not None else "–")
             + " |"
         )
     good = [n for n, r in readings.items() if r.get("ordered") and r.get("within_3x")]
+    faithful = [n for n in good if readings[n].get("faithful")]
     L += [
         "",
-        "Readings that reproduce the paper's ordering within 3× of every printed value: "
-        + (", ".join(good) if good else "none")
+        "Faithful readings that reproduce every inequality within 3× of every printed value: "
+        + (", ".join(faithful) if faithful else "none")
+        + ". Readings that do but are not the paper's: "
+        + (", ".join(n for n in good if n not in faithful) or "none")
         + ".",
         "",
     ]

@@ -1,0 +1,226 @@
+"""The leaderboard of a benchmark as files: ``leaderboard.json``, ``leaderboard.md`` and (with
+matplotlib) its plots. The board itself (runs, ranks, aggregates) is experiments.suite's."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from swm_gym.files.atomic import save_figure, write_text
+
+__all__ = ["write_leaderboard"]
+
+RANK_METRIC = "rms_error_penalized_deg"
+
+
+def write_leaderboard(board: dict, out: Path) -> list[Path]:
+    """``leaderboard.json``, ``leaderboard.md`` and (with matplotlib) the plots."""
+    out.mkdir(parents=True, exist_ok=True)
+    clean = {k: v for k, v in board.items() if not k.startswith("_")}
+    write_text(out / "leaderboard.json", json.dumps(clean, indent=1))
+    groups = board["groups"]
+    L = [f"**PARTIAL**: {board['partial']}.", ""] if board.get("partial") else []
+    L += [
+        f"# Leaderboard: suite {board['suite']}, {board['episodes']} episodes per scenario "
+        f"(seeds {board['seed']}..{board['seed'] + board['episodes'] - 1}), "
+        f"{board.get('wall_time_s', 0):.0f} s",
+        "",
+        "Ranked within each information group by paired comparisons of the episode score "
+        "on the shared episodes: rank = 1 + the policies significantly better; '=' marks a "
+        "tie (the paired 95 % interval of the ratio contains 1). score: the steady RMS "
+        "error [deg], a failed episode scoring 2 sqrt(2) x the workspace bound (above any "
+        "survival); geometric mean over episodes with its 95 % t interval on logs, or "
+        "'det.' where every episode gives the same value (a seed group: over seeds x "
+        "episodes, with the IQM). survivors: the error of the episodes that did not fail, "
+        "beside the failure rate. clean: the same episodes without the disturbance; dist.: "
+        "the error the disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback torque "
+        "beyond the feed-forward and its rate per period [N m] (geometric means).",
+        "",
+    ]
+    for g in sorted(set(groups.values())):
+        names = sorted(
+            (n for n in groups if groups[n] == g), key=lambda n: board["overall"][n]["mean_rank"]
+        )
+        L += [f"## {g}", "", "| policy | mean rank |", "|---|---|"]
+        L += [f"| {n} | {board['overall'][n]['mean_rank']:.2f} |" for n in names]
+        L.append("")
+        L += _aggregate_lines(board, g)
+        for scn, sc in board["scenarios"].items():
+            L += [
+                f"### {g}: {scn}",
+                "",
+                "| rank | policy | score [deg] | failures | survivors | clean | dist. | "
+                "fb torque | torque rate |",
+                "|---|---|---|---|---|---|---|---|---|",
+            ]
+            rows = sorted(
+                (n for n in sc["policies"] if groups[n] == g),
+                key=lambda n: (sc["policies"][n]["rank"], _gm(sc["policies"][n], RANK_METRIC)),
+            )
+            for n in rows:
+                m = sc["policies"][n]
+                label = n
+                if "seeds" in m:  # a seed group: over seeds x episodes, and its IQM
+                    q, qci = m[f"{RANK_METRIC}_iqm"], m[f"{RANK_METRIC}_iqm_ci95"]
+                    label = f"{n} ({m['seeds']} seeds; IQM {q:.4g} [{qci[0]:.3g}, {qci[1]:.3g}])"
+                trained = board.get("trained_on", {}).get(n)
+                if trained and trained != sc["scenario"]["env_id"]:
+                    label += f" (trained on {trained})"
+                rank = f"{m['rank']}=" if m.get("tied") else f"{m['rank']}"
+                L.append(
+                    f"| {rank} | {label} | {_ci(m, RANK_METRIC)} | {m['failure_rate']:.2f} | "
+                    f"{_f(_gm(m, 'rms_error_deg'))} | {_f(_gm(m, 'clean_rms_error_deg'))} | "
+                    f"{_f(_gm(m, 'disturbance_rms_error_deg'))} | "
+                    f"{_f(_gm(m, 'rms_feedback_torque_nm'))} | "
+                    f"{_f(_gm(m, 'rms_torque_rate_nm'))} |"
+                )
+            L.append("")
+    write_text(out / "leaderboard.md", "\n".join(L) + "\n")
+    return [out / "leaderboard.json", out / "leaderboard.md", *_plots(board, out)]
+
+
+def _f(v: float | None) -> str:
+    return "–" if v is None else f"{v:.3g}"
+
+
+def _aggregate_lines(board: dict, group: str) -> list[str]:
+    agg = (board.get("aggregates") or {}).get(group)
+    if not agg:
+        note = board.get("aggregates_note")
+        return [f"Aggregates: {note}.", ""] if note else []
+    L = [
+        f"Across {len(agg['scenarios'])} scenarios (rliable, stratified bootstrap 95 %): "
+        f"normalized score (0: `{agg['lower']}`, 1: `{agg['reference']}`, the group's declared "
+        "reference; higher is better), its IQM and mean; ratio: the geometric mean over "
+        f"scenarios of score / `{agg['reference']}` (below 1 is better); P(impr.): the "
+        f"probability that an episode of the policy scores better than one of "
+        f"`{agg['reference']}`.",
+        "",
+        "| policy | IQM | mean | ratio | P(impr.) |",
+        "|---|---|---|---|---|",
+    ]
+    pols = agg["policies"]
+    for n in sorted(pols, key=lambda n: -pols[n]["iqm"]):
+        m = pols[n]
+
+        def ci(key, m=m):
+            lo, hi = m[f"{key}_ci95"]
+            return f"{m[key]:.3g} [{lo:.3g}, {hi:.3g}]"
+
+        p_imp = "–" if m["p_improvement"] is None else f"{m['p_improvement']:.2f}"
+        L.append(f"| {n} | {ci('iqm')} | {ci('mean')} | {ci('ratio')} | {p_imp} |")
+    return [*L, ""]
+
+
+def _gm(m: dict, key: str) -> float | None:
+    """An entry's geometric mean of ``key`` (the mean where none: a seed group's columns)."""
+    v = m.get(f"{key}_gmean")
+    return m.get(key) if v is None else v
+
+
+def _ci(m: dict, key: str) -> str:
+    """'gmean [lo, hi]', 'gmean (det.)' or, for a seed group, its two-level interval."""
+    v = _gm(m, key)
+    if v is None:
+        return "–"
+    if m.get(f"{key}_deterministic"):
+        return f"{v:.4g} (det.)"
+    ci = m.get(f"{key}_gmean_ci95") or m.get(f"{key}_ci95")
+    return f"{v:.4g}" if ci is None else f"{v:.4g} [{ci[0]:.3g}, {ci[1]:.3g}]"
+
+
+def _plots(board: dict, out: Path) -> list[Path]:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return []
+    files = []
+    if board.get("aggregates"):
+        from swm_gym.experiments.aggregate import profile_figure
+
+        name = profile_figure(board, board["aggregates"], out)
+        if name:
+            files.append(out / name)
+    scen = list(board["scenarios"])
+    names = list(board["groups"])
+    colors = {n: plt.cm.tab10(i % 10) for i, n in enumerate(names)}
+    # 1. error with CI bars, one panel per scenario, policies on the y axis
+    ncol = min(3, len(scen))
+    nrow = int(np.ceil(len(scen) / ncol))
+    fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 0.35 * len(names) * nrow + 1.2),
+                            squeeze=False)  # fmt: skip
+    for ax, s in zip(axs.ravel(), scen, strict=False):
+        pol = board["scenarios"][s]["policies"]
+        for y, n in enumerate(names):
+            m = pol[n]
+            v = _gm(m, RANK_METRIC)
+            if v is None:
+                continue
+            lo, hi = m.get(f"{RANK_METRIC}_gmean_ci95") or m.get(f"{RANK_METRIC}_ci95") or (v, v)
+            ax.errorbar(v, y, xerr=[[v - lo], [hi - v]], fmt="o", color=colors[n], capsize=3)
+            if m["failure_rate"] > 0:
+                ax.annotate(f"{m['failure_rate']:.0%} fail", (v, y), fontsize=7,
+                            xytext=(4, 4), textcoords="offset points")  # fmt: skip
+        ax.set_yticks(range(len(names)), names, fontsize=7)
+        ax.set_xscale("log")
+        ax.set_title(s, fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+    for ax in axs.ravel()[len(scen) :]:
+        ax.axis("off")
+    fig.supxlabel(
+        "score [deg]: geometric mean of the steady RMS error, failures scored above (95 % CI)"
+    )
+    fig.tight_layout()
+    save_figure(fig, out / "error_by_scenario.png")
+    plt.close(fig)
+    files.append(out / "error_by_scenario.png")
+    # 2. error vs feedback effort
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for n in names:
+        xs = [_gm(board["scenarios"][s]["policies"][n], "rms_feedback_torque_nm") for s in scen]
+        ys = [_gm(board["scenarios"][s]["policies"][n], RANK_METRIC) for s in scen]
+        pts = [
+            (x, y) for x, y in zip(xs, ys, strict=True) if x is not None and x > 0 and y is not None
+        ]
+        if pts:
+            ax.scatter([x for x, _ in pts], [y for _, y in pts], color=colors[n], label=n, s=18)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("RMS feedback torque beyond the feed-forward [N m]")
+    ax.set_ylabel("score [deg] (geometric mean)")
+    ax.set_title("error vs effort (one point per scenario)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_figure(fig, out / "error_vs_effort.png")
+    plt.close(fig)
+    files.append(out / "error_vs_effort.png")
+    # 3. tilt trace of episode 0 in the first scenario, small multiples, target and band
+    s0 = scen[0]
+    traces = board["_traces"][s0]
+    band = board["scenarios"][s0]["scenario"]["settle_band_deg"]
+    ncol = min(4, len(traces))
+    nrow = int(np.ceil(len(traces) / ncol))
+    fig, axs = plt.subplots(nrow, ncol, figsize=(3.3 * ncol, 2.4 * nrow), squeeze=False,
+                            sharex=True)  # fmt: skip
+    for ax, (n, rec) in zip(axs.ravel(), traces.items(), strict=False):
+        t = np.arange(rec.ang.shape[0]) * rec.dt
+        a, tg = np.degrees(rec.ang[:, 0, 0]), np.degrees(rec.tgt[:, 0, 0])
+        ax.fill_between(t, tg - band, tg + band, color="0.85", label=f"±{band:g}° band")
+        ax.plot(t, tg, "k--", lw=0.8, label="target")
+        ax.plot(t, a, color=colors.get(n, "C0"), lw=0.8, label="α")
+        ax.set_title(n, fontsize=9)
+    for ax in axs.ravel()[len(traces) :]:
+        ax.axis("off")
+    axs[0, 0].legend(fontsize=6)
+    fig.supxlabel("time [s]")
+    fig.supylabel(f"α [deg], {s0}, episode 0")
+    fig.tight_layout()
+    save_figure(fig, out / "tilt_traces.png")
+    plt.close(fig)
+    files.append(out / "tilt_traces.png")
+    return files
