@@ -19,7 +19,7 @@ Trials: every configuration x every training seed (``first_seed`` ... ``first_se
 one Ray Tune trial each (grid and random search; the random configurations are drawn from
 the sweep's own ``seed``, so that every seed of a configuration trains the same one). With
 ``search: optuna`` (Ray Tune's OptunaSearch) a trial is one suggested configuration and
-trains its K seeds one after the other; its objective is the IQM over seeds x episodes.
+trains its K seeds one after the other; its objective is the validation score over its seeds.
 ``scheduler: asha`` stops trials early on the periodic validation (ASHA, by timesteps).
 
 Each run trains into ``DIR/trials/CONFIG_ID/seed_S`` (the training config it ran, its logs,
@@ -30,11 +30,16 @@ again resumes every unfinished run from its last checkpoint (exactly: swm_baseli
 and skips finished ones, so a sweep outlives the session that started it.
 
 The table (``DIR/sweep.{json,csv,md}``, ``DIR/learning_curves.png``): per run, the
-validation metrics; per configuration, the IQM of the metric over seeds x episodes with its
-two-level bootstrap 95 % interval (swm_gym.experiments.metrics.iqm_ci_over_runs) and per
-scenario. The selection rule, fixed before any result is seen: the configuration with the
-lowest IQM among those whose every seed finished, and of it the **median seed** on
-validation (the lower median for an even K) -- a typical run, not the luckiest one.
+validation metrics, its failure rate and its **score**: the geometric mean over scenarios of
+each scenario's geometric mean of the episode scores (swm_gym.experiments.stats.
+scenario_score: normalized per scenario, so the 0.02 deg and the 20 deg scenarios weigh the
+same; nothing trimmed, and a failed episode scores above any survival). Per configuration,
+the geometric mean of its seeds' scores and its failure rate over seeds x episodes, and the
+IQM of the pooled episodes with its two-level bootstrap 95 % interval (for reference). The
+selection rule, fixed before any result is seen: among the configurations whose every seed
+finished, the lowest failure rate, then the lowest score (stats.validation_key: failing
+never wins); of it the **median seed** by the same order (the lower median for an even K)
+-- a typical run, not the luckiest one.
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ import yaml
 from swm_baselines.checkpoint import latest_checkpoint
 from swm_gym.envs.seeding import spawn_seeds
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
+from swm_gym.experiments.stats import scenario_score, validation_key
 from swm_gym.files.atomic import save_figure, write_text
 from swm_gym.files.outdir import claim_out_dir
 from swm_gym.files.readers import load_yaml
@@ -333,8 +339,27 @@ def _validate(sw: dict, policy_for) -> dict:
         "metric": sw["metric"],
         "validation": v,
         "mean": float(np.mean([s[sw["metric"]] for s in per.values()])),
+        "score": scenario_score({n: s["episodes"] for n, s in per.items()}),
+        "failure_rate": float(np.mean([s["failure_rate"] for s in per.values()])),
         "scenarios": per,
     }
+
+
+def run_key(run: dict) -> tuple[float, float]:
+    """A validation result's place in the selection order (stats.validation_key); computed
+    from the per-scenario records, so that results saved before the score existed sort too."""
+    per = run["scenarios"]
+    score = scenario_score({n: s["episodes"] for n, s in per.items()})
+    return validation_key(float(np.mean([s["failure_rate"] for s in per.values()])), score)
+
+
+def config_key(runs: list[dict]) -> tuple[float, float]:
+    """A configuration's: the mean failure rate over its seeds, then the geometric mean of
+    their scores."""
+    keys = [run_key(r) for r in runs]
+    fail = float(np.mean([k[0] for k in keys]))
+    score = float(np.exp(np.mean(np.log([max(k[1], 1e-12) for k in keys]))))
+    return validation_key(fail, score)
 
 
 def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
@@ -389,10 +414,10 @@ def _trainable(config: dict, sweep: dict, out: str, seeds: list[int] | None = No
     for seed in seeds:
         report = tune.report if len(seeds) == 1 else None
         runs.append(run_one(sweep, Path(out), params, seed, report=report))
-    eps = [e for r in runs for sc in r["scenarios"].values() for e in sc["episodes"]]
     tune.report(
         {
-            sweep["metric"]: iqm(eps),
+            # the scalar Tune compares (ASHA, Optuna): failures count through their score
+            sweep["metric"]: config_key(runs)[1],
             "timesteps": _train_timesteps(sweep, params),
             "config_id": config_id(params),
         }
@@ -486,8 +511,11 @@ def run_sweep(
     for name in sw["references"]:
         ref = validate_reference(sw, name, out)
         eps = [e for sc in ref["scenarios"].values() for e in sc["episodes"]]
+        fail, score = run_key(ref)
         table["references"][name] = {
             "mean": ref["mean"],
+            "score": score,
+            "failure_rate": fail,
             "iqm": iqm(eps),
             "ci95": iqm_ci_over_runs([eps]),
             "scenarios": {n: iqm(sc["episodes"]) for n, sc in ref["scenarios"].items()},
@@ -545,14 +573,14 @@ def _tune_space(space: dict) -> dict:
 
 def select(configs: dict[str, dict], seeds: list[int]) -> dict | None:
     """The selection rule (module doc): among configurations whose every seed finished, the
-    lowest IQM; of it, the median seed by validation mean (lower median for even K). None if
-    no configuration finished every seed."""
+    lowest failure rate, then the lowest score; of it, the median seed in the same order
+    (lower median for even K). None if no configuration finished every seed."""
     done = {c: r for c, r in configs.items() if sorted(r["runs"]) == sorted(seeds)}
     if not done:
         return None
-    best = min(done, key=lambda c: (done[c]["iqm"], c))
+    best = min(done, key=lambda c: (config_key(list(done[c]["runs"].values())), c))
     runs = done[best]["runs"]
-    order = sorted(runs, key=lambda s: (runs[s]["mean"], s))
+    order = sorted(runs, key=lambda s: (run_key(runs[s]), s))
     return {"config_id": best, "seed": order[(len(order) - 1) // 2], "order": order}
 
 
@@ -574,9 +602,12 @@ def gather(out: Path, sw: dict, seeds: list[int]) -> dict:
                 v = json.loads(vfile.read_text())
                 meta = json.loads((run / "model.json").read_text())
                 entry["runs"][s] = v
+                fail, score = run_key(v)
                 row.update(
                     status="done",
                     validation=v["mean"],
+                    score=score,
+                    failure_rate=fail,
                     timesteps=meta.get("timesteps"),
                     wall_time_s=meta.get("wall_time_s"),
                     env_share=meta.get("env_share"),
@@ -587,14 +618,18 @@ def gather(out: Path, sw: dict, seeds: list[int]) -> dict:
                 row["status"] = "started"
             rows.append(row)
         if not entry["runs"]:
-            configs[cdir.name] = {**entry, "iqm": math.inf, "ci95": None, "seeds_done": 0}
+            configs[cdir.name] = {**entry, "iqm": math.inf, "ci95": None, "seeds_done": 0,
+                                  "score": math.inf, "failure_rate": None}  # fmt: skip
             continue
         per_seed = [
             [e for sc in r["scenarios"].values() for e in sc["episodes"]]
             for r in entry["runs"].values()
         ]
         names = next(iter(entry["runs"].values()))["scenarios"].keys()
+        fail, score = config_key(list(entry["runs"].values()))
         entry.update(
+            score=score,
+            failure_rate=fail,
             iqm=iqm(per_seed),
             ci95=iqm_ci_over_runs(per_seed),
             seeds_done=len(entry["runs"]),
@@ -617,8 +652,9 @@ def gather(out: Path, sw: dict, seeds: list[int]) -> dict:
         "rows": rows,
         "configs": configs,
         "selected": select({c: e for c, e in configs.items() if e["runs"]}, seeds),
-        "rule": "lowest IQM over seeds x episodes among complete configurations; its median "
-        "seed on validation (lower median for even K)",
+        "rule": "among complete configurations the lowest failure rate, then the lowest "
+        "score (the geometric mean over seeds of the per-scenario-normalized validation "
+        "score); its median seed in the same order (lower median for even K)",
     }
 
 
@@ -649,32 +685,44 @@ def write_table(table: dict, out: Path) -> list[Path]:
         f"# Sweep: {Path(table['train']).name}, seeds {table['seeds']}",
         "",
         f"Validation: suite `{v['suite']}` ({v['only'] or 'every scenario'} of the training env "
-        f"id), {v['episodes']} episodes from seed {v['seed']}; metric `{m}` [deg]. IQM over "
-        "seeds x episodes with its two-level bootstrap 95 % interval.",
+        f"id), {v['episodes']} episodes from seed {v['seed']}; metric `{m}` [deg]. Ordered "
+        "by failures, then score (the geometric mean over scenarios of each scenario's "
+        "geometric mean: normalized per scenario, nothing trimmed); the IQM of the pooled "
+        "episodes with its two-level bootstrap 95 % interval for reference.",
         "",
-        "| configuration | seeds done | IQM | 95 % CI | per seed (validation mean) |",
-        "|---|---|---|---|---|",
+        "| configuration | seeds done | failures | score | IQM | 95 % CI | per seed "
+        "(failures, score) |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for c, e in sorted(table["configs"].items(), key=lambda kv: kv[1]["iqm"]):
+    for c, e in sorted(
+        table["configs"].items(),
+        key=lambda kv: (validation_key(kv[1].get("failure_rate"), kv[1].get("score")), kv[0]),
+    ):
         ci = e["ci95"]
-        per = ", ".join(f"{s}: {r['mean']:.4f}" for s, r in sorted(e["runs"].items()))
+        per = ", ".join(
+            f"{s}: {run_key(r)[0]:.0%}, {run_key(r)[1]:.4f}" for s, r in sorted(e["runs"].items())
+        )
+        fail = e.get("failure_rate")
         lines.append(
             f"| `{c}` | {e['seeds_done']}/{len(table['seeds'])} | "
+            f"{'–' if fail is None else f'{fail:.1%}'} | {_fmt(e.get('score'))} | "
             f"{_fmt(e['iqm'])} | {'' if ci is None else f'{ci[0]:.4f}-{ci[1]:.4f}'} | {per} |"
         )
     refs = table.get("references") or {}
     if refs:
         lines += [
             "",
-            "References on the same validation episodes (IQM over episodes, bootstrap 95 %):",
+            "References on the same validation episodes:",
             "",
-            "| policy | IQM | 95 % CI | mean |",
-            "|---|---|---|---|",
+            "| policy | failures | score | IQM | 95 % CI | mean |",
+            "|---|---|---|---|---|---|",
         ]
         for n, r in refs.items():
             ci = r["ci95"]
+            fail = r.get("failure_rate")
             lines.append(
-                f"| `{n}` | {_fmt(r['iqm'])} | {ci[0]:.4f}-{ci[1]:.4f} | {_fmt(r['mean'])} |"
+                f"| `{n}` | {'–' if fail is None else f'{fail:.1%}'} | {_fmt(r.get('score'))} | "
+                f"{_fmt(r['iqm'])} | {ci[0]:.4f}-{ci[1]:.4f} | {_fmt(r['mean'])} |"
             )
     sel = table["selected"]
     lines += ["", f"Selection rule: {table['rule']}."]

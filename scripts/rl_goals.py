@@ -1,14 +1,20 @@
-"""Issue 15's like-for-like goals, read from a benchmark leaderboard (leaderboard.json):
+"""Issue 15's like-for-like goals, read from a benchmark leaderboard (leaderboard.json), against
+one **declared** classical reference of the agent's information group (not the best one per
+scenario, chosen after the fact):
 
-- an agent's penalized RMS error <= 0.8 x the best classical controller's of its information
-  group, on the mean over scenarios and on each scenario;
-- at <= 1.2 x that controller's feedback torque and torque rate;
+- the agent's episode score (the steady RMS error; a failure scores above any survival)
+  <= 0.8 x the reference's, per scenario and over the scenarios;
+- at <= 1.2 x the reference's feedback torque and torque rate;
 - no failure on any scenario;
-- a residual agent never worse than its base controller (the CI of the difference is not
-  needed for "worse": the point estimates are compared, and the intervals are printed).
+- a residual agent not worse than its base controller.
+
+Every ratio is paired: the two policies ran the same episodes, so the ratio is the geometric
+mean of the per-episode ratios with its paired 95 % interval (swm_gym.experiments.stats.
+paired_ratio; "tie" where it contains 1), and over scenarios a stratified bootstrap
+(stats.stratified_ratio: every scenario weighs the same).
 
     python scripts/rl_goals.py out/bench/leaderboard.json [more.json ...] --agent NAME \\
-        --classical pid-scheduled,lqr,pid --base pid-scheduled --out docs/rl_goals.json
+        --classical pid-scheduled [--base pid-scheduled] --out docs/rl_goals.json
 
 Several leaderboards of the same suite, episodes and seed are merged by scenario (the
 episodes are the same, so the entries compare as if run together).
@@ -20,58 +26,70 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
+from swm_gym.experiments.stats import gmean_ci, paired_ratio, stratified_ratio
 
 M = "rms_error_penalized_deg"
 
 
-def goals(
-    board: dict, agent: str, classical: list[str], base: str | None, held_out: tuple = ()
-) -> dict:
+def _per_episode(entry: dict, key: str) -> list:
+    if key == M and "episode_scores" in entry:  # a seed group: over its seeds
+        return entry["episode_scores"]
+    return [e.get(key) for e in entry["episodes"]]
+
+
+def goals(board: dict, agent: str, classical: str, base: str | None, held_out: tuple = ()) -> dict:
+    """Per scenario (where both ran) and over the scenarios (module doc)."""
     rows = {}
+    pairs: dict[str, dict] = {"error": {}, "held_in": {}}
     for sc, entry in board["scenarios"].items():
         pol = entry["policies"]
-        if agent not in pol:
+        if agent not in pol or classical not in pol:
             continue
-        cands = [c for c in classical if c in pol]
-        best = min(cands, key=lambda c: pol[c][M])
-        a, b = pol[agent], pol[best]
-
-        def ratio(k, a=a, b=b):
-            x, y = a.get(k), b.get(k)
-            return None if x is None or y in (None, 0) else x / y
-
+        a, b = pol[agent], pol[classical]
+        err = paired_ratio(_per_episode(a, M), _per_episode(b, M))
+        fb = paired_ratio(
+            _per_episode(a, "rms_feedback_torque_nm"), _per_episode(b, "rms_feedback_torque_nm")
+        )
+        rate = paired_ratio(
+            _per_episode(a, "rms_torque_rate_nm"), _per_episode(b, "rms_torque_rate_nm")
+        )
+        ga, gb = gmean_ci(_per_episode(a, M)), gmean_ci(_per_episode(b, M))
         row = {
             "held_out": sc in held_out,
-            "best_classical": best,
-            "agent_error": a[M],
-            "agent_error_ci95": a.get(f"{M}_ci95"),
-            "best_error": b[M],
-            "best_error_ci95": b.get(f"{M}_ci95"),
-            "error_ratio": a[M] / b[M],
-            "feedback_torque_ratio": ratio("rms_feedback_torque_nm"),
-            "torque_rate_ratio": ratio("rms_torque_rate_nm"),
+            "agent_error": ga["gmean"],
+            "agent_error_ci95": ga["ci95"],
+            "classical_error": gb["gmean"],
+            "classical_error_ci95": gb["ci95"],
+            "error_ratio": err["ratio"],
+            "error_ratio_ci95": err["ci95"],
+            "tie": err["tie"],
+            "feedback_torque_ratio": fb["ratio"],
+            "torque_rate_ratio": rate["ratio"],
             "agent_failure_rate": a["failure_rate"],
         }
         if base is not None and base in pol:
-            row["base_error"] = pol[base][M]
-            row["worse_than_base"] = a[M] > pol[base][M]
+            br = paired_ratio(_per_episode(a, M), _per_episode(pol[base], M))
+            row["base_ratio"] = br["ratio"]
+            row["base_ratio_ci95"] = br["ci95"]
+            row["worse_than_base"] = bool(br["ratio"] > 1.0 and not br["tie"])
         rows[sc] = row
-    mean_agent = float(np.mean([r["agent_error"] for r in rows.values()]))
-    mean_best = float(np.mean([r["best_error"] for r in rows.values()]))
-    trained = [r for r in rows.values() if not r["held_out"]]
+        pairs["error"][sc] = (_per_episode(a, M), _per_episode(b, M))
+        if sc not in held_out:
+            pairs["held_in"][sc] = pairs["error"][sc]
+    if not rows:
+        raise SystemExit(f"no scenario has both {agent!r} and {classical!r}")
+    over = stratified_ratio(pairs["error"])
+    trained = stratified_ratio(pairs["held_in"]) if pairs["held_in"] else None
     summary = {
         "scenarios": len(rows),
-        "mean_ratio_trained": (
-            float(np.mean([r["agent_error"] for r in trained]))
-            / float(np.mean([r["best_error"] for r in trained]))
-            if trained
-            else None
-        ),
-        "mean_error_agent": mean_agent,
-        "mean_error_best_classical_per_scenario": mean_best,
-        "mean_ratio": mean_agent / mean_best,
+        "ratio": over["ratio"],
+        "ratio_ci95": over["ci95"],
+        "ratio_trained": None if trained is None else trained["ratio"],
+        "ratio_trained_ci95": None if trained is None else trained["ci95"],
         "scenarios_at_or_below_0.8": sum(r["error_ratio"] <= 0.8 for r in rows.values()),
+        "scenarios_significantly_better": sum(
+            r["error_ratio"] < 1 and not r["tie"] for r in rows.values()
+        ),
         "scenarios_effort_within_1.2": sum(
             (r["feedback_torque_ratio"] or 0) <= 1.2 and (r["torque_rate_ratio"] or 0) <= 1.2
             for r in rows.values()
@@ -86,42 +104,48 @@ def goals(
             "per_scenario": rows}  # fmt: skip
 
 
-def _ci(x: float, ci: list | None) -> str:
-    return f"{x:.4f} [{ci[0]:.4f}, {ci[1]:.4f}]" if ci else f"{x:.4f}"
+def _ci(x: float | None, ci: list | None) -> str:
+    if x is None:
+        return "–"
+    return f"{x:.4g} [{ci[0]:.3g}, {ci[1]:.3g}]" if ci else f"{x:.4g}"
 
 
 def markdown(res: dict) -> str:
     """The per-scenario table and the summary (docs/results.md quotes them)."""
     base = res["base"]
-    head = ["scenario", f"`{res['agent']}`", "best classical", "ratio",
+    head = ["scenario", f"`{res['agent']}`", f"`{res['classical']}`", "paired ratio",
             "feedback torque, rate ratio", "failures"]  # fmt: skip
     if base:
-        head.append(f"`{base}` (base)")
+        head.append(f"vs `{base}` (base)")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for sc, r in res["per_scenario"].items():
         held = " (held out)" if r["held_out"] else ""
-        ratio = f"{r['error_ratio']:.2f}"
+        ratio = _ci(r["error_ratio"], r["error_ratio_ci95"]) + (" (tie)" if r["tie"] else "")
         cells = [
             sc + held,
             _ci(r["agent_error"], r["agent_error_ci95"]),
-            f"`{r['best_classical']}` " + _ci(r["best_error"], r["best_error_ci95"]),
+            _ci(r["classical_error"], r["classical_error_ci95"]),
             ratio if r["error_ratio"] <= 1.0 else f"**{ratio}**",
             f"{r['feedback_torque_ratio'] or 0:.2f}, {r['torque_rate_ratio'] or 0:.2f}",
             f"{r['agent_failure_rate']:.0%}",
         ]
         if base:
-            worse = r.get("worse_than_base")
-            cells.append(f"{r['base_error']:.4f}" + (" (better)" if worse else ""))
+            cells.append(_ci(r.get("base_ratio"), r.get("base_ratio_ci95")))
         lines.append("| " + " | ".join(cells) + " |")
     s = res["summary"]
+    trained = (
+        _ci(s["ratio_trained"], s["ratio_trained_ci95"])
+        if s["ratio_trained"] is not None
+        else "n/a"
+    )
     lines += [
         "",
-        f"Mean error over the {s['scenarios']} scenarios: {s['mean_error_agent']:.4f} against "
-        f"{s['mean_error_best_classical_per_scenario']:.4f} for the best classical controller "
-        f"of each (ratio {s['mean_ratio']:.2f}; on the scenarios not held out "
-        + (f"{s['mean_ratio_trained']:.2f}" if s["mean_ratio_trained"] is not None else "n/a")
-        + f"). At or below 0.8x: {s['scenarios_at_or_below_0.8']} scenarios; effort within "
-        f"1.2x: {s['scenarios_effort_within_1.2']}; failures on: "
+        f"Over the {s['scenarios']} scenarios the agent's score is "
+        f"{_ci(s['ratio'], s['ratio_ci95'])} x `{res['classical']}`'s (the declared reference; "
+        f"geometric mean of paired ratios, stratified bootstrap 95 %; on the scenarios not "
+        f"held out {trained}). Significantly better on {s['scenarios_significantly_better']}, "
+        f"at or below 0.8x on {s['scenarios_at_or_below_0.8']}; effort within 1.2x on "
+        f"{s['scenarios_effort_within_1.2']}; failures on: "
         f"{', '.join(s['scenarios_with_failures']) or 'none'}"
         + (
             f"; worse than the base on: {', '.join(s['scenarios_worse_than_base']) or 'none'}."
@@ -129,8 +153,9 @@ def markdown(res: dict) -> str:
             else "."
         ),
         "",
-        "Errors: penalized RMS tilt error [deg], mean over episodes (an agent's seed group: "
-        "over seeds x episodes, with the two-level bootstrap CI), 95 % CIs in brackets.",
+        "Scores [deg]: geometric means over episodes (a failed episode scores 2 sqrt(2) x the "
+        "workspace bound) with their 95 % t intervals on logs; ratios: paired, on the same "
+        "episodes.",
     ]
     return "\n".join(lines) + "\n"
 
@@ -154,25 +179,25 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("leaderboard", nargs="+")
     ap.add_argument("--agent", required=True)
-    ap.add_argument("--classical", required=True, help="comma list (same information group)")
+    ap.add_argument("--classical", required=True, help="the declared reference (one name)")
     ap.add_argument("--base", default=None, help="a residual agent's base controller")
     ap.add_argument("--out", default=None)
     ap.add_argument("--markdown", default=None, help="write the table here")
     ap.add_argument("--held-out", default="", help="comma list of scenarios not trained on")
     a = ap.parse_args()
+    if "," in a.classical:
+        raise SystemExit("--classical: one declared reference, not a list to pick from")
     board = merge([json.loads(Path(p).read_text()) for p in a.leaderboard])
     held = tuple(x for x in a.held_out.split(",") if x)
     unknown = [x for x in held if x not in board["scenarios"]]
     if unknown:
         raise SystemExit(f"--held-out: not scenarios of the leaderboard: {unknown}")
-    res = goals(board, a.agent, a.classical.split(","), a.base, held)
+    res = goals(board, a.agent, a.classical, a.base, held)
     print(json.dumps(res["summary"], indent=1))
     for sc, r in res["per_scenario"].items():
-        best = f"{r['best_classical']:14s} {r['best_error']:8.4f}"
-        print(f"{sc:24s} {r['agent_error']:8.4f} vs {best}"
-              f"  ratio {r['error_ratio']:5.2f}  fb {r['feedback_torque_ratio'] or 0:5.2f}"
-              f"  rate {r['torque_rate_ratio'] or 0:5.2f}  fail {r['agent_failure_rate']:.2f}"
-              + (f"  base {r['base_error']:.4f}" if "base_error" in r else ""))  # fmt: skip
+        print(f"{sc:24s} {r['agent_error']:8.4f} vs {r['classical_error']:8.4f}"
+              f"  ratio {_ci(r['error_ratio'], r['error_ratio_ci95']):28s}"
+              f"  fail {r['agent_failure_rate']:.2f}")  # fmt: skip
     if a.out:
         Path(a.out).write_text(json.dumps(res, indent=1) + "\n")
     if a.markdown:

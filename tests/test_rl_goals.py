@@ -4,6 +4,7 @@ here, so every branch has a known answer)."""
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 PATH = Path(__file__).resolve().parents[1] / "scripts" / "rl_goals.py"
@@ -17,14 +18,24 @@ def _mod():
     return mod
 
 
-def _entry(err, fb=0.3, rate=0.5, fail=0.0):
-    return {
-        M: err,
-        f"{M}_ci95": [err * 0.9, err * 1.1],
-        "rms_feedback_torque_nm": fb,
-        "rms_torque_rate_nm": rate,
-        "failure_rate": fail,
-    }
+def _entry(err, fb=0.3, rate=0.5, fail=0.0, n=8, spread=None):
+    """A leaderboard entry whose n episodes score ``err`` x a shared episode-to-episode
+    factor (the same episodes for every policy) times its own small noise."""
+    rng = np.random.default_rng(0)
+    shared = np.exp(np.linspace(-0.4, 0.4, n))  # the episodes' difficulty, shared
+    own = np.exp(rng.normal(0.0, 0.02, n)) if spread is None else spread
+    eps = []
+    for k in range(n):
+        failed = k < round(fail * n)
+        eps.append(
+            {
+                M: 56.57 if failed else float(err * shared[k] * own[k]),
+                "rms_feedback_torque_nm": None if failed else fb * float(shared[k]),
+                "rms_torque_rate_nm": None if failed else rate * float(shared[k]),
+                "failed": failed,
+            }
+        )
+    return {M: err, "failure_rate": fail, "episodes": eps}
 
 
 def _board(policies_by_scenario, seed=2000000):
@@ -39,32 +50,47 @@ def _board(policies_by_scenario, seed=2000000):
     }
 
 
-def test_goals_pick_the_best_classical_per_scenario_and_judge_every_goal():
+def test_goals_against_one_declared_reference_with_paired_intervals():
     g = _mod()
-    agent = _board({"a": {"agent": _entry(0.08)}, "b": {"agent": _entry(0.3, fb=0.9, fail=0.1)}})
+    agent = _board({"a": {"agent": _entry(0.08)}, "b": {"agent": _entry(0.5, fb=0.9)},
+                    "c": {"agent": _entry(0.1, fail=0.125)}})  # fmt: skip
     ctrl = _board(
         {
-            "a": {"c1": _entry(0.10), "c2": _entry(0.12), "base": _entry(0.09)},
-            "b": {"c1": _entry(0.50), "c2": _entry(0.20), "base": _entry(0.25)},
+            "a": {"ref": _entry(0.10), "c2": _entry(0.05), "base": _entry(0.0805)},
+            "b": {"ref": _entry(0.50), "c2": _entry(0.20), "base": _entry(0.25)},
+            "c": {"ref": _entry(0.10), "c2": _entry(0.05), "base": _entry(0.1)},
         }
     )
     board = g.merge([agent, ctrl])
-    res = g.goals(board, "agent", ["c1", "c2", "base"], "base", held_out=("b",))
+    res = g.goals(board, "agent", "ref", "base", held_out=("b", "c"))
     a, b = res["per_scenario"]["a"], res["per_scenario"]["b"]
-    assert a["best_classical"] == "base" and b["best_classical"] == "c2"
-    assert a["error_ratio"] == pytest.approx(0.08 / 0.09)
-    assert b["error_ratio"] == pytest.approx(1.5)
+    # against the declared reference only (c2 is better on both and is never picked)
+    assert a["error_ratio"] == pytest.approx(0.8, rel=0.05) and not a["tie"]
+    lo, hi = a["error_ratio_ci95"]
+    assert lo < a["error_ratio"] < hi and hi < 1.0  # paired: the shared spread cancels
     assert b["feedback_torque_ratio"] == pytest.approx(3.0)
+    assert res["per_scenario"]["c"]["agent_failure_rate"] == 0.125
+    assert a["worse_than_base"] is False  # 0.08 vs 0.0805: a tie, not worse
     s = res["summary"]
-    assert s["scenarios_at_or_below_0.8"] == 0
-    assert s["scenarios_effort_within_1.2"] == 1
-    assert s["scenarios_with_failures"] == ["b"]
+    assert s["scenarios_at_or_below_0.8"] in (0, 1) and s["scenarios_significantly_better"] == 1
+    assert s["scenarios_with_failures"] == ["c"]
     assert s["scenarios_worse_than_base"] == ["b"]
-    assert s["mean_ratio"] == pytest.approx((0.08 + 0.3) / (0.09 + 0.2))
-    assert s["mean_ratio_trained"] == pytest.approx(0.08 / 0.09)  # "b" is held out
+    assert s["ratio_ci95"][0] < s["ratio"] < s["ratio_ci95"][1]
+    assert s["ratio_trained"] == pytest.approx(a["error_ratio"])  # "b", "c" held out
     md = g.markdown(res)
-    assert "| b (held out) |" in md and "**1.50**" in md
-    assert "0.0800 [0.0720, 0.0880]" in md
+    assert "| b (held out) |" in md and "`ref`" in md
+
+
+def test_a_list_of_classical_controllers_to_pick_from_is_refused(tmp_path, monkeypatch):
+    g = _mod()
+    f = tmp_path / "lb.json"
+    import json
+
+    f.write_text(json.dumps(_board({"a": {"agent": _entry(0.1), "ref": _entry(0.1)}})))
+    monkeypatch.setattr("sys.argv", ["rl_goals", str(f), "--agent", "agent",
+                                     "--classical", "ref,c2"])  # fmt: skip
+    with pytest.raises(SystemExit, match="one declared reference"):
+        g.main()
 
 
 def test_leaderboards_of_other_episodes_are_refused():

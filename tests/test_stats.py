@@ -103,3 +103,14 @@ def test_a_failure_always_scores_worse_than_any_survival():
     fail = episode_score(0.01, True, W)
     assert fail == FAIL_FACTOR * W >= worst_survivor
     assert episode_score(26.0, False, W) == 26.0 < fail
+
+
+def test_the_scenario_score_weighs_every_scenario_the_same():
+    from swm_gym.experiments.stats import scenario_score, validation_key
+
+    a = {"small": [0.02, 0.02], "large": [20.0, 20.0]}
+    b = {"small": [0.04, 0.04], "large": [10.0, 10.0]}  # 2x worse on one, 2x better on other
+    assert scenario_score(a) == pytest.approx(scenario_score(b))
+    assert scenario_score(a) == pytest.approx(math.sqrt(0.02 * 20.0))
+    assert scenario_score({"x": []}) is None
+    assert validation_key(0.0, 9.0) < validation_key(0.01, 0.1)  # failing never wins

@@ -135,21 +135,56 @@ def test_iqm_and_its_interval_over_seeds_and_episodes():
     assert iqm_ci_over_runs([[3.0]]) == [3.0, 3.0] and iqm_ci_over_runs([]) is None
 
 
+def _run(scale, fail=0.0):
+    """A validation result over two scenarios of very different scales, every episode at
+    ``scale`` x the scenario's scale; ``fail``: that fraction of scenario b's 4 episodes
+    failed (scored 2 sqrt(2) x 20 deg)."""
+    n_fail = round(4 * fail)
+    b = [0.5 * scale] * (4 - n_fail) + [2 * np.sqrt(2) * 20.0] * n_fail
+    return {
+        "mean": 0.0,  # the old mean is not what selects any more
+        "scenarios": {
+            "a": {"episodes": [0.02 * scale] * 4, "failure_rate": 0.0},
+            "b": {"episodes": b, "failure_rate": n_fail / 4},
+        },
+    }
+
+
 def test_selection_rule_is_the_median_seed_of_the_best_complete_configuration():
-    def runs(*means):
-        return {s: {"mean": m} for s, m in zip([1, 2, 3, 4, 5], means, strict=False)}
+    def runs(*scales):
+        return {s: _run(m) for s, m in zip([1, 2, 3, 4, 5], scales, strict=False)}
 
     configs = {
-        "best_but_incomplete": {"iqm": 0.01, "runs": runs(0.01, 0.01)},
-        "good": {"iqm": 0.10, "runs": runs(0.30, 0.05, 0.10, 0.20, 0.08)},
-        "worse": {"iqm": 0.20, "runs": runs(0.2, 0.2, 0.2, 0.2, 0.2)},
+        "best_but_incomplete": {"runs": runs(0.01, 0.01)},
+        "good": {"runs": runs(3.0, 0.5, 1.0, 2.0, 0.8)},
+        "worse": {"runs": runs(2.0, 2.0, 2.0, 2.0, 2.0)},
     }
     sel = select(configs, [1, 2, 3, 4, 5])
-    # the median seed (0.10: seed 3), not the best one (0.05: seed 2)
+    # the median seed (1.0: seed 3), not the best one (0.5: seed 2)
     assert sel["config_id"] == "good" and sel["seed"] == 3 and sel["order"] == [2, 5, 3, 4, 1]
-    four = {"c": {"iqm": 0.1, "runs": runs(0.4, 0.1, 0.3, 0.2)}}
+    four = {"c": {"runs": runs(4.0, 1.0, 3.0, 2.0)}}
     assert select(four, [1, 2, 3, 4])["seed"] == 4  # the lower median of an even K
-    assert select({"x": {"iqm": 0.1, "runs": runs(0.1)}}, [1, 2]) is None
+    assert select({"x": {"runs": runs(1.0)}}, [1, 2]) is None
+
+
+def test_a_failing_seed_or_configuration_cannot_win_the_validation():
+    """Per scenario first, failures counted: a configuration 10x better than another on
+    every episode it survives, but failing one episode of one seed, loses to it; and a
+    failing seed is never the median one of a configuration whose others do not fail. The
+    pooled IQM it replaced picked the failing one (its trim drops the failures)."""
+    good_but_failing = {s: _run(0.1) for s in (1, 2, 3)}
+    good_but_failing[2] = _run(0.1, fail=0.25)
+    steady = {s: _run(1.0) for s in (1, 2, 3)}
+    sel = select({"failing": {"runs": good_but_failing}, "steady": {"runs": steady}}, [1, 2, 3])
+    assert sel["config_id"] == "steady"
+    pooled = {
+        c: iqm([e for r in runs.values() for sc in r["scenarios"].values() for e in sc["episodes"]])
+        for c, runs in (("failing", good_but_failing), ("steady", steady))
+    }
+    assert pooled["failing"] < pooled["steady"]  # what the IQM would have chosen
+    mixed = {s: _run(x) for s, x in ((1, 0.9), (2, 1.0), (3, 1.1))}
+    mixed[1] = _run(0.01, fail=0.25)  # the best surviving errors, and one failure
+    assert select({"c": {"runs": mixed}}, [1, 2, 3])["order"][-1] == 1  # it sorts last
 
 
 def _sweep_file(tmp_path, body):

@@ -14,8 +14,9 @@ are declared per information group before any result, never chosen per scenario 
 
 Across scenarios, with a stratified bootstrap (episodes resampled within each scenario; rliable
 ``get_interval_estimates``, 2000 resamples, seeded): the IQM and the mean of the normalized
-scores, and the geometric mean over scenarios of the ratio score / reference (``ratio``; below
-1 better). Per policy, the probability of improvement over the group's reference (rliable:
+scores, and the geometric mean over scenarios and episodes of the paired ratio score /
+reference score on the same episode (``ratio``; below 1 better; its interval resamples the
+episodes' paired ratios). Per policy, the probability of improvement over the group's reference (rliable:
 the chance that a random episode of the policy scores better than one of the reference,
 averaged over scenarios), and performance profiles (the fraction of episodes with a normalized
 score above tau) as a figure. Needs the ``stats`` extra (``pip install swm-gym[stats]``).
@@ -93,8 +94,8 @@ def _ratios(board: dict, group: str, names: list[str], scen: list[str]) -> dict[
         cols = []
         for s in scen:
             pol = board["scenarios"][s]["policies"]
-            cols.append(np.log(_scores(pol[n]) / _gmean(_scores(pol[ref]))))
-        out[n] = np.stack(cols, axis=1)  # log ratios, (episodes, scenarios)
+            cols.append(np.log(_scores(pol[n])) - np.log(_scores(pol[ref])))
+        out[n] = np.stack(cols, axis=1)  # paired log ratios, (episodes, scenarios)
     return out
 
 

@@ -34,7 +34,9 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
         "survival); geometric mean over episodes with its 95 % t interval on logs, or "
         "'det.' where every episode gives the same value (a seed group: over seeds x "
         "episodes, with the IQM). survivors: the error of the episodes that did not fail, "
-        "beside the failure rate. clean: the same episodes without the disturbance; dist.: "
+        "beside the failure rate. vs ref.: the paired ratio of the score to the group's "
+        "declared reference on the same episodes (full state: pid-scheduled; orientation "
+        "only: pd-tuned-observer), its 95 % interval, '=' for a tie. clean: the same episodes without the disturbance; dist.: "
         "the error the disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback torque "
         "beyond the feed-forward and its rate per period [N m] (geometric means).",
         "",
@@ -51,9 +53,9 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
             L += [
                 f"### {g}: {scn}",
                 "",
-                "| rank | policy | score [deg] | failures | survivors | clean | dist. | "
-                "fb torque | torque rate |",
-                "|---|---|---|---|---|---|---|---|---|",
+                "| rank | policy | score [deg] | failures | survivors | vs ref. | clean | "
+                "dist. | fb torque | torque rate |",
+                "|---|---|---|---|---|---|---|---|---|---|",
             ]
             rows = sorted(
                 (n for n in sc["policies"] if groups[n] == g),
@@ -71,7 +73,8 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
                 rank = f"{m['rank']}=" if m.get("tied") else f"{m['rank']}"
                 L.append(
                     f"| {rank} | {label} | {_ci(m, RANK_METRIC)} | {m['failure_rate']:.2f} | "
-                    f"{_f(_gm(m, 'rms_error_deg'))} | {_f(_gm(m, 'clean_rms_error_deg'))} | "
+                    f"{_f(_gm(m, 'rms_error_deg'))} | {_vs_ref(board, sc, g, n)} | "
+                    f"{_f(_gm(m, 'clean_rms_error_deg'))} | "
                     f"{_f(_gm(m, 'disturbance_rms_error_deg'))} | "
                     f"{_f(_gm(m, 'rms_feedback_torque_nm'))} | "
                     f"{_f(_gm(m, 'rms_torque_rate_nm'))} |"
@@ -112,6 +115,26 @@ def _aggregate_lines(board: dict, group: str) -> list[str]:
         p_imp = "–" if m["p_improvement"] is None else f"{m['p_improvement']:.2f}"
         L.append(f"| {n} | {ci('iqm')} | {ci('mean')} | {ci('ratio')} | {p_imp} |")
     return [*L, ""]
+
+
+def _vs_ref(board: dict, sc: dict, group: str, name: str) -> str:
+    """The paired ratio of ``name``'s episode scores to the group's declared reference's on
+    the same episodes, with its 95 % interval ('=' where they tie)."""
+    from swm_gym.experiments.aggregate import REFERENCES
+    from swm_gym.experiments.stats import paired_ratio
+    from swm_gym.experiments.suite import scores
+
+    ref = REFERENCES.get(group)
+    pols = sc["policies"]
+    if ref is None or ref not in pols or name == ref:
+        return "–"
+    r = paired_ratio(scores(pols[name]), scores(pols[ref]))
+    if r["ratio"] is None:
+        return "–"
+    if r["ci95"] is None:
+        return f"{r['ratio']:.3g}"
+    tie = " =" if r["tie"] else ""
+    return f"{r['ratio']:.3g} [{r['ci95'][0]:.3g}, {r['ci95'][1]:.3g}]{tie}"
 
 
 def _gm(m: dict, key: str) -> float | None:
@@ -201,7 +224,9 @@ def _plots(board: dict, out: Path) -> list[Path]:
     files.append(out / "error_vs_effort.png")
     # 3. tilt trace of episode 0 in the first scenario, small multiples, target and band
     s0 = scen[0]
-    traces = board["_traces"][s0]
+    traces = (board.get("_traces") or {}).get(s0)
+    if not traces:  # a board read back from its JSON keeps no traces
+        return files
     band = board["scenarios"][s0]["scenario"]["settle_band_deg"]
     ncol = min(4, len(traces))
     nrow = int(np.ceil(len(traces) / ncol))

@@ -18,7 +18,10 @@ and 16 on 4,000 replicates each).
   policies share a rank, and ranks skip after a tie);
 - :func:`episode_score`: the survivors' steady RMS error, and :data:`FAIL_FACTOR` x the
   workspace bound for a failed episode, above any error a surviving episode can have
-  (|alpha|, |beta|, |alpha_d|, |beta_d| < W, so e < 2 sqrt(2) W).
+  (|alpha|, |beta|, |alpha_d|, |beta_d| < W, so e < 2 sqrt(2) W);
+- :func:`scenario_score` and :func:`validation_key`: one number over scenarios of different
+  scales (normalized per scenario, nothing trimmed) and the order that puts failing behind
+  not failing (the sweep's validation).
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ __all__ = [
     "gmean_ci",
     "paired_ratio",
     "rank_with_ties",
+    "scenario_score",
+    "stratified_ratio",
+    "validation_key",
 ]
 
 LEVEL = 0.95
@@ -129,3 +135,61 @@ def rank_with_ties(scores: dict[str, Sequence[float | None]]) -> dict[str, int]:
                 better += 1
         out[n] = 1 + better
     return out
+
+
+def scenario_score(scenarios: dict[str, Sequence[float | None]]) -> float | None:
+    """One number for a policy over several scenarios of different scales (0.02 to 20 deg):
+    the geometric mean over scenarios of each scenario's geometric mean of episode scores,
+    exp(mean_s mean_e log x). Each scenario weighs the same whatever its scale (a geometric
+    mean is a per-scenario normalization: dividing every scenario by a fixed reference moves
+    every policy by the same factor), and nothing is trimmed, so failed episodes (scored
+    above any survival) count. None if a scenario has no episode."""
+    logs = []
+    for vals in scenarios.values():
+        v = _clean(vals)
+        if not len(v):
+            return None
+        logs.append(float(np.mean(np.log(np.maximum(v, FLOOR)))))
+    return float(np.exp(np.mean(logs))) if logs else None
+
+
+def validation_key(failure_rate: float | None, score: float | None) -> tuple[float, float]:
+    """The order in which validation results are compared (lower is better): the failure
+    rate first, then :func:`scenario_score`, so that a configuration or seed that fails
+    episodes never wins over one that fails none."""
+    inf = math.inf
+    return (inf if failure_rate is None else failure_rate, inf if score is None else score)
+
+
+def stratified_ratio(
+    pairs: dict[str, tuple[Sequence[float | None], Sequence[float | None]]],
+    reps: int = 2000,
+    seed: int = 0,
+) -> dict:
+    """Policy a against policy b over several scenarios, each with its shared episodes:
+    ``pairs[scenario] = (a's episode values, b's)``. ``{"ratio", "ci95", "scenarios"}``: the
+    geometric mean over scenarios of each scenario's geometric-mean paired ratio a_i / b_i
+    (each scenario weighs the same), with a stratified percentile bootstrap (the episodes'
+    paired ratios resampled within each scenario; seeded). Episodes where either value is
+    None are left out."""
+    logs = []
+    for name, (a, b) in pairs.items():
+        if len(a) != len(b):
+            raise ValueError(f"stratified_ratio: {name}: {len(a)} and {len(b)} episodes")
+        d = [
+            math.log(max(x, FLOOR)) - math.log(max(y, FLOOR))
+            for x, y in zip(a, b, strict=True)
+            if x is not None and y is not None
+        ]
+        if d:
+            logs.append(np.asarray(d))
+    if not logs:
+        return {"ratio": None, "ci95": None, "scenarios": 0}
+    point = float(np.exp(np.mean([d.mean() for d in logs])))
+    rng = np.random.default_rng(seed)
+    boot = np.zeros(reps)
+    for d in logs:
+        boot += d[rng.integers(0, len(d), (reps, len(d)))].mean(axis=1)
+    boot = np.exp(boot / len(logs))
+    lo, hi = np.percentile(boot, [50 * (1 - LEVEL), 50 * (1 + LEVEL)])
+    return {"ratio": point, "ci95": [float(lo), float(hi)], "scenarios": len(logs)}
