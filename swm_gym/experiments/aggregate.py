@@ -16,9 +16,9 @@ Across scenarios, with a stratified bootstrap (episodes resampled within each sc
 ``get_interval_estimates``, 2000 resamples, seeded): the IQM and the mean of the normalized
 scores, and the geometric mean over scenarios and episodes of the paired ratio score /
 reference score on the same episode (``ratio``; below 1 better; its interval resamples the
-episodes' paired ratios). Per policy, the probability of improvement over the group's reference (rliable:
-the chance that a random episode of the policy scores better than one of the reference,
-averaged over scenarios), and performance profiles (the fraction of episodes with a normalized
+episodes' paired ratios). Per policy, the probability of improvement over the group's
+reference (rliable: the chance that a random episode of the policy scores better than one of
+the reference, averaged over scenarios), and performance profiles (the fraction of episodes with a normalized
 score above tau) as a figure. Needs the ``stats`` extra (``pip install swm-gym[stats]``).
 """
 

@@ -36,7 +36,8 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
         "episodes, with the IQM). survivors: the error of the episodes that did not fail, "
         "beside the failure rate. vs ref.: the paired ratio of the score to the group's "
         "declared reference on the same episodes (full state: pid-scheduled; orientation "
-        "only: pd-tuned-observer), its 95 % interval, '=' for a tie. clean: the same episodes without the disturbance; dist.: "
+        "only: pd-tuned-observer), its 95 % interval, '=' for a tie. clean: the same "
+        "episodes without the disturbance; dist.: "
         "the error the disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback torque "
         "beyond the feed-forward and its rate per period [N m] (geometric means).",
         "",

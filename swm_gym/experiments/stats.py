@@ -172,11 +172,11 @@ def stratified_ratio(
     (each scenario weighs the same), with a stratified percentile bootstrap (the episodes'
     paired ratios resampled within each scenario; seeded). Episodes where either value is
     None are left out."""
-    logs = []
+    logs: list[np.ndarray] = []
     for name, (a, b) in pairs.items():
         if len(a) != len(b):
             raise ValueError(f"stratified_ratio: {name}: {len(a)} and {len(b)} episodes")
-        d = [
+        d: list[float] = [
             math.log(max(x, FLOOR)) - math.log(max(y, FLOOR))
             for x, y in zip(a, b, strict=True)
             if x is not None and y is not None
@@ -185,11 +185,11 @@ def stratified_ratio(
             logs.append(np.asarray(d))
     if not logs:
         return {"ratio": None, "ci95": None, "scenarios": 0}
-    point = float(np.exp(np.mean([d.mean() for d in logs])))
+    point = float(np.exp(np.mean([arr.mean() for arr in logs])))
     rng = np.random.default_rng(seed)
     boot = np.zeros(reps)
-    for d in logs:
-        boot += d[rng.integers(0, len(d), (reps, len(d)))].mean(axis=1)
+    for arr in logs:
+        boot += arr[rng.integers(0, len(arr), (reps, len(arr)))].mean(axis=1)
     boot = np.exp(boot / len(logs))
     lo, hi = np.percentile(boot, [50 * (1 - LEVEL), 50 * (1 + LEVEL)])
     return {"ratio": point, "ci95": [float(lo), float(hi)], "scenarios": len(logs)}
