@@ -19,7 +19,8 @@ reference score on the same episode (``ratio``; below 1 better; its interval res
 episodes' paired ratios). Per policy, the probability of improvement over the group's
 reference (rliable: the chance that a random episode of the policy scores better than one of
 the reference, averaged over scenarios), and performance profiles (the fraction of episodes
-with a normalized score above tau) as a figure. Needs the ``stats`` extra (``pip install swm-gym[stats]``).
+with a normalized score above tau) as a figure. Needs the ``stats`` extra
+(``pip install swm-gym[stats]``).
 """
 
 from __future__ import annotations
