@@ -201,3 +201,27 @@ def test_a_suite_refuses_the_privileged_sensor(tmp_path):
     f.write_text("name: s\nscenarios:\n  - {name: a, env_kwargs: {sensor_model: privileged}}\n")
     with pytest.raises(ValueError, match="privileged"):
         load_suite(str(f))
+
+
+def test_a_noise_scenario_changes_every_full_state_policy_on_v1():
+    """On v0 the noise scenarios left every full-state result bit-identical (the state was
+    exact); on v1 the sensor noise reaches every full-state policy."""
+    from swm_gym.control.registry import CONTROLLERS
+    from swm_gym.experiments.harness import evaluate
+    from swm_gym.experiments.policies import make_policies
+    from swm_gym.experiments.scenarios import Scenario
+
+    names = [n for n, s in CONTROLLERS.items()
+             if s.env_overrides.get("observation_mode") == "full"
+             and s.env_overrides.get("action_mode") != "voltage"]  # fmt: skip
+    assert len(names) >= 8
+    out = {}
+    for env_id in ("SWM-v0", "SWM-v1"):
+        for noise in (0.01, 0.1):
+            sc = Scenario(name="n", env_id=env_id, episode_steps=120, steady_window_s=0.05,
+                          env_kwargs={"disturbance": "mixed", "sensor_noise_deg": noise})  # fmt: skip
+            res = evaluate(make_policies(names, sc), sc, 2, seed=7)
+            out[env_id, noise] = {n: m["episodes"] for n, m in res["policies"].items()}
+    for n in names:
+        assert out["SWM-v0", 0.01][n] == out["SWM-v0", 0.1][n], n  # v0: untouched
+        assert out["SWM-v1", 0.01][n] != out["SWM-v1", 0.1][n], n  # v1: every one moves
