@@ -218,8 +218,10 @@ def test_a_noise_scenario_changes_every_full_state_policy_on_v1():
     out = {}
     for env_id in ("SWM-v0", "SWM-v1"):
         for noise in (0.01, 0.1):
-            sc = Scenario(name="n", env_id=env_id, episode_steps=120, steady_window_s=0.05,
-                          env_kwargs={"disturbance": "mixed", "sensor_noise_deg": noise})  # fmt: skip
+            kw = {"disturbance": "mixed", "sensor_noise_deg": noise}
+            sc = Scenario(
+                name="n", env_id=env_id, episode_steps=120, steady_window_s=0.05, env_kwargs=kw
+            )
             res = evaluate(make_policies(names, sc), sc, 2, seed=7)
             out[env_id, noise] = {n: m["episodes"] for n, m in res["policies"].items()}
     for n in names:
