@@ -13,12 +13,12 @@ $(VENV)/.dev: pyproject.toml constraints.txt
 
 compare: $(VENV)/.dev         ## the main job: the quick benchmark suite, every policy, a leaderboard
 	$(VENV)/bin/swm-gym benchmark --suite quick \
-		--policies spin-only,ol,pd,pd-observer,pd-tuned,pid,pid-observer,pid-scheduled,lqr,ppo,ppo-residual,ppo-orientation \
+		--policies spin-only,ol,pd,pd-observer,pd-tuned,pd-tuned-observer,pid,pid-observer,pid-scheduled,lqr,ppo,ppo-residual,ppo-orientation \
 		--episodes 16 --seed 2000000 --out out/compare
 
 benchmark: $(VENV)/.dev       ## the standard suite (19 scenarios; long)
 	$(VENV)/bin/swm-gym benchmark --suite standard \
-		--policies spin-only,ol,pd,pd-observer,pd-tuned,pid,pid-observer,pid-scheduled,lqr,ppo,ppo-residual,ppo-orientation \
+		--policies spin-only,ol,pd,pd-observer,pd-tuned,pd-tuned-observer,pid,pid-observer,pid-scheduled,lqr,ppo,ppo-residual,ppo-orientation \
 		--episodes 16 --seed 2000000 --out out/benchmark
 
 demo: $(VENV)/.dev            ## the open-loop spin demo (187.5 rpm)

@@ -95,6 +95,11 @@ def test_ties_from_paired_intervals():
     assert ga[1] > gc[0]
     with pytest.raises(ValueError, match="same"):
         paired_ratio([1.0], [1.0, 2.0])
+    # equal but for rounding: consistently 1e-7 apart, a t interval excludes 1; still a tie
+    twin = a * (1 + 1e-7 * (1 + 0.01 * rng.standard_normal(16)))
+    near = paired_ratio(twin, a)
+    assert near["ci95"][0] > 1.0 and near["tie"]
+    assert rank_with_ties({"a": a, "twin": twin, "c": c}) == {"a": 1, "twin": 1, "c": 3}
 
 
 def test_a_failure_always_scores_worse_than_any_survival():

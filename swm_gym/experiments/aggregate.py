@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from swm_gym.experiments.stats import entry_scores
+
 __all__ = ["LOWER", "REFERENCES", "aggregates", "normalized_scores", "profile_figure"]
 
 LOWER = "ol"
@@ -51,9 +53,7 @@ def _global_seed(seed: int):
 
 
 def _scores(entry: dict) -> np.ndarray:
-    from swm_gym.experiments.suite import scores
-
-    return np.maximum(np.asarray(scores(entry), dtype=float), FLOOR)
+    return np.maximum(np.asarray(entry_scores(entry), dtype=float), FLOOR)
 
 
 def _gmean(x: np.ndarray) -> float:

@@ -8,11 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
+from swm_gym.experiments.stats import RANK_METRIC, entry_scores, paired_ratio
 from swm_gym.files.atomic import save_figure, write_text
 
 __all__ = ["write_leaderboard"]
-
-RANK_METRIC = "rms_error_penalized_deg"
 
 
 def write_leaderboard(board: dict, out: Path) -> list[Path]:
@@ -122,14 +121,12 @@ def _vs_ref(board: dict, sc: dict, group: str, name: str) -> str:
     """The paired ratio of ``name``'s episode scores to the group's declared reference's on
     the same episodes, with its 95 % interval ('=' where they tie)."""
     from swm_gym.experiments.aggregate import REFERENCES
-    from swm_gym.experiments.stats import paired_ratio
-    from swm_gym.experiments.suite import scores
 
     ref = REFERENCES.get(group)
     pols = sc["policies"]
     if ref is None or ref not in pols or name == ref:
         return "–"
-    r = paired_ratio(scores(pols[name]), scores(pols[ref]))
+    r = paired_ratio(entry_scores(pols[name]), entry_scores(pols[ref]))
     if r["ratio"] is None:
         return "–"
     if r["ci95"] is None:

@@ -13,7 +13,7 @@ and 16 on 4,000 replicates each).
   give the same value is marked ``deterministic`` (no interval: repeating it says nothing);
 - :func:`paired_ratio`: two policies on the same episodes: the geometric mean of the
   per-episode ratios a / b with the paired t interval on log ratios; they **tie** when the
-  interval contains 1;
+  interval contains 1, or the ratio is within :data:`TIE_RTOL` (0.1 %) of 1;
 - :func:`rank_with_ties`: rank = 1 + the number of policies significantly better (so tied
   policies share a rank, and ranks skip after a tie);
 - :func:`episode_score`: the survivors' steady RMS error, and :data:`FAIL_FACTOR` x the
@@ -34,6 +34,9 @@ import numpy as np
 __all__ = [
     "FAIL_FACTOR",
     "LEVEL",
+    "RANK_METRIC",
+    "TIE_RTOL",
+    "entry_scores",
     "episode_score",
     "fail_score",
     "gmean_ci",
@@ -45,12 +48,27 @@ __all__ = [
 ]
 
 LEVEL = 0.95
+# the per-episode score that ranks (metrics: the steady RMS error, a failure scored above)
+RANK_METRIC = "rms_error_penalized_deg"
+# two policies whose paired ratio is within this of 1 tie whatever its interval: a 0.1 %
+# difference in RMS error is below anything a comparison should rank on (two controllers equal
+# but for rounding differ consistently in the 6th digit, and a paired t interval of such
+# near-constant differences excludes 1)
+TIE_RTOL = 1e-3
 # a failed episode scores FAIL_FACTOR x the workspace bound: 2 sqrt(2) W bounds the error of
 # any surviving episode (both axes inside the workspace, the target too)
 FAIL_FACTOR = 2.0 * math.sqrt(2.0)
 # below this an error is zero for the log statistics (far below the float32 observation's
 # resolution of the angles, 1e-7 rad = 6e-6 deg)
 FLOOR = 1e-12
+
+
+def entry_scores(entry: dict) -> list:
+    """The per-episode scores of a leaderboard entry (a seed group's: the geometric means
+    over its seeds of each episode, ``episode_scores``)."""
+    if "episode_scores" in entry:
+        return entry["episode_scores"]
+    return [e.get(RANK_METRIC) for e in entry["episodes"]]
 
 
 def fail_score(workspace_deg: float) -> float:
@@ -112,11 +130,12 @@ def paired_ratio(a: Sequence[float | None], b: Sequence[float | None]) -> dict:
     d = np.log(x) - np.log(y)
     r = float(np.exp(d.mean()))
     if n < 2 or np.all(d == d[0]):
-        same = bool(np.all(d == 0))
+        same = bool(np.all(d == 0)) or abs(r - 1.0) <= TIE_RTOL
         return {"ratio": r, "ci95": None, "tie": same or n < 2, "n": n}
     half = _t(n) * float(d.std(ddof=1)) / math.sqrt(n)
     ci = [float(np.exp(d.mean() - half)), float(np.exp(d.mean() + half))]
-    return {"ratio": r, "ci95": ci, "tie": bool(ci[0] <= 1.0 <= ci[1]), "n": n}
+    tie = ci[0] <= 1.0 <= ci[1] or abs(r - 1.0) <= TIE_RTOL
+    return {"ratio": r, "ci95": ci, "tie": bool(tie), "n": n}
 
 
 def rank_with_ties(scores: dict[str, Sequence[float | None]]) -> dict[str, int]:

@@ -27,12 +27,11 @@ from swm_gym.experiments.harness import evaluate, make_policies, provenance
 from swm_gym.experiments.leaderboard import write_leaderboard
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
 from swm_gym.experiments.scenarios import Scenario
-from swm_gym.experiments.stats import gmean_ci, rank_with_ties
+from swm_gym.experiments.stats import RANK_METRIC, entry_scores, gmean_ci, rank_with_ties
 from swm_gym.files.readers import parse_yaml
 
-__all__ = ["load_suite", "run_benchmark", "suite_names", "write_leaderboard"]
+__all__ = ["load_suite", "rerank", "run_benchmark", "suite_names", "write_leaderboard"]
 
-RANK_METRIC = "rms_error_penalized_deg"
 COLUMNS = (
     "rms_error_penalized_deg",
     "rms_error_deg",
@@ -169,6 +168,19 @@ def run_benchmark(
     return board
 
 
+def rerank(board: dict) -> dict:
+    """A board read back from its ``leaderboard.json`` ranked and aggregated again with this
+    version's statistics (the per-episode values are all it needs; the traces for the
+    plots are not kept in the JSON). In place; returns it."""
+    for sc in board["scenarios"].values():
+        for m in sc["policies"].values():
+            m.pop("rank", None)
+            m.pop("tied", None)
+    _rank(board)
+    _aggregate(board)
+    return board
+
+
 def _aggregate(board: dict) -> None:
     """rliable's aggregates across scenarios (experiments.aggregate), where the stats extra
     is installed and the group's declared references ran; else a note saying why not."""
@@ -238,13 +250,6 @@ def _num(v: Any) -> float | None:
     return None if v is None else float(v)
 
 
-def scores(entry: dict) -> list:
-    """The per-episode scores of a leaderboard entry (a seed group's: over its seeds)."""
-    if "episode_scores" in entry:
-        return entry["episode_scores"]
-    return [e.get(RANK_METRIC) for e in entry["episodes"]]
-
-
 def _rank(board: dict) -> None:
     """Ranks per scenario within each information group from paired comparisons on the
     shared episodes (experiments.stats.rank_with_ties: tied policies share a rank; ``tied``
@@ -254,7 +259,7 @@ def _rank(board: dict) -> None:
     for sc in board["scenarios"].values():
         for g in sorted(set(groups.values())):
             names = [n for n in sc["policies"] if groups[n] == g]
-            got = rank_with_ties({n: scores(sc["policies"][n]) for n in names})
+            got = rank_with_ties({n: entry_scores(sc["policies"][n]) for n in names})
             for n in names:
                 r = got[n]
                 sc["policies"][n]["rank"] = r
