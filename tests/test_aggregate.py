@@ -1,5 +1,6 @@
 """Aggregates across scenarios (experiments.aggregate, rliable): normalization against the
-declared references, the stratified bootstrap's intervals, probability of improvement."""
+references (the open loop, the best classical controller by the declared rule), the
+stratified bootstrap's intervals, probability of improvement."""
 
 import math
 
@@ -8,14 +9,14 @@ import pytest
 
 pytest.importorskip("rliable")
 
-from swm_gym.experiments.aggregate import REFERENCES, aggregates, normalized_scores
+from swm_gym.experiments.aggregate import aggregates, normalized_scores, reference
 
 
 def _board(rng, episodes=8):
     """Three scenarios of very different scales (0.02 / 0.5 / 5 deg): ol, the reference,
     an agent twice as good as the reference everywhere, one twice as bad, one that fails
     half of one scenario's episodes."""
-    ref = REFERENCES["full state"]
+    ref = "ref"
     scenarios = {}
     for s, scale in (("a", 0.02), ("b", 0.5), ("c", 5.0)):
         base = scale * rng.lognormal(0.0, 0.2, episodes)
@@ -35,14 +36,17 @@ def _board(rng, episodes=8):
             }
         }
     groups = dict.fromkeys(scenarios["a"]["policies"], "full state")
-    return {"groups": groups, "scenarios": scenarios}
+    # the three made-up policies are agents: the classical reference by the rule is "ref"
+    trained = dict.fromkeys(("good", "bad", "flaky"), "SWM-v1")
+    return {"groups": groups, "scenarios": scenarios, "trained_on": trained}
 
 
 def test_normalized_scores_put_the_references_at_0_and_1():
     board = _board(np.random.default_rng(0))
     norm, scen = normalized_scores(board, "full state")
     assert scen == ["a", "b", "c"]
-    ref = REFERENCES["full state"]
+    ref = "ref"
+    assert reference(board, "full state") == "ref"
     for j in range(3):  # the geometric means over episodes sit at 0 and 1 exactly
         assert np.mean(norm["ol"][:, j]) == pytest.approx(0.0, abs=1e-12)
         assert np.mean(norm[ref][:, j]) == pytest.approx(1.0, abs=1e-12)
@@ -52,7 +56,7 @@ def test_normalized_scores_put_the_references_at_0_and_1():
 def test_aggregates_order_the_policies_and_count_failures():
     agg = aggregates(_board(np.random.default_rng(1)))["full state"]
     p = agg["policies"]
-    ref = REFERENCES["full state"]
+    ref = "ref"
     assert agg["reference"] == ref and agg["lower"] == "ol"
     assert p["good"]["ratio"] == pytest.approx(0.5, rel=1e-9)  # exactly half, every episode
     assert p["bad"]["ratio"] == pytest.approx(2.0, rel=1e-9)
@@ -70,9 +74,21 @@ def test_aggregates_order_the_policies_and_count_failures():
     assert again == agg  # seeded bootstrap
 
 
-def test_no_aggregates_without_the_declared_references():
+def test_no_aggregates_without_the_references():
     board = _board(np.random.default_rng(2))
     for sc in board["scenarios"].values():
         del sc["policies"]["ol"]
     del board["groups"]["ol"]
-    assert aggregates(board) == {}
+    assert aggregates(board) == {}  # no open loop
+    board = _board(np.random.default_rng(2))
+    board["trained_on"]["ref"] = "SWM-v1"
+    assert reference(board, "full state") is None and aggregates(board) == {}  # no classical
+
+
+def test_the_reference_is_the_best_classical_controller_over_the_suite():
+    board = _board(np.random.default_rng(3))
+    del board["trained_on"]["good"]  # now a classical controller, better than "ref"
+    assert reference(board, "full state") == "good"
+    agg = aggregates(board)["full state"]
+    assert agg["reference"] == "good" and agg["policies"]["good"]["ratio"] == 1.0
+    assert agg["policies"]["ref"]["ratio"] == pytest.approx(2.0, rel=1e-9)

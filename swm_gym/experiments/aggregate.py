@@ -2,15 +2,18 @@
 "Deep RL at the edge of the statistical precipice", NeurIPS 2021), with the ``rliable`` package.
 
 Per scenario, every policy's episode scores (``rms_error_penalized_deg``: the steady RMS error,
-a failure scoring above any survival) are **normalized** against two declared references run
-on the same episodes: the open loop (:data:`LOWER`, 0) and the group's declared best classical
-controller (:data:`REFERENCES`, 1):
+a failure scoring above any survival) are **normalized** against two references run on the
+same episodes: the open loop (:data:`LOWER`, 0) and the group's reference classical controller
+(±1):
 
-    n_i = log(g_lower / x_i) / log(g_lower / g_best),
+    n_i = log(g_lower / x_i) / |log(g_lower / g_ref)|,
 
 with g the references' geometric means over the scenario's episodes (a log scale: errors span
-decades). Higher is better; 1 means as good as the reference, above 1 better. The references
-are declared per information group before any result, never chosen per scenario afterwards.
+decades). Higher is better; the reference scores 1 where it beats the open loop, -1 where it
+does not. The reference is fixed by a declared rule, one per information group and leaderboard,
+never chosen per scenario (:func:`reference`): the classical controller (no agent, not the open
+loop) of the group with the best score over the whole suite (stats.scenario_score, the
+geometric mean over scenarios).
 
 Across scenarios, with a stratified bootstrap (episodes resampled within each scenario; rliable
 ``get_interval_estimates``, 2000 resamples, seeded): the IQM and the mean of the normalized
@@ -33,11 +36,9 @@ import numpy as np
 
 from swm_gym.experiments.stats import entry_scores
 
-__all__ = ["LOWER", "REFERENCES", "aggregates", "normalized_scores", "profile_figure"]
+__all__ = ["LOWER", "aggregates", "normalized_scores", "profile_figure", "reference"]
 
 LOWER = "ol"
-# the declared best classical controller of each information group (docs/benchmark.md)
-REFERENCES = {"full state": "pid-scheduled", "orientation-only": "pd-tuned-observer"}
 REPS = 2000
 FLOOR = 1e-12
 
@@ -60,10 +61,34 @@ def _gmean(x: np.ndarray) -> float:
     return float(np.exp(np.mean(np.log(x))))
 
 
+def reference(board: dict, group: str) -> str | None:
+    """The group's reference by the declared rule (module doc): among its classical
+    controllers that ran every scenario (agents, named in ``board["trained_on"]``, and the
+    open loop excluded), the one with the lowest stats.scenario_score. None if there is
+    none."""
+    from swm_gym.experiments.stats import scenario_score
+
+    agents = set(board.get("trained_on") or {})
+    best, best_score = None, np.inf
+    for n, g in sorted(board["groups"].items()):
+        if g != group or n in agents or n == LOWER:
+            continue
+        if not all(n in sc["policies"] for sc in board["scenarios"].values()):
+            continue
+        score = scenario_score(
+            {s: entry_scores(sc["policies"][n]) for s, sc in board["scenarios"].items()}
+        )
+        if score is not None and score < best_score:
+            best, best_score = n, score
+    return best
+
+
 def normalized_scores(board: dict, group: str) -> tuple[dict[str, np.ndarray], list[str]]:
     """({policy: (episodes, scenarios) normalized scores}, scenarios) of the group's policies,
     over the scenarios where both references ran (ValueError if none did)."""
-    ref = REFERENCES[group]
+    ref = board.get("references", {}).get(group) or reference(board, group)
+    if ref is None:
+        raise ValueError(f"aggregates of {group!r}: no classical reference in the group")
     names = [n for n, g in board["groups"].items() if g == group]
     scen = [
         s
@@ -80,7 +105,7 @@ def normalized_scores(board: dict, group: str) -> tuple[dict[str, np.ndarray], l
         for s in scen:
             pol = board["scenarios"][s]["policies"]
             lo, best = _gmean(_scores(pol[LOWER])), _gmean(_scores(pol[ref]))
-            span = np.log(lo / best)
+            span = abs(np.log(lo / best))
             if abs(span) < 1e-12:  # the references tie: no scale in this scenario
                 span = np.nan
             cols.append(np.log(lo / _scores(pol[n])) / span)
@@ -88,8 +113,7 @@ def normalized_scores(board: dict, group: str) -> tuple[dict[str, np.ndarray], l
     return out, scen
 
 
-def _ratios(board: dict, group: str, names: list[str], scen: list[str]) -> dict[str, np.ndarray]:
-    ref = REFERENCES[group]
+def _ratios(board: dict, ref: str, names: list[str], scen: list[str]) -> dict[str, np.ndarray]:
     out = {}
     for n in names:
         cols = []
@@ -109,8 +133,10 @@ def aggregates(board: dict, seed: int = 0) -> dict[str, Any]:
 
     out: dict[str, Any] = {}
     for group in sorted(set(board["groups"].values())):
-        if group not in REFERENCES:
+        ref = board.setdefault("references", {}).get(group) or reference(board, group)
+        if ref is None:
             continue
+        board["references"][group] = ref
         try:
             norm, scen = normalized_scores(board, group)
         except ValueError:
@@ -124,7 +150,7 @@ def aggregates(board: dict, seed: int = 0) -> dict[str, Any]:
         norm = {n: v[:, idx] for n, v in norm.items()}
         if not keep:
             continue
-        logr = _ratios(board, group, list(norm), keep)
+        logr = _ratios(board, ref, list(norm), keep)
 
         def agg(x):
             return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
@@ -137,7 +163,6 @@ def aggregates(board: dict, seed: int = 0) -> dict[str, Any]:
             pr, cr = rly.get_interval_estimates(
                 logr, lambda x: np.array([np.exp(np.mean(np.mean(x, axis=0)))]), reps=REPS
             )
-        ref = REFERENCES[group]
         pols = {}
         for n in norm:
             pols[n] = {

@@ -34,8 +34,9 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
         "'det.' where every episode gives the same value (a seed group: over seeds x "
         "episodes, with the IQM). survivors: the error of the episodes that did not fail, "
         "beside the failure rate. vs ref.: the paired ratio of the score to the group's "
-        "declared reference on the same episodes (full state: pid-scheduled; orientation "
-        "only: pd-tuned-observer), its 95 % interval, '=' for a tie. clean: the same "
+        "reference on the same episodes, its 95 % interval, '=' for a tie; the reference, "
+        "by a rule declared in advance, is the group's classical controller (no agent, not "
+        "the open loop) with the best score over the whole suite. clean: the same "
         "episodes without the disturbance; dist.: "
         "the error the disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback torque "
         "beyond the feed-forward and its rate per period [N m] (geometric means).",
@@ -45,7 +46,11 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
         names = sorted(
             (n for n in groups if groups[n] == g), key=lambda n: board["overall"][n]["mean_rank"]
         )
-        L += [f"## {g}", "", "| policy | mean rank |", "|---|---|"]
+        ref = (board.get("references") or {}).get(g)
+        L += [f"## {g}", ""]
+        if ref:
+            L += [f"Reference (the best classical controller over the suite): `{ref}`.", ""]
+        L += ["| policy | mean rank |", "|---|---|"]
         L += [f"| {n} | {board['overall'][n]['mean_rank']:.2f} |" for n in names]
         L.append("")
         L += _aggregate_lines(board, g)
@@ -95,10 +100,10 @@ def _aggregate_lines(board: dict, group: str) -> list[str]:
         return [f"Aggregates: {note}.", ""] if note else []
     L = [
         f"Across {len(agg['scenarios'])} scenarios (rliable, stratified bootstrap 95 %): "
-        f"normalized score (0: `{agg['lower']}`, 1: `{agg['reference']}`, the group's declared "
-        "reference; higher is better), its IQM and mean; ratio: the geometric mean over "
-        f"scenarios of score / `{agg['reference']}` (below 1 is better); P(impr.): the "
-        f"probability that an episode of the policy scores better than one of "
+        f"normalized score (0: `{agg['lower']}`, 1: `{agg['reference']}`, the group's "
+        "reference, on a log scale; higher is better), its IQM and mean; ratio: the "
+        f"geometric mean over scenarios of score / `{agg['reference']}` (below 1 is better); "
+        "P(impr.): the probability that an episode of the policy scores better than one of "
         f"`{agg['reference']}`.",
         "",
         "| policy | IQM | mean | ratio | P(impr.) |",
@@ -118,11 +123,9 @@ def _aggregate_lines(board: dict, group: str) -> list[str]:
 
 
 def _vs_ref(board: dict, sc: dict, group: str, name: str) -> str:
-    """The paired ratio of ``name``'s episode scores to the group's declared reference's on
+    """The paired ratio of ``name``'s episode scores to the group's reference's on
     the same episodes, with its 95 % interval ('=' where they tie)."""
-    from swm_gym.experiments.aggregate import REFERENCES
-
-    ref = REFERENCES.get(group)
+    ref = (board.get("references") or {}).get(group)
     pols = sc["policies"]
     if ref is None or ref not in pols or name == ref:
         return "–"

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from swm_gym.experiments.aggregate import reference
 from swm_gym.experiments.harness import evaluate, make_policies, provenance
 from swm_gym.experiments.leaderboard import write_leaderboard
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
@@ -176,6 +177,7 @@ def rerank(board: dict) -> dict:
         for m in sc["policies"].values():
             m.pop("rank", None)
             m.pop("tied", None)
+    board.pop("references", None)
     _rank(board)
     _aggregate(board)
     return board
@@ -265,6 +267,10 @@ def _rank(board: dict) -> None:
                 sc["policies"][n]["rank"] = r
                 sc["policies"][n]["tied"] = sum(v == r for v in got.values()) > 1
                 ranks[n].append(r)
+    # each group's reference for the paired "vs ref." ratios and the aggregates: a declared
+    # rule over the whole suite, never per scenario (experiments.aggregate.reference)
+    refs = {g: reference(board, g) for g in sorted(set(groups.values()))}
+    board["references"] = {g: name for g, name in refs.items() if name is not None}
     board["overall"] = {
         n: {"group": groups[n], "mean_rank": float(np.mean(r)), "scenarios": len(r)}
         for n, r in ranks.items()
