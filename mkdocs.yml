@@ -23,16 +23,18 @@ nav:
       - Rotor build: rotor_build.md
       - Reliability: reliability.md
       - Speed benchmarks: benchmarks.md
-      - "Leaderboard: quick": bench_quick_leaderboard.md
-      - "Leaderboard: standard": bench_standard_leaderboard.md
-      - "Leaderboard: standard, paper + pid": bench_standard_paper_pid_leaderboard.md
-      - "Leaderboard: standard, physical": bench_standard_physical_leaderboard.md
-      - "Leaderboard: standard, full-state generalist": bench_standard_generalist_full_leaderboard.md
-      - "Leaderboard: standard, residual generalist": bench_standard_generalist_residual_leaderboard.md
-      - "Leaderboard: standard, orientation generalist": bench_standard_generalist_orientation_leaderboard.md
-      - "Leaderboard: standard, orientation generalist (LSTM)": bench_standard_generalist_orientation_lstm_leaderboard.md
-      - "Leaderboard: standard, full-state references": bench_standard_controllers_leaderboard.md
-      - "Leaderboard: standard, orientation references": bench_standard_controllers_orientation_leaderboard.md
+      - "Leaderboard: standard (SWM-v1)": bench_standard_v1_leaderboard.md
+      - "Leaderboard: quick (SWM-v1)": bench_quick_v1_leaderboard.md
+      - "Leaderboard: quick (SWM-v0)": bench_quick_leaderboard.md
+      - "Leaderboard: standard (SWM-v0)": bench_standard_leaderboard.md
+      - "Leaderboard: standard, paper + pid (SWM-v0)": bench_standard_paper_pid_leaderboard.md
+      - "Leaderboard: standard, physical (SWM-v0)": bench_standard_physical_leaderboard.md
+      - "Leaderboard: standard, full-state generalist (SWM-v0)": bench_standard_generalist_full_leaderboard.md
+      - "Leaderboard: standard, residual generalist (SWM-v0)": bench_standard_generalist_residual_leaderboard.md
+      - "Leaderboard: standard, orientation generalist (SWM-v0)": bench_standard_generalist_orientation_leaderboard.md
+      - "Leaderboard: standard, orientation generalist (LSTM, SWM-v0)": bench_standard_generalist_orientation_lstm_leaderboard.md
+      - "Leaderboard: standard, full-state references (SWM-v0)": bench_standard_controllers_leaderboard.md
+      - "Leaderboard: standard, orientation references (SWM-v0)": bench_standard_controllers_orientation_leaderboard.md
       - "Leaderboard: standard, more references": bench_standard_controllers_more_leaderboard.md
       - "RL goals: full state": rl_goals_full.md
       - "RL goals: residual": rl_goals_residual.md
