@@ -35,8 +35,9 @@ nav:
       - "Leaderboard: standard, orientation generalist (LSTM, SWM-v0)": bench_standard_generalist_orientation_lstm_leaderboard.md
       - "Leaderboard: standard, full-state references (SWM-v0)": bench_standard_controllers_leaderboard.md
       - "Leaderboard: standard, orientation references (SWM-v0)": bench_standard_controllers_orientation_leaderboard.md
-      - "Leaderboard: standard, more references": bench_standard_controllers_more_leaderboard.md
-      - "RL goals: full state": rl_goals_full.md
+      - "Leaderboard: standard, more references (SWM-v0)": bench_standard_controllers_more_leaderboard.md
+      - "RL goals on SWM-v1": rl_goals_v1.md
+      - "RL goals: full state (SWM-v0)": rl_goals_full.md
       - "RL goals: residual": rl_goals_residual.md
       - "RL goals: orientation only": rl_goals_orientation.md
       - "RL goals: orientation only (LSTM)": rl_goals_orientation_lstm.md

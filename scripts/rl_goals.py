@@ -126,7 +126,10 @@ def markdown(res: dict) -> str:
             _ci(r["agent_error"], r["agent_error_ci95"]),
             _ci(r["classical_error"], r["classical_error_ci95"]),
             ratio if r["error_ratio"] <= 1.0 else f"**{ratio}**",
-            f"{r['feedback_torque_ratio'] or 0:.2f}, {r['torque_rate_ratio'] or 0:.2f}",
+            ", ".join(
+                "–" if r[k] is None else f"{r[k]:.2f}"
+                for k in ("feedback_torque_ratio", "torque_rate_ratio")
+            ),
             f"{r['agent_failure_rate']:.0%}",
         ]
         if base:
