@@ -38,12 +38,11 @@ transcription from the curve's approximation, and also against the unchanged num
 Floating point: strict IEEE arithmetic, no fast-math flags (:data:`FASTMATH` is empty). With
 fused multiply-adds allowed ("contract", as before), a controller's results depended on how
 the code was compiled: the first run after an install (compiling in-process) and later runs
-(loading numba's cache) gave different last bits (``pd``: 0.5938310856049109 against
-0.59383108560491 deg on the same episodes), which near-unstable episodes amplified to 12 % of a
-scenario mean. Bisected on a rollout of ``pd`` cold and warm: controllers with any of
-"contract", {"contract", "nsz"} differ, with none (or "nsz" alone) they are bit-identical
-whatever the env kernel's own flags (physics.kernel.FASTMATH; the env alone is identical either
-way). Measured cost (one process each, the same machine, N = 16 envs): 0-5 % per act, 7 % for
+(loading numba's cache) gave different last bits (200-step rollouts of ``ol``, ``lqr`` and the
+PD/PID family, hashed), which near-unstable episodes amplify. Bisected on a rollout of ``pd``
+cold and warm: controllers with "contract" (alone or with "nsz") differ, with none (or "nsz"
+alone) they are bit-identical whatever the env kernel's own flags; the env kernel itself, with
+the v1 sensor code, differed too under its flags (physics.kernel.FASTMATH is empty now). Measured cost (one process each, the same machine, N = 16 envs): 0-5 % per act, 7 % for
 pid-observer (docs/controllers.md, "Compiled controllers"). tests/test_compile_cache.py checks
 every controller cold and warm in CI. The act of one env is a function of its own, called
 from a plain loop over the envs (as in envs.task_kernel): with the per-env code inlined into
