@@ -42,7 +42,8 @@ the code was compiled: the first run after an install (compiling in-process) and
 PD/PID family, hashed), which near-unstable episodes amplify. Bisected on a rollout of ``pd``
 cold and warm: controllers with "contract" (alone or with "nsz") differ, with none (or "nsz"
 alone) they are bit-identical whatever the env kernel's own flags; the env kernel itself, with
-the v1 sensor code, differed too under its flags (physics.kernel.FASTMATH is empty now). Measured cost (one process each, the same machine, N = 16 envs): 0-5 % per act, 7 % for
+the v1 sensor code, differed too under its flags (physics.kernel.FASTMATH is empty now).
+Measured cost (one process each, the same machine, N = 16 envs): 0-5 % per act, 7 % for
 pid-observer (docs/controllers.md, "Compiled controllers"). tests/test_compile_cache.py checks
 every controller cold and warm in CI. The act of one env is a function of its own, called
 from a plain loop over the envs (as in envs.task_kernel): with the per-env code inlined into
