@@ -15,3 +15,9 @@ compiled (numba) transcription. Nothing here knows about tasks, policies or Gymn
 - :mod:`~swm_gym.physics.magnetics`: first-principles f(phi) with magpylib (offline only)
 - :mod:`~swm_gym.physics.paper_numbers`: the paper's tables and eigenvalues from the model
 """
+
+# numba's cache keyed on every compiled source of the package, before any kernel is decorated
+# (physics.numba_cache: an edit of one file must not leave stale code cached for another)
+from swm_gym.physics.numba_cache import install as _install_numba_cache
+
+_install_numba_cache()
