@@ -8,9 +8,11 @@ s = sqrt(1 - |c|) (2048 cells; g is smooth and even in s, so the table is accura
 of the peak and costs a few ns instead of an arccos and one exp per curve term). The
 arithmetic is strict IEEE (no fast-math flags: :data:`FASTMATH` is empty), so the results do
 not depend on how or when the code was compiled, in-process or from numba's cache
-(tests/test_compile_cache.py), nor on the serial or threaded build; dropping the flags the
-kernels had before (contraction, reciprocals, approximate functions) cost nothing measurable
-in the env step (docs/benchmarks.md).
+(tests/test_compile_cache.py), nor on the serial or threaded build. Of the flags the kernels
+had before, contraction (fused multiply-adds) is the one whose code differs between numba's
+in-process and cached builds (bisected: with reciprocals, no signed zeros and approximate
+functions alone the two are bit-identical); dropping all of them costs 10-12 % of a single
+env step and 15-20 % per env at N = 256 (docs/controllers.md, "Compiled controllers").
 tests/test_kernel.py checks the kernels against the numpy reference. Per-rotor parameters
 (inertia, friction, curve scale) are arrays, so a vector env with domain randomization runs
 in one call.
