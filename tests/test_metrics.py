@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from swm_gym.experiments.harness import Scenario, evaluate, make_policies
-from swm_gym.experiments.metrics import bootstrap_ci, paired
+from swm_gym.experiments.metrics import paired
 from swm_gym.experiments.policies import SpinOnly
 
 CLEAN5 = {"target_deg": (5.0, 0.0), "disturbance": None, "init_tilt_deg": 0.0}
@@ -41,15 +41,6 @@ def test_spin_only_spends_no_inclination_current_and_ol_no_feedback_torque():
     assert m["pid"]["rms_feedback_torque_nm"] > 1e-3 and m["pid"]["rms_torque_rate_nm"] > 0
     # the spin-dominated copper loss barely moves: the reason it is no effort metric
     assert abs(m["ol"]["rms_current_a"] - m["spin-only"]["rms_current_a"]) < 0.2
-
-
-def test_bootstrap_interval_contains_the_mean_and_is_deterministic():
-    v = np.random.default_rng(1).normal(2.0, 0.5, 40)
-    lo, hi = bootstrap_ci(v)
-    assert lo < v.mean() < hi and hi - lo < 0.5
-    assert bootstrap_ci(v) == [lo, hi]
-    assert bootstrap_ci([3.0, 3.0, 3.0]) == [3.0, 3.0]
-    assert bootstrap_ci([]) is None and bootstrap_ci([1.5]) == [1.5, 1.5]
 
 
 def test_paired_difference_of_a_policy_with_itself_is_zero():

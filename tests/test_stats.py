@@ -59,13 +59,13 @@ def test_the_95_interval_covers_at_least_93_percent(dist, n):
 
 def test_the_old_percentile_bootstrap_undercovers_the_heavy_tail():
     """The measurement that motivated the change (so the test above can fail)."""
-    from swm_gym.experiments.metrics import bootstrap_ci
-
     rng = np.random.default_rng(1)
     truth = math.exp(0.5)  # the lognormal's mean
     hit = 0
     for _ in range(400):
-        lo, hi = bootstrap_ci(rng.lognormal(0.0, 1.0, 8), n=500)
+        v = rng.lognormal(0.0, 1.0, 8)
+        means = v[rng.integers(0, 8, (500, 8))].mean(axis=1)  # the percentile bootstrap
+        lo, hi = np.percentile(means, [2.5, 97.5])
         hit += lo <= truth <= hi
     assert hit / 400 < 0.9
 

@@ -58,7 +58,7 @@ from swm_gym.envs.config import torque_from_action
 from swm_gym.experiments.scenarios import Scenario
 from swm_gym.experiments.stats import fail_score, gmean_ci, paired_ratio
 
-__all__ = ["TRANSIENT", "Recorder", "bootstrap_ci", "iqm", "iqm_ci_over_runs", "paired"]
+__all__ = ["TRANSIENT", "Recorder", "iqm", "iqm_ci_over_runs", "paired"]
 
 # the metrics also reported on the transient window (the periods before the steady window),
 # as (name, unit suffix): the steady error and the efforts on the same two named windows
@@ -71,19 +71,6 @@ TRANSIENT = (
 
 
 N_BOOTSTRAP = 2000
-
-
-def bootstrap_ci(values, n: int = N_BOOTSTRAP, seed: int = 0) -> list[float] | None:
-    """95 % percentile bootstrap interval of the mean of ``values`` over episodes (None for
-    no values; a single value gives a zero-width interval). Seeded: deterministic."""
-    v = np.asarray([x for x in values if x is not None], dtype=float)
-    if len(v) == 0:
-        return None
-    if len(v) == 1:
-        return [float(v[0]), float(v[0])]
-    rng = np.random.default_rng(seed)
-    means = v[rng.integers(0, len(v), (n, len(v)))].mean(axis=1)
-    return [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
 
 
 def iqm(values) -> float | None:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from swm_gym.experiments.aggregate import reference
+from swm_gym.experiments.aggregate import aggregates, reference
 from swm_gym.experiments.harness import evaluate, make_policies, provenance
 from swm_gym.experiments.leaderboard import write_leaderboard
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
@@ -185,12 +185,7 @@ def rerank(board: dict) -> dict:
 
 def _aggregate(board: dict) -> None:
     """rliable's aggregates across scenarios (experiments.aggregate), where the stats extra
-    is installed and the group's declared references ran; else a note saying why not."""
-    try:
-        from swm_gym.experiments.aggregate import aggregates
-    except ImportError:  # pragma: no cover (aggregate itself imports rliable lazily)
-        board["aggregates"] = {}
-        return
+    is installed and the group's references ran; else a note saying why not."""
     try:
         board["aggregates"] = aggregates(board)
     except ImportError:
