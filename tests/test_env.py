@@ -129,11 +129,14 @@ def test_same_seed_identical_in_separate_processes():
     assert runs[0] == runs[1] and len(runs[0]) == 64
 
 
-def test_vector_slice_equals_single_env():
+@pytest.mark.parametrize(
+    ("env_id", "mode"), [("SWM-v0", "orientation"), ("SWM-v1", "orientation"), ("SWM-v1", "full")]
+)
+def test_vector_slice_equals_single_env(env_id, mode):
     N, steps = 8, 400
-    kw = {"disturbance": "mixed", "observation_mode": "orientation"}
+    kw = {"disturbance": "mixed", "observation_mode": mode}
     # short episodes so that every env is truncated and autoreset twice
-    venv = gym.make_vec("SWM-v0", num_envs=N, max_episode_steps=150, **kw)
+    venv = gym.make_vec(env_id, num_envs=N, max_episode_steps=150, **kw)
     assert isinstance(venv.unwrapped, SWMVectorEnv)
     rng = np.random.default_rng(7)
     actions = rng.uniform(-1.2, 1.2, (steps, N, 2))
@@ -147,7 +150,7 @@ def test_vector_slice_equals_single_env():
     vobs, vrew, vdone = np.array(vobs), np.array(vrew), np.array(vdone)
     assert vdone.sum(axis=0).min() >= 2
     for i in range(N):
-        env = gym.make("SWM-v0", max_episode_steps=150, **kw)  # one timeline rule: 2000
+        env = gym.make(env_id, max_episode_steps=150, **kw)  # one timeline rule: 2000
         obs, _ = env.reset(seed=100 + i)
         assert np.abs(obs - vobs[0, i]).max() <= 1e-12
         pending = False
