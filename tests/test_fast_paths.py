@@ -217,14 +217,15 @@ def test_threading_policy_settings_and_choice(monkeypatch):
         threads.ThreadPolicy(slow, fast, 64, 10**6)
 
 
-def test_threaded_and_serial_vector_envs_are_bit_identical():
+@pytest.mark.parametrize("env_id", ["SWM-v0", "SWM-v1"])
+def test_threaded_and_serial_vector_envs_are_bit_identical(env_id):
     import gymnasium as gym
 
     import swm_gym  # noqa: F401
 
     out = []
     for n in (1, 2):
-        env = gym.make_vec("SWM-v0", num_envs=70, num_threads=n, max_episode_steps=40)
+        env = gym.make_vec(env_id, num_envs=70, num_threads=n, max_episode_steps=40)
         obs, _ = env.reset(seed=1)
         acts = np.random.default_rng(2).uniform(-1, 1, (60, 70, 2))
         rec = [obs]
