@@ -1,0 +1,80 @@
+"""The docs name only what exists: every repository path in backticks (`swm_gym/envs/task.py`,
+`configs/ppo_generalist{,_residual}.yaml` with its braces expanded) and every dotted name of
+the packages (`swm_gym.physics.spin.max_spin_torque`) in the docs and READMEs resolves today.
+Upper-case segments are placeholders (`baselines/pretrained/NAME.pt`); generated leaderboards
+and run tables are left out (they quote the runs they record)."""
+
+import importlib
+import itertools
+import re
+import warnings
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+PATH = re.compile(r"`((?:swm_gym|baselines|scripts|tests|configs|docs)/[A-Za-z0-9_./{},*-]+)")
+DOTTED = re.compile(r"\b((?:swm_gym|swm_baselines)(?:\.[A-Za-z_][A-Za-z0-9_]*)+)")
+# names that are not import paths: the entry-point group the RL package registers under
+NOT_MODULES = {"swm_gym.agents"}
+GENERATED = ("bench_", "rl_goals", "rl_runs")
+
+
+def _pages() -> list[Path]:
+    pages = [ROOT / "README.md", ROOT / "baselines" / "README.md"]
+    pages += sorted((ROOT / "docs").rglob("*.md"))
+    return [p for p in pages if not any(g in str(p.relative_to(ROOT)) for g in GENERATED)]
+
+
+def _expand(path: str) -> list[str]:
+    """Shell-style braces: a{,_b}c -> ac, a_bc."""
+    parts = re.split(r"(\{[^{}]*\})", path)
+    options = [p[1:-1].split(",") if p.startswith("{") else [p] for p in parts]
+    return ["".join(c) for c in itertools.product(*options)]
+
+
+def _resolves(name: str) -> bool:
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for attr in parts[i:]:
+            if not hasattr(obj, attr):
+                return False
+            obj = getattr(obj, attr)
+        return True
+    return False
+
+
+def test_every_path_named_in_the_docs_exists():
+    missing = []
+    for page in _pages():
+        for m in PATH.finditer(page.read_text(encoding="utf-8")):
+            raw = m.group(1).rstrip(".,:;)").split("::")[0]
+            if "*" in raw or any(seg.isupper() for seg in re.split(r"[/._-]", raw) if seg):
+                continue
+            for path in _expand(raw):
+                if not (ROOT / path).exists():
+                    missing.append(f"{page.relative_to(ROOT)}: {path}")
+    assert not missing, "named in the docs, not in the repository:\n" + "\n".join(missing)
+
+
+def test_every_dotted_name_in_the_docs_resolves():
+    pytest.importorskip("stable_baselines3")  # swm_baselines' modules import it
+    warnings.simplefilter("ignore")
+    bad = []
+    for page in _pages():
+        for m in DOTTED.finditer(page.read_text(encoding="utf-8")):
+            name = m.group(1).rstrip(".")
+            if name not in NOT_MODULES and not _resolves(name):
+                bad.append(f"{page.relative_to(ROOT)}: {name}")
+    assert not bad, "named in the docs, not importable:\n" + "\n".join(sorted(set(bad)))
+
+
+def test_the_check_catches_a_stale_path(tmp_path):
+    assert _expand("configs/ppo{,_a}.yaml") == ["configs/ppo.yaml", "configs/ppo_a.yaml"]
+    assert not (ROOT / "swm_gym/dynamics.py").exists()  # the layout before the sub-packages
+    assert not _resolves("swm_gym.spin.max_spin_torque")
+    assert _resolves("swm_gym.physics.spin.max_spin_torque")
