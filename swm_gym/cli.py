@@ -325,6 +325,12 @@ def _show(files: list[Path], table: Path) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    return run_command(build_parser().parse_args(argv))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``swm-gym`` command line: every subcommand and its flags (tests/test_docs_paths.py
+    checks the flags the docs name against it)."""
     import swm_gym
 
     ap = argparse.ArgumentParser(prog="swm-gym", description="Spherical wheel motor gym")
@@ -455,8 +461,7 @@ def main(argv: list[str] | None = None) -> int:
     r.set_defaults(func=_reproduce)
     n = sub.add_parser("paper-numbers", help="print Tables 1, 4, 5 and the eigenvalues (JSON)")
     n.set_defaults(func=_paper_numbers)
-    args = ap.parse_args(argv)
-    return run_command(args)
+    return ap
 
 
 def run_command(args: argparse.Namespace) -> int:

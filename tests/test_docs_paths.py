@@ -78,3 +78,32 @@ def test_the_check_catches_a_stale_path(tmp_path):
     assert not (ROOT / "swm_gym/dynamics.py").exists()  # the layout before the sub-packages
     assert not _resolves("swm_gym.spin.max_spin_torque")
     assert _resolves("swm_gym.physics.spin.max_spin_torque")
+
+
+COMMAND = re.compile(r"swm-gym[ \t]+([a-z][a-z-]*)((?:[ \t]+[^\s`|]+)*)")
+CODE = re.compile(r"```.*?```|`[^`\n]+`", re.S)
+
+
+def _commands(text: str):
+    """(subcommand, flags) of every ``swm-gym SUB ...`` shown as code (fenced blocks and
+    inline spans; continued lines joined)."""
+    for code in CODE.findall(text):
+        code = re.sub(r"\\\n\s*", " ", code)
+        for m in COMMAND.finditer(code):
+            yield m.group(1), re.findall(r"(?<![\w-])(--[a-z][a-z0-9-]*)", m.group(2))
+
+
+def test_every_cli_flag_named_in_the_docs_exists():
+    from swm_gym.cli import build_parser
+
+    parser = build_parser()
+    subs = next(a for a in parser._actions if a.dest == "cmd").choices  # argparse's own map
+    bad = []
+    for page in _pages():
+        for sub, flags in _commands(page.read_text(encoding="utf-8")):
+            if sub not in subs:
+                bad.append(f"{page.relative_to(ROOT)}: swm-gym {sub}: no such command")
+                continue
+            known = {o for a in subs[sub]._actions for o in a.option_strings}
+            bad += [f"{page.relative_to(ROOT)}: swm-gym {sub} {f}" for f in flags if f not in known]
+    assert not bad, "named in the docs, not accepted by the CLI:\n" + "\n".join(sorted(set(bad)))
