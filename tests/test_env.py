@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import swm_gym
 import swm_gym.physics.params
 from swm_gym.envs import SWMEnv, SWMVectorEnv, nominal_params
-from swm_gym.envs.layout import TERMINATION_NAMES
+from swm_gym.envs.layout import TERMINATION_NAMES, layout
 
 IDS = ["SWM-v0", "SWMTrack-v0", "SWM-v1", "SWMTrack-v1"]
 MODES = [(a, o) for a in ("torque", "current") for o in ("full", "orientation")]
@@ -381,7 +381,9 @@ def test_make_without_import_and_control_period_kwarg():
 def test_fixed_target_kwarg():
     env = gym.make("SWM-v0", target_deg=(5.0, -2.0))
     obs, _ = env.reset(seed=0)
-    assert np.allclose(np.degrees(obs[7:9]), [5.0, -2.0], atol=1e-5)
+    lay = layout("full")
+    target = obs[[lay.index("alpha_target"), lay.index("beta_target")]]
+    assert np.allclose(np.degrees(target), [5.0, -2.0], atol=1e-5)
     with pytest.raises(ValueError, match="^target_deg:"):
         gym.make("SWM-v0", target_deg=(25.0, 0.0))
     with pytest.raises(ValueError, match="^target_deg:"):

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from swm_gym.envs.layout import layout
 from swm_gym.physics import switching
 from swm_gym.physics.dynamics import RotorState, euler_rates, rk4_step
 from swm_gym.physics.geometry import quat_from_euler_xyz, quat_to_euler_xyz, quat_to_matrix
@@ -108,7 +109,8 @@ def test_env_currents_follow_switching_and_inverse_model(allocator):
         assert np.max(np.abs(info["currents"] - (ref.u[0] + rows[row]))) < 1e-8
         # the observed switching field is the row the next period applies
         obs = env.unwrapped._task.observe()[0]
-        theta = np.arctan2(obs[11], obs[12])
+        lay = layout("full")
+        theta = np.arctan2(obs[lay.index("sin_field")], obs[lay.index("cos_field")])
         nxt = (task.state.row0[0] + ((k + 1) // task.consts.sps)) % 10
         assert abs(np.angle(np.exp(1j * (theta - switching.row_theta(task.sym, nxt))))) < 1e-6
     # one row per 8 ms switching interval, advancing by one (level 1)
@@ -137,8 +139,14 @@ def test_orientation_mode_allocates_at_the_sensed_pose():
         for k in range(20):
             st = task.state
             row = (st.row0[0] + (st.k[0] // task.consts.sps)) % 10
+            o = layout("orientation")
             measured = np.array(
-                [obs[0], obs[1], np.arctan2(obs[2], obs[3])], dtype=float
+                [
+                    obs[o.index("alpha_meas")],
+                    obs[o.index("beta_meas")],
+                    np.arctan2(obs[o.index("sin_gamma_meas")], obs[o.index("cos_gamma_meas")]),
+                ],
+                dtype=float,
             )  # float32 obs: compare to 1e-5
             true = st.euler[0, :3].copy()
             q_true = st.quat.copy()

@@ -98,7 +98,9 @@ def test_reset_from_rest_follows_the_start_up_ramp():
     )
     cmd = []
     for k in range(1300):
-        theta = np.arctan2(obs[11], obs[12])
+        theta = np.arctan2(
+            obs[layout("full").index("sin_field")], obs[layout("full").index("cos_field")]
+        )
         t_spin = k * dt - 0.05
         want = 0 if t_spin < -1e-12 else int(
             switching.spin_currents(np.array([t_spin]), np.array([1]), np.array([8e-3]),
@@ -122,4 +124,5 @@ def test_reset_options_are_validated():
     with pytest.raises(ValueError, match="needs spin_start_s"):
         env.reset(seed=0, options={"euler_deg": (1, 2, 3)})
     obs, _ = env.reset(seed=0, options={"euler_deg": (2.0, -1.0, 0.0)})  # spinning, set tilt
-    assert np.degrees(obs[:2]) == pytest.approx([2.0, -1.0], abs=0.05)
+    tilt = obs[[layout("full").index("alpha"), layout("full").index("beta")]]
+    assert np.degrees(tilt) == pytest.approx([2.0, -1.0], abs=0.05)

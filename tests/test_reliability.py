@@ -22,7 +22,7 @@ import swm_gym  # noqa: F401
 from swm_gym.envs import SWMEnv
 from swm_gym.envs.disturbances import KINDS, DisturbanceParams, draw_disturbance
 from swm_gym.envs.disturbances import evaluate_disturbance as ev_dist
-from swm_gym.envs.layout import TERMINATION_NAMES
+from swm_gym.envs.layout import TERMINATION_NAMES, layout
 from swm_gym.experiments.scenarios import Scenario, load_scenario
 from swm_gym.physics.loader import from_dict
 from swm_gym.physics.params import RotorParams, default, paper
@@ -70,7 +70,8 @@ def test_every_level_the_spin_map_holds_starts():
             "SWM-v0", spin_level=c["level"], switch_interval=c["switch_interval_ms"] * 1e-3
         )
         obs, _ = env.reset(seed=0)
-        assert np.abs(obs[:2]).max() < math.radians(0.5), c
+        tilt = obs[[layout("full").index("alpha"), layout("full").index("beta")]]
+        assert np.abs(tilt).max() < math.radians(0.5), c
         _, _, te, _, info = env.step(np.zeros(2))
         assert not te, (c, TERMINATION_NAMES[info["termination"]])
 
