@@ -126,7 +126,7 @@ class TaskState(NamedTuple):
     obs_hist: np.ndarray  # (B, sense_delay + 1, nobs) ring of the last observations
     sens_prev: np.ndarray  # (B, 3) the measured angles of the last tick [rad]
     sens_rate: np.ndarray  # (B, 3) the rate filter's output [rad/s]
-    inc_prev: np.ndarray  # (B, m_s) last period's inclination part of the command
+    inc_prev: np.ndarray  # (B, m_s) last period's inclination part (latency_rule inclination_only)
 
 
 class Plant(NamedTuple):
@@ -431,7 +431,8 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
             for i in range(a.shape[0]):
                 uab += a[i] * c.expand[i, j]
             cmd[j] = min(max(rows[row, j] * (1.0 + 2.0 * uab), -c.u_sat), c.u_sat)
-            du_acc[j] = 2.0 * uab  # the inclination part (the latency rule's, below)
+            if not c.delay_spin:
+                du_acc[j] = 2.0 * uab  # the inclination part (the latency rule's, below)
     nsat = 0
     for j in range(m_s):
         if c.voltage_mode:
@@ -507,7 +508,10 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, scratch):
             reuse_k0 = False  # (the second segment starts elsewhere)
         for j in range(m_s):
             st.cmd_prev[b, j] = cmd[j]
-            st.inc_prev[b, j] = du_acc[j]
+        if not c.delay_spin and not c.voltage_mode:
+            # what v1's latency rule holds for the next period (v0 and the voltage mode: unused)
+            for j in range(m_s):
+                st.inc_prev[b, j] = du_acc[j]
         k += 1
         st.k[b] = k
     # the coil currents: the integrated ones, or the ideal drive's command
