@@ -30,6 +30,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from swm_baselines.registry import PRETRAINED, pretrained_names
 from swm_baselines.safe_format import load_policy
+from swm_baselines.train_config import AGENT_KINDS
 from swm_gym.control.context import context_from_env
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.layout import layout
@@ -49,7 +50,7 @@ __all__ = [
     "scenario_context",
 ]
 
-KINDS = ("ppo", "residual", "orientation")
+KINDS = AGENT_KINDS
 
 
 class PreprocessState(NamedTuple):

@@ -1,19 +1,6 @@
 """``swm-gym sweep --config FILE --seeds K [--address ADDR] --out DIR``: training trials on
-Ray Tune, each evaluated through the harness, gathered into one table.
-
-The sweep file (YAML, one top-level key ``sweep``; unknown keys are errors, see
-:data:`DEFAULTS`)::
-
-    sweep:
-      train: configs/ppo_generalist.yaml    # the training config every trial starts from
-      overrides: {n_timesteps: 2.0e+6}      # training-config keys set for every trial
-      search_space:                         # training-config keys (policy_kwargs.KEY too)
-        learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
-        gamma: {grid: [0.98, 0.99]}
-      search: random                        # grid | random | optuna
-      num_samples: 4                        # random / optuna: configurations drawn
-      scheduler: fifo                       # fifo | asha (early stop on the periodic eval)
-      validation: {suite: standard, episodes: 4, seed: 100000}
+Ray Tune, each evaluated through the harness, gathered into one table. The sweep file is
+swm_baselines.sweep_config's; the selection rule and the table are swm_baselines.sweep_results'.
 
 Trials: every configuration x every training seed (``first_seed`` ... ``first_seed + K - 1``),
 one Ray Tune trial each (grid and random search; the random configurations are drawn from
@@ -28,31 +15,12 @@ scenarios of the training env id, ``episodes`` episodes from ``seed`` each: seed
 neither training nor the test suite (``swm-gym benchmark --seed 2000000``) uses. A sweep run
 again resumes every unfinished run from its last checkpoint (exactly: swm_baselines.train)
 and skips finished ones, so a sweep outlives the session that started it.
-
-The table (``DIR/sweep.{json,csv,md}``, ``DIR/learning_curves.png``): per run, the
-validation metrics, its failure rate and its **score**: the geometric mean over scenarios of
-each scenario's geometric mean of the episode scores (swm_gym.experiments.stats.
-scenario_score: normalized per scenario, so the 0.02 deg and the 20 deg scenarios weigh the
-same; nothing trimmed, and a failed episode scores above any survival). Per configuration,
-the geometric mean of its seeds' scores and its failure rate over seeds x episodes, and the
-IQM of the pooled episodes with its two-level bootstrap 95 % interval (for reference). The
-selection rule, fixed before any result is seen: among the configurations whose every seed
-finished, the lowest failure rate, then the lowest score (stats.validation_key: failing
-never wins); of it the **median seed** by the same order (the lower median for an even K)
--- a typical run, not the luckiest one.
 """
 
 from __future__ import annotations
 
-import copy
-import csv
-import hashlib
-import io
-import itertools
 import json
-import math
 import os
-import re
 import time
 from pathlib import Path
 from typing import Any
@@ -61,233 +29,22 @@ import numpy as np
 import yaml
 
 from swm_baselines.checkpoint import latest_checkpoint
+from swm_baselines.sweep_config import (
+    DEFAULTS,
+    METRICS,
+    config_id,
+    configurations,
+    load_sweep,
+    trial_train_config,
+)
+from swm_baselines.sweep_results import config_key, gather, run_key, select, write_table
 from swm_gym.envs.seeding import spawn_seeds
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
-from swm_gym.experiments.stats import scenario_score, validation_key
-from swm_gym.files.atomic import save_figure, write_text
+from swm_gym.experiments.stats import scenario_score
+from swm_gym.files.atomic import write_text
 from swm_gym.files.outdir import claim_out_dir
-from swm_gym.files.readers import load_yaml
 
 __all__ = ["DEFAULTS", "gather", "load_sweep", "run_sweep", "select"]
-
-DEFAULTS: dict[str, Any] = {
-    "train": None,  # the training config (a path; relative paths: to the sweep file's folder)
-    "overrides": {},
-    "search_space": {},
-    "search": "grid",
-    "num_samples": 1,
-    "seed": 0,  # the sweep's own random stream (random search, Optuna); not a training seed
-    "first_seed": 1,
-    "scheduler": "fifo",
-    "asha": {"grace_period": 500_000, "reduction_factor": 3},
-    "metric": "rms_error_penalized_deg",
-    "validation": {"suite": "standard", "only": None, "episodes": 4, "seed": 100_000},
-    "cpus_per_trial": 1,
-    "max_concurrent": None,  # None: as many as the CPUs allow
-    # policies (controllers, shipped agents) validated on the same episodes, for the table
-    "references": [],
-}
-SEARCHES = ("grid", "random", "optuna")
-SCHEDULERS = ("fifo", "asha")
-SPACES = ("grid", "choice", "uniform", "loguniform", "randint")
-VALIDATION_KEYS = {"suite", "only", "episodes", "seed"}
-METRICS = ("rms_error_penalized_deg", "rms_error_deg", "rms_feedback_torque_nm")
-MAX_CONFIGS = 10_000  # configurations of a sweep (a grid or num_samples): more is a typo
-
-
-def load_sweep(path: str | Path) -> dict[str, Any]:
-    """The sweep file with defaults filled in and its training config loaded and checked;
-    ValueError naming any bad key or value."""
-    from swm_baselines.train import DEFAULTS as TRAIN_DEFAULTS
-
-    p = Path(path)
-    if not p.is_file():
-        raise ValueError(f"sweep: no such file {p}")
-    data = load_yaml(p)
-    if not isinstance(data, dict) or set(data) != {"sweep"} or not isinstance(data["sweep"], dict):
-        raise ValueError(f"{p}: expected one top-level key 'sweep' holding a mapping")
-    sw = dict(data["sweep"])
-    unknown = set(sw) - set(DEFAULTS)
-    if unknown:
-        raise ValueError(f"{p}: unknown key(s) {sorted(unknown)}; allowed: {sorted(DEFAULTS)}")
-    out = {**copy.deepcopy(DEFAULTS), **sw}
-    out["validation"] = {**DEFAULTS["validation"], **(sw.get("validation") or {})}
-    out["asha"] = {**DEFAULTS["asha"], **(sw.get("asha") or {})}
-    if set(out["validation"]) - VALIDATION_KEYS:
-        raise ValueError(f"{p}: validation: unknown key(s), allowed {sorted(VALIDATION_KEYS)}")
-    if set(out["asha"]) - {"grace_period", "reduction_factor"}:
-        raise ValueError(f"{p}: asha: allowed keys are grace_period, reduction_factor")
-    if not isinstance(out["train"], str):
-        raise ValueError(f"{p}: train: the training config's path is required")
-    train = Path(out["train"])
-    if not train.is_absolute() and not train.is_file():
-        train = p.parent / train
-    if not train.is_file():
-        raise ValueError(f"{p}: train: no such training config {out['train']!r}")
-    out["train"] = str(train.resolve())
-    out["validation"]["suite"] = _resolve(out["validation"]["suite"], p.parent)
-    from swm_gym.experiments.suite import load_suite
-
-    try:
-        load_suite(out["validation"]["suite"], out["validation"]["only"])
-    except ValueError as e:
-        raise ValueError(f"{p}: validation: {e}") from None
-    if out["search"] not in SEARCHES:
-        raise ValueError(f"{p}: search must be one of {SEARCHES}, got {out['search']!r}")
-    if out["scheduler"] not in SCHEDULERS:
-        raise ValueError(f"{p}: scheduler must be one of {SCHEDULERS}, got {out['scheduler']!r}")
-    for k, hi in (("num_samples", MAX_CONFIGS), ("cpus_per_trial", 1024)):
-        v = out[k]
-        if isinstance(v, bool) or not (isinstance(v, int) and 1 <= v <= hi):
-            raise ValueError(f"{p}: {k} must be an integer in [1, {hi:,}], got {v!r}")
-    for k in ("seed", "first_seed"):
-        if not (isinstance(out[k], int) and out[k] >= 0):
-            raise ValueError(f"{p}: {k} must be an integer >= 0, got {out[k]!r}")
-    mc = out["max_concurrent"]
-    if mc is not None and not (isinstance(mc, int) and mc >= 1):
-        raise ValueError(f"{p}: max_concurrent must be null or an integer >= 1, got {mc!r}")
-    if out["metric"] not in METRICS:
-        raise ValueError(f"{p}: metric must be one of {METRICS}, got {out['metric']!r}")
-    v = out["validation"]
-    if not (isinstance(v["episodes"], int) and v["episodes"] >= 1):
-        raise ValueError(f"{p}: validation.episodes must be an integer >= 1")
-    if not (isinstance(v["seed"], int) and v["seed"] >= 0):
-        raise ValueError(f"{p}: validation.seed must be an integer >= 0")
-    refs = out["references"]
-    if not (isinstance(refs, list) and all(isinstance(r, str) for r in refs)):
-        raise ValueError(f"{p}: references must be a list of policy names")
-    from swm_gym.experiments.harness import policy_names
-
-    unknown_refs = [r for r in refs if r not in policy_names()]
-    if unknown_refs:
-        raise ValueError(f"{p}: references: unknown policies {unknown_refs}")
-    if not isinstance(out["overrides"], dict):
-        raise ValueError(f"{p}: overrides must be a mapping of training-config keys")
-    space = out["search_space"]
-    if not isinstance(space, dict):
-        raise ValueError(f"{p}: search_space must be a mapping")
-    for key, spec in space.items():
-        top = key.split(".", 1)[0]
-        if top not in TRAIN_DEFAULTS or (key != top and top != "policy_kwargs"):
-            raise ValueError(f"{p}: search_space: {key!r} is not a training-config key")
-        if top == "seed":
-            raise ValueError(f"{p}: search_space: the seeds come from --seeds, not the space")
-        if not (isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in SPACES):
-            raise ValueError(f"{p}: search_space.{key}: one of {SPACES} with its values")
-        kind, vals = next(iter(spec.items()))
-        if not (isinstance(vals, list) and vals):
-            raise ValueError(f"{p}: search_space.{key}.{kind}: a non-empty list")
-        if kind in ("uniform", "loguniform", "randint"):
-            ok = len(vals) == 2 and all(isinstance(x, int | float) for x in vals)
-            if not ok or not vals[0] < vals[1] or (kind == "loguniform" and vals[0] <= 0):
-                raise ValueError(f"{p}: search_space.{key}.{kind}: [low, high], low < high")
-        if len(vals) > MAX_CONFIGS:
-            raise ValueError(f"{p}: search_space.{key}.{kind}: at most {MAX_CONFIGS:,} values")
-        if out["search"] == "grid" and kind != "grid":
-            raise ValueError(f"{p}: search: grid takes only grid spaces ({key} is {kind})")
-        if out["search"] == "optuna" and kind == "grid":
-            raise ValueError(f"{p}: search: optuna takes no grid spaces ({key}); use choice")
-    if out["search"] == "grid":
-        n_grid = math.prod(len(next(iter(s.values()))) for s in space.values())
-        if n_grid > MAX_CONFIGS:
-            raise ValueError(f"{p}: the grid has {n_grid:,} configurations (<= {MAX_CONFIGS:,})")
-    # every configuration the space can give is a valid training config (checked up front)
-    out["_env_id"] = _train_config(out, {}, out["first_seed"])[0]
-    for params in _corners(space):
-        _train_config(out, params, out["first_seed"])
-    return out
-
-
-def _resolve(name_or_path: Any, folder: Path) -> Any:
-    """A suite given as a YAML path, absolute (the trials run in other folders): relative to
-    the working directory if it is there, else to ``folder`` (the file that names it)."""
-    if not isinstance(name_or_path, str) or not Path(name_or_path).suffix:
-        return name_or_path  # a shipped suite's name
-    q = Path(name_or_path)
-    if not q.is_absolute() and not q.is_file():
-        q = folder / q
-    return str(q.resolve())
-
-
-def _corners(space: dict) -> list[dict]:
-    """Every grid / choice value and both ends of every range: a check that each is valid."""
-    opts = []
-    for key, spec in space.items():
-        kind, vals = next(iter(spec.items()))
-        opts.append([(key, x) for x in (vals if kind in ("grid", "choice") else vals[:2])])
-    return [dict(c) for c in itertools.islice(itertools.product(*opts), 256)] if opts else []
-
-
-def _apply(cfg: dict, params: dict) -> dict:
-    cfg = copy.deepcopy(cfg)
-    for key, val in params.items():
-        if key.startswith("policy_kwargs."):
-            cfg.setdefault("policy_kwargs", {})[key.split(".", 1)[1]] = val
-        else:
-            cfg[key] = val
-    return cfg
-
-
-def _train_config(sw: dict, params: dict, seed: int) -> tuple[str, dict]:
-    """(env id, the training config of a run) with its validation by train.load_config."""
-    from swm_baselines.train import load_config
-
-    data = load_yaml(sw["train"])
-    env_id, cfg = next(iter(data.items()))
-    cfg = _apply({**(cfg or {}), **sw["overrides"]}, params)
-    cfg["seed"] = int(seed)
-    if cfg.get("eval_suite") is not None:
-        cfg["eval_suite"] = _resolve(cfg["eval_suite"], Path(sw["train"]).parent)
-    text = yaml.safe_dump({env_id: cfg}, sort_keys=True)
-    tmp = Path(os.environ.get("TMPDIR", "/tmp")) / f"swm-sweep-check-{os.getpid()}.yaml"
-    tmp.write_text(text)
-    try:
-        load_config(tmp)
-    except ValueError as e:
-        raise ValueError(f"sweep: configuration {params}: {str(e).split(': ', 1)[-1]}") from None
-    finally:
-        tmp.unlink(missing_ok=True)
-    return env_id, cfg
-
-
-def config_id(params: dict) -> str:
-    """A short stable name for a configuration: its values, and a hash of the exact ones."""
-    text = json.dumps(params, sort_keys=True, default=str)
-    h = hashlib.sha1(text.encode()).hexdigest()[:8]
-    parts = [f"{k.split('.')[-1]}={_short(v)}" for k, v in sorted(params.items())]
-    name = re.sub(r"[^A-Za-z0-9=._-]+", "", "_".join(parts))[:60]
-    return f"{name}_{h}" if name else f"base_{h}"
-
-
-def _short(v: Any) -> str:
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
-
-
-def configurations(sw: dict) -> list[dict]:
-    """The configurations of a grid or random search (Optuna suggests its own)."""
-    space = sw["search_space"]
-    if not space:
-        return [{}]
-    if sw["search"] == "grid":
-        keys = list(space)
-        grids = [space[k]["grid"] for k in keys]
-        return [dict(zip(keys, c, strict=True)) for c in itertools.product(*grids)]
-    rng = np.random.default_rng(sw["seed"])
-    out = []
-    for _ in range(sw["num_samples"]):
-        params = {}
-        for key, spec in space.items():
-            kind, vals = next(iter(spec.items()))
-            if kind in ("grid", "choice"):
-                params[key] = vals[int(rng.integers(len(vals)))]
-            elif kind == "uniform":
-                params[key] = float(rng.uniform(vals[0], vals[1]))
-            elif kind == "loguniform":
-                params[key] = float(math.exp(rng.uniform(math.log(vals[0]), math.log(vals[1]))))
-            else:
-                params[key] = int(rng.integers(vals[0], vals[1]))
-        out.append(params)
-    return out
 
 
 def validate_run(sw: dict, run_dir: Path) -> dict:
@@ -345,28 +102,11 @@ def _validate(sw: dict, policy_for) -> dict:
     }
 
 
-def run_key(run: dict) -> tuple[float, float]:
-    """A validation result's place in the selection order (stats.validation_key); computed
-    from the per-scenario records, so that results saved before the score existed sort too."""
-    per = run["scenarios"]
-    score = scenario_score({n: s["episodes"] for n, s in per.items()})
-    return validation_key(float(np.mean([s["failure_rate"] for s in per.values()])), score)
-
-
-def config_key(runs: list[dict]) -> tuple[float, float]:
-    """A configuration's: the mean failure rate over its seeds, then the geometric mean of
-    their scores."""
-    keys = [run_key(r) for r in runs]
-    fail = float(np.mean([k[0] for k in keys]))
-    score = float(np.exp(np.mean(np.log([max(k[1], 1e-12) for k in keys]))))
-    return validation_key(fail, score)
-
-
 def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
     """Train (resume, or skip if finished) and validate one run; returns its validation."""
     from swm_baselines.train import train
 
-    env_id, cfg = _train_config(sw, params, seed)
+    env_id, cfg = trial_train_config(sw, params, seed)
     cid = config_id(params)
     run_dir = out / "trials" / cid / f"seed_{seed}"
     # the sweep's own folder (claimed with the user's --overwrite): its trials are ours
@@ -391,10 +131,6 @@ def run_one(sw: dict, out: Path, params: dict, seed: int, report=None) -> dict:
         # checkpoints are taken at rollout starts, so the last one is short of n_timesteps
         train(cfg_path, run_dir, resume=latest_checkpoint(run_dir), quiet=True, on_eval=on_eval)
     return validate_run(sw, run_dir)
-
-
-def _done_timesteps(ckpt: Path) -> int:
-    return int(re.fullmatch(r"model_(\d+)", ckpt.stem).group(1))  # type: ignore[union-attr]
 
 
 def _trainable(config: dict, sweep: dict, out: str, seeds: list[int] | None = None) -> None:
@@ -425,7 +161,7 @@ def _trainable(config: dict, sweep: dict, out: str, seeds: list[int] | None = No
 
 
 def _train_timesteps(sw: dict, params: dict) -> int:
-    return int(_train_config(sw, params, sw["first_seed"])[1]["n_timesteps"])
+    return int(trial_train_config(sw, params, sw["first_seed"])[1]["n_timesteps"])
 
 
 def run_sweep(
@@ -569,219 +305,3 @@ def _tune_space(space: dict) -> dict:
             "randint": lambda v: tune.randint(v[0], v[1]),
         }[kind](vals)
     return out
-
-
-def select(configs: dict[str, dict], seeds: list[int]) -> dict | None:
-    """The selection rule (module doc): among configurations whose every seed finished, the
-    lowest failure rate, then the lowest score; of it, the median seed in the same order
-    (lower median for even K). None if no configuration finished every seed."""
-    done = {c: r for c, r in configs.items() if sorted(r["runs"]) == sorted(seeds)}
-    if not done:
-        return None
-    best = min(done, key=lambda c: (config_key(list(done[c]["runs"].values())), c))
-    runs = done[best]["runs"]
-    order = sorted(runs, key=lambda s: (run_key(runs[s]), s))
-    return {"config_id": best, "seed": order[(len(order) - 1) // 2], "order": order}
-
-
-def gather(out: Path, sw: dict, seeds: list[int]) -> dict:
-    """The sweep's table from its run folders (those of these seeds)."""
-    configs: dict[str, dict] = {}
-    rows = []
-    for cdir in sorted((out / "trials").glob("*")):
-        pfile = cdir / "params.json"
-        if not pfile.is_file():
-            continue
-        params = json.loads(pfile.read_text())
-        entry = {"params": params, "runs": {}}
-        for s in seeds:
-            run = cdir / f"seed_{s}"
-            vfile = run / "validation.json"
-            row = {"config_id": cdir.name, "seed": s, **params, "status": "missing"}
-            if vfile.is_file():
-                v = json.loads(vfile.read_text())
-                meta = json.loads((run / "model.json").read_text())
-                entry["runs"][s] = v
-                fail, score = run_key(v)
-                row.update(
-                    status="done",
-                    validation=v["mean"],
-                    score=score,
-                    failure_rate=fail,
-                    timesteps=meta.get("timesteps"),
-                    wall_time_s=meta.get("wall_time_s"),
-                    env_share=meta.get("env_share"),
-                )
-            elif latest_checkpoint(run) is not None:
-                row.update(status="partial", timesteps=_done_timesteps(latest_checkpoint(run)))
-            elif run.exists():
-                row["status"] = "started"
-            rows.append(row)
-        if not entry["runs"]:
-            configs[cdir.name] = {**entry, "iqm": math.inf, "ci95": None, "seeds_done": 0,
-                                  "score": math.inf, "failure_rate": None}  # fmt: skip
-            continue
-        per_seed = [
-            [e for sc in r["scenarios"].values() for e in sc["episodes"]]
-            for r in entry["runs"].values()
-        ]
-        names = next(iter(entry["runs"].values()))["scenarios"].keys()
-        fail, score = config_key(list(entry["runs"].values()))
-        entry.update(
-            score=score,
-            failure_rate=fail,
-            iqm=iqm(per_seed),
-            ci95=iqm_ci_over_runs(per_seed),
-            seeds_done=len(entry["runs"]),
-            scenarios={
-                n: {
-                    "iqm": iqm([r["scenarios"][n]["episodes"] for r in entry["runs"].values()]),
-                    "ci95": iqm_ci_over_runs(
-                        [r["scenarios"][n]["episodes"] for r in entry["runs"].values()]
-                    ),
-                }
-                for n in names
-            },
-        )
-        configs[cdir.name] = entry
-    return {
-        "metric": sw["metric"],
-        "validation": sw["validation"],
-        "seeds": seeds,
-        "train": sw["train"],
-        "rows": rows,
-        "configs": configs,
-        "selected": select({c: e for c, e in configs.items() if e["runs"]}, seeds),
-        "rule": "among complete configurations the lowest failure rate, then the lowest "
-        "score (the geometric mean over seeds of the per-scenario-normalized validation "
-        "score); its median seed in the same order (lower median for even K)",
-    }
-
-
-def write_table(table: dict, out: Path) -> list[Path]:
-    """``sweep.json`` (everything), ``sweep.csv`` (one row per run), ``sweep.md`` (per
-    configuration, the IQM and its interval; the selected run) and ``learning_curves.png``."""
-    paths = [out / "sweep.json", out / "sweep.csv", out / "sweep.md"]
-
-    def clean(x):
-        return None if isinstance(x, float) and not math.isfinite(x) else x
-
-    slim = {**table, "configs": {c: {k: clean(v) for k, v in e.items() if k != "runs"}
-                                 for c, e in table["configs"].items()}}  # fmt: skip
-    slim["runs"] = {c: {str(s): r["mean"] for s, r in e["runs"].items()}
-                    for c, e in table["configs"].items()}  # fmt: skip
-    write_text(paths[0], json.dumps(slim, indent=1, default=str) + "\n")
-    fields: list[str] = []
-    for r in table["rows"]:
-        fields += [k for k in r if k not in fields]
-    buf = io.StringIO(newline="")
-    w = csv.DictWriter(buf, fieldnames=fields)
-    w.writeheader()
-    w.writerows(table["rows"])
-    write_text(paths[1], buf.getvalue())
-    m = table["metric"]
-    v = table["validation"]
-    lines = [
-        f"# Sweep: {Path(table['train']).name}, seeds {table['seeds']}",
-        "",
-        f"Validation: suite `{v['suite']}` ({v['only'] or 'every scenario'} of the training env "
-        f"id), {v['episodes']} episodes from seed {v['seed']}; metric `{m}` [deg]. Ordered "
-        "by failures, then score (the geometric mean over scenarios of each scenario's "
-        "geometric mean: normalized per scenario, nothing trimmed); the IQM of the pooled "
-        "episodes with its two-level bootstrap 95 % interval for reference.",
-        "",
-        "| configuration | seeds done | failures | score | IQM | 95 % CI | per seed "
-        "(failures, score) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for c, e in sorted(
-        table["configs"].items(),
-        key=lambda kv: (validation_key(kv[1].get("failure_rate"), kv[1].get("score")), kv[0]),
-    ):
-        ci = e["ci95"]
-        per = ", ".join(
-            f"{s}: {run_key(r)[0]:.0%}, {run_key(r)[1]:.4f}" for s, r in sorted(e["runs"].items())
-        )
-        fail = e.get("failure_rate")
-        lines.append(
-            f"| `{c}` | {e['seeds_done']}/{len(table['seeds'])} | "
-            f"{'–' if fail is None else f'{fail:.1%}'} | {_fmt(e.get('score'))} | "
-            f"{_fmt(e['iqm'])} | {'' if ci is None else f'{ci[0]:.4f}-{ci[1]:.4f}'} | {per} |"
-        )
-    refs = table.get("references") or {}
-    if refs:
-        lines += [
-            "",
-            "References on the same validation episodes:",
-            "",
-            "| policy | failures | score | IQM | 95 % CI | mean |",
-            "|---|---|---|---|---|---|",
-        ]
-        for n, r in refs.items():
-            ci = r["ci95"]
-            fail = r.get("failure_rate")
-            lines.append(
-                f"| `{n}` | {'–' if fail is None else f'{fail:.1%}'} | {_fmt(r.get('score'))} | "
-                f"{_fmt(r['iqm'])} | {ci[0]:.4f}-{ci[1]:.4f} | {_fmt(r['mean'])} |"
-            )
-    sel = table["selected"]
-    lines += ["", f"Selection rule: {table['rule']}."]
-    lines.append(
-        f"Selected: `{sel['config_id']}`, seed {sel['seed']} (seeds by validation: {sel['order']})."
-        if sel
-        else "Selected: none (no configuration has finished every seed)."
-    )
-    if table.get("errors"):
-        lines += ["", "Trial errors:", *[f"- {e.splitlines()[0]}" for e in table["errors"]]]
-    write_text(paths[2], "\n".join(lines) + "\n")
-    png = _plot_curves(table, out)
-    return paths + ([png] if png else [])
-
-
-def _fmt(x: float | None) -> str:
-    return "" if x is None or not math.isfinite(x) else f"{x:.4f}"
-
-
-def _plot_curves(table: dict, out: Path) -> Path | None:
-    """Per configuration, the periodic validation metric over timesteps: the median over
-    seeds, and a band from the lowest to the highest seed."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return None
-    m = table["metric"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    drawn = False
-    for c in table["configs"]:
-        curves = []
-        for s in table["seeds"]:
-            f = out / "trials" / c / f"seed_{s}" / "evaluations.csv"
-            if f.is_file():
-                with f.open(newline="") as fh:
-                    rows = [r for r in csv.DictReader(fh) if r.get(m)]
-                curves.append({int(r["timesteps"]): float(r[m]) for r in rows})
-        if not curves:
-            continue
-        xs = sorted(set().union(*curves))
-        ys = np.array([[cv.get(x, np.nan) for x in xs] for cv in curves])
-        med = np.nanmedian(ys, axis=0)
-        (line,) = ax.plot(xs, med, "o-", ms=3, label=f"{c} ({len(curves)} seeds)")
-        ax.fill_between(xs, np.nanmin(ys, axis=0), np.nanmax(ys, axis=0), alpha=0.2,
-                        color=line.get_color())  # fmt: skip
-        drawn = True
-    if not drawn:
-        plt.close(fig)
-        return None
-    ax.set_yscale("log")
-    ax.set_xlabel("timesteps")
-    ax.set_ylabel(f"periodic validation {m} [deg]")
-    ax.set_title("median over seeds; band: lowest to highest seed")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = out / "learning_curves.png"
-    save_figure(fig, path)
-    plt.close(fig)
-    return path

@@ -20,6 +20,7 @@ import math
 import numpy as np
 
 from swm_gym.physics import mass_properties as mp
+from swm_gym.physics import rotor_friction as rf
 from swm_gym.physics.torque_curve import calibrated_curve, load_curve
 
 TABLE3_IA, TABLE3_IT = 6.0576e-5, 3.8628e-5
@@ -53,8 +54,8 @@ def spin_check(r: mp.MassProperties, c_spin: float) -> None:
     levels = np.array([1, 2, 3, 4, 1, 2, 3, 4])
     dts = np.array([8e-3] * 4 + [1e-3] * 4)
     rotors = {
-        f"I physical, c_spin {c_spin:.1e}, c_tilt {mp.C_TILT}": RotorParams(
-            I_a=r.I_a, I_t=r.I_t, friction_spin=c_spin, friction_tilt=mp.C_TILT
+        f"I physical, c_spin {c_spin:.1e}, c_tilt {rf.C_TILT}": RotorParams(
+            I_a=r.I_a, I_t=r.I_t, friction_spin=c_spin, friction_tilt=rf.C_TILT
         ),
         "I physical, c = 0.02 on all axes": RotorParams(I_a=r.I_a, I_t=r.I_t, friction=0.02),
         "Table 3 inertia, c = 0.02 (default preset)": RotorParams(),
@@ -103,9 +104,9 @@ def main() -> None:
 
     W = r.mass * mp.G_STANDARD
     print(f"\n## Spin bearing (two 608-2Z), load = weight {W:.2f} N\n")
-    brg = mp.SpinBearing()
-    tc, cv, err = mp.spin_drag_fit(W)
-    c187 = mp.spin_equivalent_viscous(187.5, W)
+    brg = rf.SpinBearing()
+    tc, cv, err = rf.spin_drag_fit(W)
+    c187 = rf.spin_equivalent_viscous(187.5, W)
     print(
         "| rpm | omega [rad/s] | model M [mN m] | P [W] | c_eq = M/omega [N m s/rad] "
         "| fit Tc + cv w [mN m] | c187 w [mN m] | c = 0.02: M [N m] | P [W] |"
@@ -113,7 +114,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     for rpm in SPEEDS_RPM:
         w = rpm * 2 * math.pi / 60
-        M = float(mp.spin_bearing_torque(w, W))
+        M = float(rf.spin_bearing_torque(w, W))
         print(
             f"| {rpm:g} | {w:.1f} | {M * 1e3:.3f} | {M * w:.3f} | {M / w:.2e} "
             f"| {(tc + cv * w) * 1e3:.3f} | {c187 * w * 1e3:.2f} | {0.02 * w:.3f} "
@@ -139,7 +140,7 @@ def main() -> None:
             ]
         poses.append(("Rx(5 deg) Rz(gamma_row), held", math.radians(5.0), 0.0))
         for pname, tilt, off in poses:
-            rs = mp.row_stiffness(curve, tilt=tilt, gamma_offset=off)
+            rs = rf.row_stiffness(curve, tilt=tilt, gamma_offset=off)
             tilts = np.round(rs.tilt, 2)
             spins = np.round(rs.spin, 2)
             uniq = sorted(
@@ -155,27 +156,27 @@ def main() -> None:
                 print(f"| {cname} | {pname} | {rows} | {t1}, {t2} | {s} | {tmax:.2g} |")
                 stable_tilt.setdefault(cname, []).extend(k for k in (t1, t2) if k > 0)
 
-    print(f"\n## Tilt damping ratio with C_TILT = {mp.C_TILT} N m s/rad, I_t = {r.I_t:.4e}\n")
+    print(f"\n## Tilt damping ratio with C_TILT = {rf.C_TILT} N m s/rad, I_t = {r.I_t:.4e}\n")
     print("| curve | stable tilt k [N m/rad] | f_n [Hz] | zeta |")
     print("|---|---|---|---|")
     for cname, ks in stable_tilt.items():
         for k in sorted(set(ks)):
-            z = float(mp.damping_ratio(mp.C_TILT, k, r.I_t))
+            z = float(rf.damping_ratio(rf.C_TILT, k, r.I_t))
             fn = math.sqrt(k / r.I_t) / (2 * math.pi)
             print(f"| {cname} | {k} | {fn:.1f} | {z:.3f} |")
     ks_all = [k for v in stable_tilt.values() for k in v if k >= K_MARGINAL]
-    c_lo = mp.c_for_damping_ratio(0.05, max(ks_all), r.I_t)
-    c_hi = mp.c_for_damping_ratio(0.2, min(ks_all), r.I_t)
+    c_lo = rf.c_for_damping_ratio(0.05, max(ks_all), r.I_t)
+    c_hi = rf.c_for_damping_ratio(0.2, min(ks_all), r.I_t)
     print(
         f"\nzeta in [0.05, 0.2] for every tilt mode with k >= {K_MARGINAL} N m/rad "
         f"({min(ks_all)}-{max(ks_all)}) needs c in [{c_lo:.3f}, {c_hi:.3f}] N m s/rad"
     )
-    rc = mp.row_stiffness(curves["calibrated"])
+    rc = rf.row_stiffness(curves["calibrated"])
     ks = float(rc.spin[0])
     print(
         f"spin mode (calibrated, k = {ks:.2f}): "
         f"f_n = {math.sqrt(ks / r.I_a) / 2 / math.pi:.1f} Hz, "
-        f"zeta with c_eq(187.5 rpm) = {float(mp.damping_ratio(c187, ks, r.I_a)):.1e}"
+        f"zeta with c_eq(187.5 rpm) = {float(rf.damping_ratio(c187, ks, r.I_a)):.1e}"
     )
 
     print("\n## Gyroscopic tilt modes (isotropic k = mean calibrated tilt stiffness)\n")
@@ -184,7 +185,7 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for rpm in (0.0, *SPEEDS_RPM):
         w = rpm * 2 * math.pi / 60
-        (f1, z1), (f2, z2) = mp.gyroscopic_tilt_modes(kbar, r.I_t, r.I_a, w, mp.C_TILT)
+        (f1, z1), (f2, z2) = rf.gyroscopic_tilt_modes(kbar, r.I_t, r.I_a, w, rf.C_TILT)
         print(f"| {rpm:g} | {f1:.2f} | {z1:.3f} | {f2:.2f} | {z2:.3f} |")
 
     print("\n## Eddy-current damping, thin sheet on the stator (order of magnitude)\n")
@@ -192,7 +193,7 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for mat, sigma in (("Al 6061", 2.5e7), ("Cu", 5.8e7)):
         for h, t in ((0.762, 0.5e-3), (5.0, 1e-3), (20.0, 3e-3)):
-            ct, cs = mp.thin_sheet_eddy_damping(sigma, t, mp.EDDY_B2_AREA[h])
+            ct, cs = rf.thin_sheet_eddy_damping(sigma, t, rf.EDDY_B2_AREA[h])
             print(f"| {mat} | {h:g} | {t * 1e3:g} | {ct:.2e} | {cs:.2e} |")
     if args.spin_check:
         spin_check(r, c187)

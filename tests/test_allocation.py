@@ -17,13 +17,9 @@ import pytest
 from numba import njit
 from scipy.optimize import lsq_linear
 
-from swm_gym.physics.allocation import (
-    allocation_workspace,
-    bounded_allocation,
-    bvls_one,
-    default_max_iter,
-)
-from swm_gym.physics.kernel import FASTMATH
+from swm_gym.physics.allocation import bounded_allocation, default_max_iter
+from swm_gym.physics.allocation_nb import allocation_workspace, bvls_one
+from swm_gym.physics.binding import FASTMATH
 from swm_gym.physics.torque import DAMPING, SIGMA_MIN, _redistribute
 
 N_CASES = 400

@@ -1,7 +1,7 @@
 """Results do not depend on how or when the code was compiled: one rollout of every
 controller (and of the env alone) in a fresh process with an empty numba cache, which
 compiles everything in-process, and again in a fresh process that loads that cache, are
-bit-identical (control.compiled, "Floating point"). Slow: the cold process compiles the env
+bit-identical (physics.binding, "Floating point"). Slow: the cold process compiles the env
 and every controller kernel (~2-4 min on the 2-core CI machine)."""
 
 import os

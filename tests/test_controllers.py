@@ -19,7 +19,7 @@ from swm_gym.control.observer import HighGainObserver, observer_discrete_gains, 
 from swm_gym.control.open_loop import FourierLaw, load_fourier_law, push_pull_inclination
 from swm_gym.control.registry import CONTROLLERS, make_controller
 from swm_gym.envs import true_state
-from swm_gym.envs.config import torque_from_action
+from swm_gym.envs.actuation import torque_from_action
 from swm_gym.experiments.harness import Scenario, evaluate, make_policies
 
 CLEAN = {"disturbance": None, "init_tilt_deg": 0.0, "target_deg": (5.0, 0.0)}

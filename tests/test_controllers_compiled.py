@@ -1,4 +1,4 @@
-"""The compiled controllers (control.compiled) against their numpy reference.
+"""The compiled controllers (control.*_nb) against their numpy reference.
 
 The reference is the numpy path (``backend="numpy"``) on the curve the compiled code evaluates:
 the kernels' spline table (physics.tabulated_curve.TabulatedCurve; control.compiled's module
@@ -18,7 +18,7 @@ from swm_gym.control.context import context_from_env
 from swm_gym.control.registry import CONTROLLERS, make_controller
 from swm_gym.physics import lagrangian
 from swm_gym.physics.geometry import euler_xyz_to_matrix
-from swm_gym.physics.lagrangian_kernel import (
+from swm_gym.physics.lagrangian_nb import (
     generalized_force_one,
     lagrangian_accel_one,
     mass_times_one,
@@ -226,16 +226,16 @@ def test_compiled_controller_equals_the_closed_form_reference(name):
 def test_tabulated_curve_is_the_kernels_table():
     """TabulatedCurve.g reproduces the kernel's torque matrix (the reference's curve), and it
     differs from the closed form by the table's accuracy only."""
-    from swm_gym.control.compiled import _scratch, _torque_matrix_at, model_consts
+    from swm_gym.control.context_nb import controller_scratch, model_consts, torque_matrix_at
 
     ctx = context_from_env(_env("pid", 2))
     tab = tabulated(ctx)
     m = model_consts(ctx)
-    sc = _scratch(m.stator_cols.shape[1], m.rotor_axes.shape[0])
+    sc = controller_scratch(m.stator_cols.shape[1], m.rotor_axes.shape[0])
     rng = np.random.default_rng(0)
     g = ctx.params.geometry
     for ang in rng.uniform(-0.3, 0.3, (20, 3)) * [1, 1, 20]:
-        _torque_matrix_at(m, ang[0], ang[1], ang[2], sc.R, sc.r, sc.K0)
+        torque_matrix_at(m, ang[0], ang[1], ang[2], sc.R, sc.r, sc.K0)
         R = euler_xyz_to_matrix(ang[None])
         K_tab = torque_matrix(R, g.stator_axes, g.rotor_axes, tab.params.curve)[0]
         K_exact = torque_matrix(R, g.stator_axes, g.rotor_axes, ctx.params.curve)[0]
@@ -244,7 +244,7 @@ def test_tabulated_curve_is_the_kernels_table():
         assert 0 < np.abs(K_tab - K_exact).max() < 1e-8 * scale
 
 
-def test_lagrangian_kernel_matches_the_numpy_model():
+def test_lagrangian_nb_matches_the_numpy_model():
     rng = np.random.default_rng(1)
     I_a, I_t = 6.0576e-05, 3.8628e-05
     for friction in (np.array([0.02, 0.02, 0.02]), np.array([0.01, 0.01, 0.05])):

@@ -625,7 +625,7 @@ def test_sigint_during_benchmark_writes_the_finished_scenarios_marked_partial(tm
 
 def test_a_costly_warm_start_says_what_it_costs(monkeypatch):
     """SWMPhysical-v0(control_period=1e-5) spent 23-31 s in its warm start, silent."""
-    from swm_gym.envs import task
+    from swm_gym.envs import spin_schedule as task
 
     monkeypatch.setattr(task, "WARM_WARN_PERIODS", 500)  # 1 ms: ~1,260 periods
     task.warm_state.cache_clear()  # computed once per config and process: compute it anew

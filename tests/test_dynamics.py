@@ -76,10 +76,10 @@ def test_external_torque_is_in_the_stator_frame(params):
 @pytest.mark.slow
 def test_torque_free_conservation_1500rpm(params):
     """A frictionless, torque-free rotor at 1500 rpm, tilted 10 deg and wobbling: 10 s through
-    the compiled kernel (physics.kernel.rk4_period, the env's integrator), 0.5 s through the
+    the compiled kernel (physics.dynamics_nb.rk4_period, the env's integrator), 0.5 s through the
     numpy reference (dynamics.rk4_step, ~50x slower; 10 s of it took 4 min of the suite), and
     the two agree where they overlap."""
-    from swm_gym.physics import kernel
+    from swm_gym.physics import dynamics_nb, torque_nb
 
     p = _frictionless(params)
     w = 1500 * math.pi / 30
@@ -114,12 +114,12 @@ def test_torque_free_conservation_1500rpm(params):
     assert max(drift(ref)) < 1e-10  # measured 3e-15 (energy), 9e-13 (momentum) after 0.5 s
     assert worst_q < 1e-11  # measured ~1e-13; a radial q_dot part would give ~h |w| = 8e-3
 
-    kp = kernel.kernel_params(p)
+    kp = torque_nb.kernel_params(p)
     quat, omega = st.quat.copy(), st.omega_body.copy()
     inertia = np.array([[p.rotor.I_t, p.rotor.I_t, p.rotor.I_a]])
     friction, scale = np.zeros((1, 3)), np.ones(1)
     for k in range(10_000):
-        kernel.rk4_period(quat, omega, u, T, inertia, friction, scale, kp, n_sub, dt)
+        dynamics_nb.rk4_period(quat, omega, u, T, inertia, friction, scale, kp, n_sub, dt)
         if k == 499:  # the same 0.5 s as the reference (same formulas; measured 5e-15, 2e-14)
             np.testing.assert_allclose(quat, ref.quat, rtol=0, atol=1e-12)
             np.testing.assert_allclose(omega, ref.omega_body, rtol=0, atol=1e-10)

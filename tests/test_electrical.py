@@ -12,13 +12,10 @@ import pytest
 from swm_gym.physics import electrical as E
 from swm_gym.physics.coil import MU0, coil_rl, filament_inductance, wheeler
 from swm_gym.physics.dynamics import make_state
-from swm_gym.physics.kernel import (
-    electrical_params_array,
-    kernel_params,
-    rk4_period_electrical,
-)
+from swm_gym.physics.electrical_nb import electrical_params_array, rk4_period_electrical
 from swm_gym.physics.params import ElectricalParams, default
 from swm_gym.physics.switching import switching_rows
+from swm_gym.physics.torque_nb import kernel_params
 
 
 def test_filament_inductance_converges_and_is_near_wheeler():

@@ -183,7 +183,7 @@ def test_threading_policy_settings_and_choice(monkeypatch):
 
     import pytest
 
-    from swm_gym.physics import threads
+    from swm_gym.physics import binding as threads
 
     calls = []
 
@@ -305,7 +305,7 @@ def _leaves(x) -> list:
 
 
 def test_the_compiled_step_stays_bound_to_the_batchs_own_arrays():
-    """The serial step holds the batch's arrays in a StructRef built once (task_kernel.StepArgs)
+    """The serial step holds the batch's arrays in a StructRef built once (task_nb.StepArgs)
     and the threaded one a flat tuple: every operation must update those arrays in place.
     Checked by identity (all 52) after resets (with options), steps across block refills,
     autoresets, a reset mask, the external-torque override, set_state and pickling."""

@@ -6,10 +6,12 @@ import pytest
 from swm_gym.envs.layout import layout
 from swm_gym.physics import switching
 from swm_gym.physics.dynamics import RotorState, euler_rates, rk4_step
+from swm_gym.physics.dynamics_nb import rk4_period
 from swm_gym.physics.geometry import quat_from_euler_xyz, quat_to_euler_xyz, quat_to_matrix
-from swm_gym.physics.kernel import euler_state, g_table, kernel_params, rk4_period
+from swm_gym.physics.geometry_nb import euler_state
 from swm_gym.physics.torque import inverse_torque, torque_matrix
 from swm_gym.physics.torque_curve import calibrated_curve, load_curve
+from swm_gym.physics.torque_nb import g_table, kernel_params
 
 
 def _table_eval(tb, c):

@@ -11,7 +11,7 @@ import pytest
 
 from swm_gym.envs.config import TaskConfig
 from swm_gym.envs.task import SWMBatch
-from swm_gym.physics.kernel import rk4_period
+from swm_gym.physics.dynamics_nb import rk4_period
 
 
 def _run(actions, seed=7, **kw):
@@ -68,7 +68,7 @@ def test_fractional_actuation_latency_switches_at_the_substep():
     task.reset(np.array([0]), [3])
     c = task.consts
     p = cfg.params
-    from swm_gym.physics.kernel import kernel_params
+    from swm_gym.physics.torque_nb import kernel_params
 
     kp = kernel_params(p)
     rng = np.random.default_rng(2)

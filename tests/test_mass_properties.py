@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from swm_gym.physics import mass_properties as mp
+from swm_gym.physics import rotor_friction as rf
 from swm_gym.physics.params import default
 from swm_gym.physics.spin import max_spin_torque
 from swm_gym.physics.torque_curve import calibrated_curve, load_curve
@@ -235,16 +236,16 @@ def test_bad_builds_name_the_field(kwargs, name):
 )
 def test_bad_bearings_name_the_field(kwargs, name):
     with pytest.raises(ValueError, match=rf"^{name}:"):
-        mp.SpinBearing(**kwargs)
+        rf.SpinBearing(**kwargs)
 
 
 def test_bad_friction_inputs():
     with pytest.raises(ValueError, match="^load:"):
-        mp.spin_bearing_torque(1.0, -1.0)
+        rf.spin_bearing_torque(1.0, -1.0)
     with pytest.raises(ValueError, match="^rpm:"):
-        mp.spin_equivalent_viscous(0.0, 10.0)
+        rf.spin_equivalent_viscous(0.0, 10.0)
     with pytest.raises(ValueError, match="^k:"):
-        mp.c_for_damping_ratio(0.1, -2.0, 1e-3)
+        rf.c_for_damping_ratio(0.1, -2.0, 1e-3)
 
 
 # --------------------------------------------------------------------------- friction
@@ -258,60 +259,60 @@ def test_spin_drag_is_small_at_the_operating_point_and_allows_the_fast_levels():
     W = _weight()
     rpm = np.array([187.5, 1500.0, 6000.0, 7500.0])
     w = rpm * 2 * math.pi / 60
-    M = mp.spin_bearing_torque(w, W)
+    M = rf.spin_bearing_torque(w, W)
     assert M[0] < 3e-3  # a few mN m at most at 187.5 rpm
     assert np.all(np.diff(M) > 0)
     # at 7500 rpm: well under 1 % of the coils' spin torque capability, ~9 W
     assert M[-1] < 0.01 * max_spin_torque(default())
     assert M[-1] * w[-1] < 20.0
     # the load term is the SKF simplified M = 0.5 mu F d
-    b = mp.SpinBearing()
-    M_dry = mp.spin_bearing_torque(w, W, dataclasses.replace(b, f0=0.0))
+    b = rf.SpinBearing()
+    M_dry = rf.spin_bearing_torque(w, W, dataclasses.replace(b, f0=0.0))
     np.testing.assert_allclose(M_dry, 0.5 * b.mu * W * b.bore)
 
 
 def test_published_spin_constants_match_the_functions():
     W = _weight()
-    assert mp.spin_equivalent_viscous(187.5, W) == pytest.approx(mp.C_SPIN_AT_187_5_RPM, rel=0.02)
-    tc, cv, err = mp.spin_drag_fit(W)
-    assert tc == pytest.approx(mp.SPIN_COULOMB, rel=0.02)
-    assert cv == pytest.approx(mp.SPIN_VISCOUS, rel=0.02)
+    assert rf.spin_equivalent_viscous(187.5, W) == pytest.approx(rf.C_SPIN_AT_187_5_RPM, rel=0.02)
+    tc, cv, err = rf.spin_drag_fit(W)
+    assert tc == pytest.approx(rf.SPIN_COULOMB, rel=0.02)
+    assert cv == pytest.approx(rf.SPIN_VISCOUS, rel=0.02)
     assert err < 0.25
 
 
 def test_c_tilt_gives_the_stated_damping_ratios():
     I_t = mp.mass_properties().I_t
-    cal = mp.row_stiffness(calibrated_curve())
+    cal = rf.row_stiffness(calibrated_curve())
     np.testing.assert_allclose(cal.tilt[0], [11.94, 36.26], atol=0.01)
     assert cal.spin[0] == pytest.approx(23.39, abs=0.01)
-    iron = mp.row_stiffness(load_curve("iron_core"))
+    iron = rf.row_stiffness(load_curve("iron_core"))
     stable = [*cal.tilt[0], *(k for k in iron.tilt[0] if k > 0)]
-    z = mp.damping_ratio(mp.C_TILT, np.array(stable), I_t)
+    z = rf.damping_ratio(rf.C_TILT, np.array(stable), I_t)
     assert np.all((z >= 0.05) & (z <= 0.2)), z
-    assert mp.c_for_damping_ratio(0.1, 10.0, I_t) == pytest.approx(0.2 * math.sqrt(10 * I_t))
-    assert np.isnan(mp.damping_ratio(0.05, -1.0, I_t))
+    assert rf.c_for_damping_ratio(0.1, 10.0, I_t) == pytest.approx(0.2 * math.sqrt(10 * I_t))
+    assert np.isnan(rf.damping_ratio(0.05, -1.0, I_t))
 
 
 def test_iron_core_detents_are_unstable_and_split():
-    iron = mp.row_stiffness(load_curve("iron_core"))
+    iron = rf.row_stiffness(load_curve("iron_core"))
     assert np.all(np.abs(iron.torque) < 1e-10)
     np.testing.assert_allclose(iron.tilt[0], [-9.12, 7.11], atol=0.01)
     assert iron.spin[0] == pytest.approx(-2.08, abs=0.01)
-    split = mp.row_stiffness(load_curve("iron_core"), gamma_offset=math.radians(3.8))
+    split = rf.row_stiffness(load_curve("iron_core"), gamma_offset=math.radians(3.8))
     assert np.all(split.spin > 0) and np.all(split.tilt[:, 0] < 0)
     assert np.all(np.abs(split.torque) < 1e-10)
-    tilted = mp.row_stiffness(calibrated_curve(), tilt=math.radians(5.0))
+    tilted = rf.row_stiffness(calibrated_curve(), tilt=math.radians(5.0))
     assert np.all(tilted.eigenvalues > 0)
     np.testing.assert_allclose(np.degrees(np.arccos(tilted.R[:, 2, 2])), 5.0)
 
 
 def test_gyroscopic_modes_and_eddy_estimate():
-    (f1, z1), (f2, z2) = mp.gyroscopic_tilt_modes(20.0, 4e-3, 4e-3, 0.0, 0.05)
+    (f1, z1), (f2, z2) = rf.gyroscopic_tilt_modes(20.0, 4e-3, 4e-3, 0.0, 0.05)
     assert f1 == pytest.approx(f2) and z1 == pytest.approx(z2)
     assert z1 == pytest.approx(0.05 / (2 * math.sqrt(20 * 4e-3)))
-    (f1, _), (f2, _) = mp.gyroscopic_tilt_modes(20.0, 4e-3, 4e-3, 600.0, 0.05)
+    (f1, _), (f2, _) = rf.gyroscopic_tilt_modes(20.0, 4e-3, 4e-3, 600.0, 0.05)
     assert f1 > 50 and f2 < 2  # nutation and precession split
-    ct, cs = mp.thin_sheet_eddy_damping(2.5e7, 1e-3, mp.EDDY_B2_AREA[5.0])
+    ct, cs = rf.thin_sheet_eddy_damping(2.5e7, 1e-3, rf.EDDY_B2_AREA[5.0])
     assert cs > ct > 0  # the same conductor damps spin more than tilt
 
 
@@ -325,5 +326,5 @@ def test_eddy_field_integral_recomputes_with_magpylib():
     P = np.stack([X.ravel(), Y.ravel(), np.full(X.size, 5e-3)], 1)
     B = m.getB(P)
     assert np.sum(B[:, 2] ** 2) * (x[1] - x[0]) ** 2 == pytest.approx(
-        mp.EDDY_B2_AREA[5.0], rel=1e-3
+        rf.EDDY_B2_AREA[5.0], rel=1e-3
     )

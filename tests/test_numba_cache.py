@@ -4,7 +4,7 @@ edit of one kernel file recompiles the kernels of every other file that inline i
 import numba.core.caching as caching
 
 import swm_gym.physics  # noqa: F401  (installs the locators)
-from swm_gym.physics import kernel
+from swm_gym.physics import dynamics_nb
 from swm_gym.physics.numba_cache import install, sources_stamp, stamp_of
 
 
@@ -37,7 +37,7 @@ def test_the_package_kernels_use_the_package_stamp_and_others_do_not():
         "SwmGymUserWideCacheLocator",
     ]
     assert sum(getattr(c, "_swm_gym", False) for c in caching.CacheImpl._locator_classes) == 3
-    loc = kernel._rk4_one._cache._impl.locator
+    loc = dynamics_nb.rk4_one._cache._impl.locator
     assert type(loc).__name__.startswith("SwmGym")
     assert loc.get_source_stamp() == ("swm_gym", sources_stamp())
 

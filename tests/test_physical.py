@@ -11,6 +11,7 @@ import pytest
 import swm_gym  # noqa: F401
 from swm_gym.envs.config import TaskConfig
 from swm_gym.physics import mass_properties as MP
+from swm_gym.physics import rotor_friction as rf
 from swm_gym.physics.params import PRESETS, physical
 from swm_gym.physics.spin import run_open_loop_spin
 from swm_gym.physics.torque_curve import load_curve
@@ -24,7 +25,7 @@ def test_physical_preset_numbers_are_the_models():
     assert p.rotor.I_a == pytest.approx(m.I_a, rel=1e-12)
     assert p.rotor.mass == pytest.approx(m.mass, rel=1e-12)
     np.testing.assert_allclose(
-        p.rotor.friction_axes, [MP.C_TILT, MP.C_TILT, MP.C_SPIN_AT_187_5_RPM], rtol=1e-12
+        p.rotor.friction_axes, [rf.C_TILT, rf.C_TILT, rf.C_SPIN_AT_187_5_RPM], rtol=1e-12
     )
     assert p.curve == load_curve("iron_core")
     assert PRESETS["physical"]().name == "physical"
@@ -36,9 +37,9 @@ def test_iron_core_detents_are_tilt_unstable():
     """Why SWMPhysical-v0 spins up with the tilt locked: at zero tilt every switching row's
     detent has a negative tilt stiffness with the iron-core curve (and none with the
     calibrated one)."""
-    iron = MP.row_stiffness(load_curve("iron_core"))
+    iron = rf.row_stiffness(load_curve("iron_core"))
     assert np.all(np.min(iron.tilt, axis=-1) < 0)
-    cal = MP.row_stiffness(PRESETS["default"]().curve)
+    cal = rf.row_stiffness(PRESETS["default"]().curve)
     assert np.all(np.min(cal.tilt, axis=-1) > 0)
 
 

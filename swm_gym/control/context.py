@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from swm_gym.envs.config import action_from_torque
+from swm_gym.envs.actuation import action_from_torque
 from swm_gym.envs.layout import layout
 from swm_gym.physics import switching
 from swm_gym.physics.geometry import euler_xyz_to_matrix
@@ -27,9 +27,11 @@ from swm_gym.physics.params import SWMParams
 from swm_gym.physics.torque import forward_torque, inverse_torque, torque_matrix
 
 __all__ = [
+    "BACKENDS",
     "ControllerContext",
     "Obs",
     "allocate_currents",
+    "check_backend",
     "context_from_env",
     "feedforward_torque",
     "model_torque",
@@ -198,3 +200,13 @@ def require_modes(ctx: ControllerContext, action_mode: str, observation_mode: st
             f"this controller needs observation_mode={observation_mode!r}, the env has "
             f"{ctx.observation_mode!r}"
         )
+
+
+BACKENDS = ("compiled", "numpy")
+
+
+def check_backend(backend: str) -> str:
+    """``backend`` validated ("compiled" or "numpy")."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: must be one of {BACKENDS}, got {backend!r}")
+    return backend

@@ -9,7 +9,7 @@ moments at mid-period, spin currents included, are made equal to Q_fb
 (:func:`predictive_torque`).
 
 Backends: ``backend="compiled"`` (default) runs the whole act in one compiled call
-(control.compiled.PDKernel); ``backend="numpy"`` runs the functions below, the reference it is
+(control.feedback_nb.PDKernel); ``backend="numpy"`` runs the functions below, the reference it is
 tested against (tests/test_controllers_compiled.py).
 """
 
@@ -20,10 +20,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from swm_gym.control.compiled import PDKernel, check_backend
 from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
+    check_backend,
     feedforward_torque,
     nominal_torque_matrix,
     require_modes,
@@ -32,8 +32,9 @@ from swm_gym.control.context import (
     torque_for_moments,
     unpack_obs,
 )
+from swm_gym.control.feedback_nb import PDKernel
 from swm_gym.control.observer import HighGainObserver, ObserverState
-from swm_gym.envs.config import torque_from_action
+from swm_gym.envs.actuation import torque_from_action
 from swm_gym.physics.lagrangian import generalized_force, lagrangian_accel, mass_matrix
 from swm_gym.physics.paper_numbers import PAPER_GAINS as _PAPER
 from swm_gym.physics.torque import forward_torque, inverse_torque
@@ -107,7 +108,7 @@ class PD:
     (:class:`~swm_gym.control.observer.HighGainObserver`: ``a1``, ``a2``, ``eps``, ``n_sub``,
     ``substep_scale``, ``eso_bandwidth``), for the controllers that run one (``observer`` or
     ``eso``). ``backend``: "compiled" (default) or "numpy" (the reference); ``num_threads``:
-    the compiled build's threading (physics.threads)."""
+    the compiled build's threading (physics.binding)."""
 
     def __init__(
         self,

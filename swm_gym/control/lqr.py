@@ -16,7 +16,7 @@ and an acceleration of half the torque range (torque_scale / (2 I_t)), w_ref =
 control.scheduled.schedule(ctx).w (so the weights, not hand-tuned gains, carry the limits). The
 lag state is not measured: the controller integrates it from its own commands. Reference
 shaping and anti-windup as in ``pid-scheduled``. ``backend="compiled"`` (default) runs the act
-in one compiled call (control.compiled.LQRKernel); ``backend="numpy"`` is the reference.
+in one compiled call (control.lqr_nb.LQRKernel); ``backend="numpy"`` is the reference.
 """
 
 from __future__ import annotations
@@ -26,15 +26,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-from swm_gym.control.compiled import LQRKernel, check_backend
 from swm_gym.control.context import (
     ControllerContext,
+    check_backend,
     require_modes,
     spin_row_currents,
     to_action,
     unpack_obs,
 )
 from swm_gym.control.feedback import predictive_torque
+from swm_gym.control.lqr_nb import LQRKernel
 from swm_gym.control.scheduled import E_LIN, Shaper, schedule
 from swm_gym.physics.lagrangian import mass_matrix
 

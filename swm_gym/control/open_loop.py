@@ -8,7 +8,7 @@ fitted Fourier-series closed form.
   data (``swm_gym/data/ol_fourier.json``, scripts/fit_inclination_law.py).
 
 Both are stateless: their state is the empty tuple. ``backend="compiled"`` (default) runs the
-act in one compiled call (control.compiled); ``backend="numpy"`` is the reference.
+act in one compiled call (control.open_loop_nb); ``backend="numpy"`` is the reference.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swm_gym.control.compiled import FourierKernel, OpenLoopKernel, check_backend
 from swm_gym.control.context import (
     ControllerContext,
+    check_backend,
     feedforward_torque,
     nominal_torque_matrix,
     require_modes,
@@ -32,6 +32,7 @@ from swm_gym.control.context import (
     torque_for_moments,
     unpack_obs,
 )
+from swm_gym.control.open_loop_nb import FourierKernel, OpenLoopKernel
 from swm_gym.physics import switching
 from swm_gym.physics.geometry import xyz_to_zyz
 from swm_gym.physics.lagrangian import generalized_force

@@ -3,7 +3,7 @@
 Each entry: a factory ``(ctx, name, **options) -> controller``, the env options the controller
 needs (``action_mode``, ``observation_mode``; the harness applies them) and a one-line
 description. Every factory takes the options ``backend`` ("compiled", the default, or "numpy",
-the reference: control.compiled) and ``num_threads`` (physics.threads). A new controller is one
+the reference: control.*_nb) and ``num_threads`` (physics.binding). A new controller is one
 entry here (and its module).
 """
 
@@ -170,7 +170,7 @@ def make_controller(
     **options: Any,
 ) -> Any:
     """A controller by name (see :data:`CONTROLLERS`); ``backend`` "compiled" (default) or
-    "numpy" (the reference), ``num_threads`` the compiled build's threading (physics.threads);
+    "numpy" (the reference), ``num_threads`` the compiled build's threading (physics.binding);
     ``options`` go to its factory (e.g. ``observer_params={"substep_scale": 1.0}`` for a
     controller with an observer)."""
     if name not in CONTROLLERS:

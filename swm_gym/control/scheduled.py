@@ -12,7 +12,7 @@ Q = M(q) v) with
 - **anti-windup**: the integral is frozen while the torque request saturates.
 
 ``backend="compiled"`` (default) runs the shaper and the PID in one compiled call
-(control.compiled.PDKernel with the shaper); ``backend="numpy"`` is the reference.
+(control.feedback_nb.PDKernel with the shaper); ``backend="numpy"`` is the reference.
 
 The bandwidth is the smallest of three bounds, each from a physical limit:
 
@@ -37,9 +37,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from swm_gym.control.compiled import PDKernel, check_backend
-from swm_gym.control.context import ControllerContext, unpack_obs
+from swm_gym.control.context import ControllerContext, check_backend, unpack_obs
 from swm_gym.control.feedback import PD, PDState
+from swm_gym.control.feedback_nb import PDKernel
 from swm_gym.envs.layout import layout
 
 __all__ = [

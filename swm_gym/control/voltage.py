@@ -14,7 +14,7 @@ SWMPhysical-v0 (4 episodes, clean, zero target; docs/controllers.md) the integra
 current error slower and excited the marginal tilt mode (tilt RMS 0.02 deg at (0, 0), 0.11 at
 (0, 0.1), 1.4 at (0.2, 0.3)). It commands no inclination: the baseline an agent in voltage
 mode must improve on (it holds the spin; the tilt is left to the plant). ``backend="compiled"``
-(default) runs the act in one compiled call (control.compiled.SpinDriveKernel);
+(default) runs the act in one compiled call (control.voltage_nb.SpinDriveKernel);
 ``backend="numpy"`` is the reference.
 """
 
@@ -27,8 +27,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from swm_gym.control.compiled import SpinDriveKernel, check_backend
-from swm_gym.control.context import ControllerContext, require_modes, spin_row_currents
+from swm_gym.control.context import (
+    ControllerContext,
+    check_backend,
+    require_modes,
+    spin_row_currents,
+)
+from swm_gym.control.voltage_nb import SpinDriveKernel
 from swm_gym.envs.layout import layout
 
 __all__ = ["SpinDrive"]

@@ -1,8 +1,9 @@
-"""Gymnasium environments of the spherical wheel motor: ``SWM-v0``, ``SWMTrack-v0``.
+"""Gymnasium environments of the spherical wheel motor: the single env (:class:`SWMEnv`, the
+entry point of ``SWM-v1``, ``SWMTrack-v1`` and the others) and the accessors of any SWM env.
 
-The single env (:class:`SWMEnv`) and the native vector env (:class:`SWMVectorEnv`) are thin
-shells over one batched task (:class:`swm_gym.task.SWMBatch`), which calls the compiled
-physics kernel; neither holds a copy of the dynamics. Index tables: docs/envs.md.
+The single env and the native vector env (swm_gym.envs.vector_env.SWMVectorEnv) are thin
+shells over one batched task (:class:`swm_gym.envs.task.SWMBatch`), which calls the compiled
+step; neither holds a copy of the dynamics. Index tables: docs/envs.md.
 """
 
 from __future__ import annotations
@@ -13,39 +14,20 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
+from gymnasium.vector import VectorEnv
 
-from swm_gym.envs.config import TaskConfig, task_config
+from swm_gym.envs.config import TaskConfig
 from swm_gym.envs.layout import INFO_FIELDS, markdown_table
+from swm_gym.envs.options import options_table
 from swm_gym.envs.render import render_frame
 from swm_gym.envs.seeding import check_seed
+from swm_gym.envs.shell import check_action_shape, env_config, env_spaces
 from swm_gym.envs.task import SWMBatch, TrueState
+from swm_gym.envs.vector_env import SWMVectorEnv
 from swm_gym.physics.geometry import quat_to_matrix
 from swm_gym.physics.params import SWMParams
 
 __all__ = ["SWMEnv", "SWMVectorEnv", "TrueState", "nominal_params", "true_state"]
-
-
-def _config(kwargs: dict[str, Any]) -> TaskConfig:
-    return task_config(kwargs, unknown_error=TypeError)  # (render_mode is taken before)
-
-
-def _spaces(cfg: TaskConfig) -> tuple[spaces.Box, spaces.Box]:
-    act = spaces.Box(-1.0, 1.0, shape=(cfg.action_dim,), dtype=np.float32)
-    h = cfg.layout.high.astype(np.float32)
-    obs = spaces.Box(-h, h, dtype=np.float32)
-    return obs, act
-
-
-def _check_shape(actions: Any, shape: tuple[int, ...]) -> np.ndarray:
-    # the shape here; finiteness in the kernel, which refuses the step before it changes
-    # anything (SWMBatch.advance): one pass over the actions it reads anyway
-    a = actions if type(actions) is np.ndarray else np.asarray(actions, dtype=np.float64)
-    if a.shape != shape:
-        raise ValueError(f"action has shape {a.shape}, expected {shape}")
-    return a
 
 
 class SWMEnv(gym.Env):
@@ -99,9 +81,10 @@ class SWMEnv(gym.Env):
     {OBS_TABLES}
 
     ## Rewards
-    r = 1/(1 + (e/0.5 deg)^2) - 0.05 mean(a^2), e the inclination error (norm of the alpha, beta
-    errors); in [-0.05, 1]. A terminating step gives -1. Terms: ``info["reward_tracking"]``,
-    ``info["reward_effort"]``.
+    r = 1/(1 + (e/error_scale_deg)^2) - effort_weight mean(a^2), e the inclination error (the
+    norm of the alpha, beta errors); in [-0.05, 1] at the defaults. A terminating step gives -1.
+    The stages and their numpy reference: swm_gym.envs.reward. Terms:
+    ``info["reward_tracking"]``, ``info["reward_effort"]``.
 
     ## Starting State
     Spinning at the commanded rate at zero tilt (a cached spun-up state of the switching
@@ -129,34 +112,15 @@ class SWMEnv(gym.Env):
     policies must not read it.
 
     ## Arguments
-    params (SWMParams or a preset name "default"/"paper"/"physical"; nominal = true plant
-    unless ``randomize``), action_mode ("torque", "current", "voltage"),
-    observation_mode, spin_level (1), switch_interval (8e-3 s), horizon_steps (2000, the length
-    of the disturbance timeline, which repeats after it; independent of the episode length in
-    both the single and the vector env), target_max_deg (5), target_mode ("fixed"/"moving"),
-    disturbance, disturbance_max, disturbance_axes, randomize (None; True or a dict of relative
-    ranges with keys inertia, friction, curve_scale, sensor_noise overriding the defaults
-    0.1, 0.3, 0.1, 0.5; each factor is uniform in 1 +- range per episode),
-    sensor_noise_deg, torque_scale, error_scale_deg, effort_weight, init_tilt_deg,
-    workspace_deg, target_deg ((alpha_d, beta_d) in deg: a fixed target instead of the random
-    one), control_period (None: params.timing.control_period = 1 ms; must be a multiple
-    of the 0.25 ms substep and divide switch_interval), render_mode ("rgb_array", "human" or
-    None), coil_dynamics (False: ideal currents; True: the coil model of params.electrical),
-    observe_currents (None: True in the voltage mode; appends the ten coil currents),
-    actuation_delay (0: control periods, may be fractional), sensing_delay (0: whole periods),
-    encoder_resolution_deg (0: exact), spin_up ("free" or "tilt_locked": the warm start's
-    spin-up with the tilt held at zero), allocator ("exact" or "redistribute"),
-    privileged_allocation (False: with a sensed observation, the driver allocates at the
-    sensed pose), fidelity ("default"; "fast": half the RK4 substeps, opt-in, its error in
-    docs/model.md section 8), sensor_model ("orientation_only" in v0, "measured" in v1, or
-    "privileged"), rate_filter_hz (200: the measured rates' low-pass cutoff [Hz], at most the
-    Nyquist rate), rng_streams ("shared" in v0: one generator for every draw; "independent"
-    in v1: start, target, plant, disturbance and sensor each their own, spawned from the
-    seed), latency_rule ("whole_command" in v0: the fractional actuation delay also delays
-    the spin currents; "inclination_only" in v1: only the inclination command is delayed).
-    Episode length: ``gym.make(..., max_episode_steps=N)`` (2000); set ``horizon_steps``
-    to N too if the disturbance events should be spread over an episode of another length.
-    Unknown keywords raise TypeError; impossible values ValueError (docs/reliability.md).
+    ``render_mode`` ("rgb_array", "human" or None), and the task options, each declared once
+    in swm_gym.envs.config.TaskConfig (this table is generated from it):
+
+    {ARGUMENTS}
+
+    Episode length: ``gym.make(..., max_episode_steps=N)`` (2000); set ``horizon_steps`` to N
+    too if the disturbance events should be spread over an episode of another length. Unknown
+    keywords raise TypeError; impossible values ValueError naming the option
+    (docs/reliability.md).
 
     ## Version History
     - v1 (``SWM-v1``, ``SWMTrack-v1``; the documented default): every observation through the
@@ -180,10 +144,10 @@ class SWMEnv(gym.Env):
     def __init__(self, render_mode: str | None = None, **kwargs: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: must be one of {self.metadata['render_modes']}")
-        self.cfg = _config(kwargs)
+        self.cfg = env_config(kwargs)
         self.render_mode = render_mode
         self._task = SWMBatch(self.cfg, 1)
-        self.observation_space, self.action_space = _spaces(self.cfg)
+        self.observation_space, self.action_space = env_spaces(self.cfg)
         self._action_shape = self.action_space.shape
         self._bind_views()
         self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self.dt)}
@@ -260,7 +224,7 @@ class SWMEnv(gym.Env):
         }
 
     def step(self, action):
-        self._action[...] = _check_shape(action, self._action_shape)
+        self._action[...] = check_action_shape(action, self._action_shape)
         self._task.advance()
         # info from the declared fields, through views bound once in __init__ (hot path)
         info: dict[str, Any] = {
@@ -370,143 +334,6 @@ class SWMEnv(gym.Env):
             self._window = None
 
 
-class SWMVectorEnv(VectorEnv):
-    """Native batched SWM-v0: N motors in one kernel call (same task as :class:`SWMEnv`).
-
-    Autoreset mode NEXT_STEP: the step after an episode ends resets that env and returns its
-    first observation with reward 0. Sub-env i reset with ``seed=s`` equals
-    ``SWMEnv.reset(seed=s + i)``. With SB3, wrap it with an adapter that exposes SB3's
-    VecEnv API (docs/envs.md) or use ``make_vec_env(lambda: gym.make("SWM-v0"), n_envs)``.
-    ``num_threads`` ("auto", or an int; default ``$SWM_GYM_THREADS`` or "auto"): the kernel's
-    threading policy (physics.threads: serial below 64 envs, else the faster of serial and
-    threaded, re-measured as the machine's load changes; identical results either way).
-    """
-
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        max_episode_steps: int = 2000,
-        render_mode: str | None = None,
-        num_threads: int | str | None = None,
-        **kwargs: Any,
-    ):
-        if render_mode is not None:
-            raise ValueError("render_mode: the vector env does not render; use SWMEnv")
-        if not (isinstance(num_envs, int) and num_envs >= 1):
-            raise ValueError(f"num_envs: must be a positive int, got {num_envs!r}")
-        self.cfg = _config(kwargs)
-        self.num_envs = num_envs
-        self.max_episode_steps = int(max_episode_steps)
-        self.render_mode = None
-        self._task = SWMBatch(self.cfg, num_envs, num_threads)
-        self.single_observation_space, self.single_action_space = _spaces(self.cfg)
-        self.observation_space = batch_space(self.single_observation_space, num_envs)
-        self.action_space = batch_space(self.single_action_space, num_envs)
-        self._autoreset = np.zeros(num_envs, dtype=bool)
-        self._elapsed = np.zeros(num_envs, dtype=np.int64)
-
-    @property
-    def nominal_params(self) -> SWMParams:
-        return self.cfg.params
-
-    def set_external_torque(self, torque: np.ndarray | None) -> None:
-        """Override the disturbances with torques (N, 3) [N m]; None restores them."""
-        if torque is None:
-            self._task.external = None
-            return
-        t = np.asarray(torque, dtype=float)
-        if t.shape != (self.num_envs, 3) or not np.all(np.isfinite(t)):
-            raise ValueError(f"external torque must be a finite ({self.num_envs}, 3) array")
-        self._task.external = t
-
-    def true_state(self) -> TrueState:
-        """The true state of every sub-env (privileged: for analysis and metrics)."""
-        return self._task.true_state()
-
-    def get_state(self) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """The env's complete state (arrays, JSON-able values), for checkpoints."""
-        arrays, values = self._task.get_state()
-        arrays["vector.autoreset"] = self._autoreset.copy()
-        arrays["vector.elapsed"] = self._elapsed.copy()
-        return arrays, values
-
-    def set_state(self, arrays: dict[str, np.ndarray], values: dict[str, Any]) -> None:
-        """Restore :meth:`get_state`; the run continues as if never interrupted."""
-        arrays = dict(arrays)
-        ar = _counter(arrays.pop("vector.autoreset", None), "vector.autoreset", self.num_envs, 1)
-        el = _counter(arrays.pop("vector.elapsed", None), "vector.elapsed", self.num_envs, 10**9)
-        self._task.set_state(arrays, values)
-        self._autoreset[:] = ar
-        self._elapsed[:] = el
-        self._seeded = True
-
-    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
-        if seed is None:
-            seeds: list[int | None] = [None] * self.num_envs
-            if not hasattr(self, "_seeded"):
-                base = int(np.random.SeedSequence().entropy) % (2**62)  # type: ignore[arg-type]
-                seeds = [int(base) + i for i in range(self.num_envs)]
-        elif isinstance(seed, list | tuple):
-            if len(seed) != self.num_envs:
-                raise ValueError(f"seed: expected {self.num_envs} seeds, got {len(seed)}")
-            seeds = [check_seed(s) for s in seed]
-        else:
-            s0 = check_seed(seed)  # numpy integers too; one message for the rest
-            seeds = [s0 + i for i in range(self.num_envs)]  # type: ignore[operator]
-        options = dict(options or {})
-        mask = _reset_mask(options.pop("reset_mask", None), self.num_envs)
-        idx = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
-        if mask is not None and not hasattr(self, "_obs"):
-            raise ValueError("options['reset_mask']: reset every env first (reset() without one)")
-        self._seeded = True
-        self._task.reset(idx, [seeds[i] for i in idx], options or None)
-        self._autoreset[idx] = False
-        self._elapsed[idx] = 0
-        fresh = self._task.observe(idx)
-        if mask is None:
-            self._obs = fresh
-        else:  # the envs not reset keep the observation they last returned
-            self._obs = self._obs.copy()
-            self._obs[idx] = fresh
-        # the single env's reset info, per env (the disturbance kind drawn: None for none)
-        info: dict[str, np.ndarray] = {
-            "disturbance_kind": np.array(self._task.dist_kind, dtype=object),
-            "spin_rate_cmd": self._task.out.spin_rate_cmd.copy(),
-        }
-        if mask is not None:  # Gymnasium's convention: "_key" marks the envs the key is for
-            info |= {f"_{k}": mask.copy() for k in list(info)}
-        return self._obs.copy(), info
-
-    def step(self, actions):
-        a = _check_shape(actions, self._task.actions.shape)
-        t = self._task
-        done_idx = np.flatnonzero(self._autoreset) if self._autoreset.any() else ()
-        if len(done_idx):
-            if not np.isfinite(a).all():  # refused before the autoreset changes anything
-                raise ValueError(f"action contains non-finite values: {a.tolist()}")
-            t.reset(done_idx, [None] * len(done_idx))
-            self._elapsed[done_idx] = 0
-        t.actions[...] = a
-        active = np.logical_not(self._autoreset, out=t.active)
-        out = t.advance()
-        obs = out.obs.astype(np.float32)
-        self._obs = obs
-        info = t.info()
-        self._elapsed += active
-        if len(done_idx):
-            reward = np.where(active, out.reward, 0.0)
-            terminated = (out.termination > 0) & active
-            truncated = (self._elapsed >= self.max_episode_steps) & active & ~terminated
-        else:
-            reward = out.reward.copy()
-            terminated = out.termination > 0
-            truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
-        self._autoreset = terminated | truncated
-        return obs, reward, terminated, truncated, info
-
-
 def _mean_rate(times: np.ndarray, angle: np.ndarray, window: float) -> float:
     """The mean rate of a wrapped angle over the last ``window`` seconds (the spin rate
     through the stepping ripple, whose instantaneous value swings through zero)."""
@@ -515,22 +342,6 @@ def _mean_rate(times: np.ndarray, angle: np.ndarray, window: float) -> float:
         return 0.0
     a = np.unwrap(angle[k])
     return float((a[-1] - a[0]) / (times[k[-1]] - times[k[0]]))
-
-
-def _reset_mask(mask: Any, n: int) -> np.ndarray | None:
-    """Gymnasium's ``options["reset_mask"]``: a bool array (n,) with at least one True, or
-    None; errors as Gymnasium's SyncVectorEnv raises them."""
-    if mask is None:
-        return None
-    if not isinstance(mask, np.ndarray):
-        raise TypeError(f"options['reset_mask'] must be a numpy array, got {type(mask)}")
-    if mask.shape != (n,):
-        raise ValueError(f"options['reset_mask'] must have shape ({n},), got {mask.shape}")
-    if mask.dtype != np.bool_:
-        raise TypeError(f"options['reset_mask'] must have dtype bool, got {mask.dtype}")
-    if not mask.any():
-        raise ValueError("options['reset_mask'] must have at least one True value")
-    return mask
 
 
 def nominal_params(env: gym.Env | VectorEnv) -> SWMParams:
@@ -547,17 +358,11 @@ def true_state(env: gym.Env | VectorEnv) -> TrueState:
     return base.true_state()
 
 
-SWMEnv.__doc__ = (SWMEnv.__doc__ or "").replace(
-    "{OBS_TABLES}",
-    "\n\n    ".join(markdown_table(m).replace("\n", "\n    ") for m in ("full", "orientation")),
+SWMEnv.__doc__ = (
+    (SWMEnv.__doc__ or "")
+    .replace(
+        "{OBS_TABLES}",
+        "\n\n    ".join(markdown_table(m).replace("\n", "\n    ") for m in ("full", "orientation")),
+    )
+    .replace("{ARGUMENTS}", options_table(TaskConfig).replace("\n", "\n    "))
 )
-
-
-def _counter(a: Any, key: str, n: int, hi: int) -> np.ndarray:
-    """A restored per-env counter (or flag, ``hi`` = 1): (n,) integers in [0, hi]."""
-    if not isinstance(a, np.ndarray) or a.shape != (n,) or a.dtype.kind not in "biu":
-        shape = getattr(a, "shape", None)
-        raise ValueError(f"env state: {key} must be ({n},) integers, got {shape}")
-    if a.size and (int(a.min()) < 0 or int(a.max()) > hi):
-        raise ValueError(f"env state: {key} must be in [0, {hi}]")
-    return a

@@ -9,8 +9,8 @@ docs/envs.md (:func:`markdown_table`; a test checks the docs against it).
 The kernel computes a vector of named *signals* per env (``SIGNALS``: the true Euler state, the
 target, the measured angles, the switching field) and an observation mode is a list of signals,
 each clipped to its bound. Adding an observation entry that uses an existing signal is one line
-here; a new signal is one more line here and its formula in ``task_kernel._signals`` (and in
-:func:`observe`, the numpy reference the kernel is tested against).
+here; a new signal is one more line here and its formula in ``layout_nb.observe_one`` (and in
+:func:`signals`, the numpy reference the kernel is tested against).
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
+
+from swm_gym.envs.reward import Termination
 
 __all__ = [
     "INFO_FIELDS",
@@ -256,7 +258,9 @@ def observe(
 
 # termination codes (info["termination"], an int in the single env, an int array in the vector
 # env): 0 running, then the reasons an episode terminates
-TERMINATION_NAMES: tuple[str, ...] = ("", "left_workspace", "lost_sync", "non_finite")
+TERMINATION_NAMES: tuple[str, ...] = tuple(
+    "" if t == Termination.NONE else t.name.lower() for t in Termination
+)
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
 """The SWM-v0 task on a batch of B motors: one implementation behind the single env and the
-native vector env (docs/envs.md). The physics is the compiled kernel (envs.task_kernel); this
+native vector env (docs/envs.md). The physics is the compiled kernel (envs.task_nb); this
 module owns the Python side of the task: resets (warm or from rest), random draws (targets,
 disturbances, domain randomization, sensor noise) and the kernel's named inputs and outputs.
 """
@@ -7,9 +7,7 @@ disturbances, domain randomization, sensor noise) and the kernel's named inputs 
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
-import warnings
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -21,47 +19,17 @@ from swm_gym.envs.disturbances import (
     evaluate_disturbance_into,
 )
 from swm_gym.envs.layout import INFO_FIELDS
+from swm_gym.envs.spin_schedule import check_warm_start, ramp_rows, warm_state
 from swm_gym.envs.state_check import check_batch_state
 from swm_gym.envs.streams import new_streams, restore_streams, streams_state
-from swm_gym.envs.task_kernel import (
-    Drive,
-    Plant,
-    StepOut,
-    Target,
-    TaskConsts,
-    TaskState,
-    kernel_entry,
-    task_observe,
-)
+from swm_gym.envs.task_arrays import BLOCK, StepOut, batch_arrays, task_consts
+from swm_gym.envs.task_nb import kernel_entry, task_observe
 from swm_gym.physics import switching
-from swm_gym.physics.allocation import default_max_iter
-from swm_gym.physics.dynamics import make_state
 from swm_gym.physics.geometry import quat_from_euler_xyz
-from swm_gym.physics.kernel import (
-    electrical_params_array,
-    euler_state,
-    kernel_params,
-    rk4_period,
-    rk4_period_electrical,
-)
 from swm_gym.physics.params import SWMParams
-from swm_gym.physics.torque import ALLOC_DAMPING, DAMPING, SIGMA_MIN
 
-__all__ = [
-    "BLOCK",
-    "RESET_OPTIONS",
-    "SWMBatch",
-    "TrueState",
-    "WarmStart",
-    "check_warm_start",
-    "warm_state",
-]
+__all__ = ["RESET_OPTIONS", "SWMBatch", "TrueState", "check_reset_options"]
 
-# the warm start's Python loop: ~185 us per period (SWMPhysical-v0, tilt-locked, measured on
-# the 2-core CI machine); above WARM_WARN_PERIODS periods (~4 s) the env says what it costs
-WARM_S_PER_PERIOD = 185e-6
-WARM_WARN_PERIODS = 20_000
-BLOCK = 256  # disturbance / sensor-noise samples evaluated per refill
 # reset(options=...) keys (docs/envs.md, "Starting state")
 RESET_OPTIONS = ("spin_start_s", "euler_deg")
 
@@ -74,168 +42,6 @@ class TrueState(NamedTuple):
     rates: np.ndarray  # (B, 3) their time derivatives [rad/s]
     target: np.ndarray  # (B, 2) alpha_d, beta_d of now [rad]
     t: np.ndarray  # (B,) episode time [s]
-
-
-def _steady_tick(params: SWMParams, switch_interval: float) -> tuple[float, int]:
-    """(t*, ticks) of the first steady step after the start-up ramp
-    (switching.spin_currents: t* = T_r/2 + ceil(T_r/(2 dt_s)) dt_s)."""
-    T_r = params.timing.ramp_time
-    t_star = T_r / 2 + math.ceil(T_r / (2 * switch_interval) - 1e-9) * switch_interval
-    return t_star, round(t_star / params.timing.control_period)
-
-
-@functools.lru_cache(maxsize=16)
-def ramp_rows(params: SWMParams, level: int, switch_interval: float) -> tuple[np.ndarray, int]:
-    """The switching row at each tick of the start-up ramp, (n_ramp,) int64, and the row at
-    its end (tick n_ramp = t*/dt, where steady stepping starts): switching.spin_currents."""
-    g = params.geometry
-    dt = params.timing.control_period
-    _, n = _steady_tick(params, switch_interval)
-    t = np.arange(n + 1) * dt
-    _, rows = switching.spin_currents(
-        t, np.full(n + 1, level), np.full(n + 1, switch_interval), params.timing.ramp_time, g
-    )
-    return np.ascontiguousarray(rows[:n], dtype=np.int64), int(rows[n])
-
-
-class WarmStart(NamedTuple):
-    """The spun-up state of the switching controller and how the spin-up went."""
-
-    quat: np.ndarray  # (4,)
-    omega: np.ndarray  # (3,) [rad/s]
-    row0: int  # the switching row at the steady tick
-    max_tilt: float  # largest |alpha|, |beta| during the spin-up [rad]
-    max_lag: float  # largest |spin angle - commanded angle| during the spin-up [rad]
-    coil_i: np.ndarray  # (m_s,) coil currents at the end [A] (the drive's, without coil model)
-    coil_z: np.ndarray  # (m_s,) current-loop integrators at the end [V]
-    cmd: np.ndarray  # (m_s,) the drive's last current command [A]
-
-
-# a spin-up that tilts the rotor beyond this has tumbled (the spinning rotor sits in the
-# zero-tilt detent: the spin map's held cases stay below 0.01 deg)
-WARM_TILT_LIMIT = math.radians(5.0)
-
-
-@functools.lru_cache(maxsize=16)
-def warm_state(
-    params: SWMParams,
-    level: int,
-    switch_interval: float,
-    n_sub: int,
-    coil_dynamics: bool = False,
-    spin_up: str = "free",
-) -> WarmStart:
-    """Spun-up rotor at zero tilt, at a steady step time.
-
-    Runs the switching controller alone from rest through the preset's start-up ramp
-    (switching.spin_currents, fine start) and 32 steady steps, on the compiled kernel, with
-    ``n_sub`` RK4 substeps per period, recording the tilt and the lag behind the commanded
-    spin angle (switching.commanded_angle). With ``coil_dynamics`` the spin currents are the
-    references of the coil model's current loop. ``spin_up="tilt_locked"`` holds the tilt at
-    zero after every period (an ideal tilt stabilizer: for plants whose zero-tilt detents are
-    tilt-unstable, docs/model.md "The physical plant"); the spin dynamics are the plant's."""
-    g = params.geometry
-    sym = switching.symmetry(g)
-    dt = params.timing.control_period
-    T_r = params.timing.ramp_time
-    t_star, _ = _steady_tick(params, switch_interval)
-    t_w = t_star + 32 * switch_interval
-    n_steps = round(t_w / dt)
-    if n_steps > WARM_WARN_PERIODS:
-        warnings.warn(
-            f"the warm start at control_period = {dt:g} s runs {n_steps:,} periods of the "
-            f"switching law in Python: about {n_steps * WARM_S_PER_PERIOD:.0f} s (measured "
-            f"~{WARM_S_PER_PERIOD * 1e6:.0f} us per period), once per env; a control period "
-            f">= {t_w / WARM_WARN_PERIODS:.0e} s starts in under "
-            f"{WARM_WARN_PERIODS * WARM_S_PER_PERIOD:.0f} s",
-            UserWarning,
-            stacklevel=2,
-        )
-    w = level * sym.psi_min / switch_interval
-    kp = kernel_params(params)
-    gamma0 = switching.row_detent_angles(g)[0]
-    st = make_state(np.array([[0.0, 0.0, gamma0]]), np.zeros((1, 3)))
-    q, om = st.quat.copy(), st.omega_body.copy()
-    one = np.ones(1)
-    inertia = params.rotor.inertia[None].copy()
-    fr = params.rotor.friction_axes[None].copy()
-    zero = np.zeros((1, 3))
-    g_prev, g_unw, max_tilt, max_lag = gamma0, gamma0, 0.0, 0.0
-
-    def spin_u(k: int) -> np.ndarray:
-        return switching.spin_currents(
-            np.array([k * dt]),
-            np.array([level]),
-            np.array([switch_interval]),
-            T_r,
-            g,
-            params.coils.u_spin,
-        )[0]
-
-    # the coil model starts in the steady state of the hold currents (z = R i)
-    ci = spin_u(0).copy()
-    cz = params.electrical.resistance * ci
-    el = electrical_params_array(params)
-    for k in range(n_steps):
-        u = spin_u(k)
-        if coil_dynamics:
-            rk4_period_electrical(q, om, ci, cz, u, zero, inertia, fr, one, kp, el, n_sub, dt)
-        else:
-            rk4_period(q, om, u, zero, inertia, fr, one, kp, n_sub, dt, parallel=False)
-            ci = u
-        e = euler_state(q, om)[0]
-        if not np.all(np.isfinite(e)):
-            max_tilt = max_lag = math.inf
-            break
-        if spin_up == "tilt_locked":
-            q[:] = quat_from_euler_xyz(np.array([0.0, 0.0, e[2]]))[None]
-            om[:] = np.array([[0.0, 0.0, e[5]]])
-            e = euler_state(q, om)[0]
-        g_unw += (e[2] - g_prev + math.pi) % (2 * math.pi) - math.pi
-        g_prev = e[2]
-        cmd = float(switching.commanded_angle(np.array((k + 1) * dt), np.array(w), T_r))
-        max_tilt = max(max_tilt, abs(e[0]), abs(e[1]))
-        max_lag = max(max_lag, abs(g_unw - gamma0 - cmd))
-    _, row = switching.spin_currents(
-        np.array([n_steps * dt]), np.array([level]), np.array([switch_interval]), T_r, g
-    )
-    ci = np.asarray(ci, dtype=float).reshape(-1)
-    cz = np.asarray(cz, dtype=float).reshape(-1) if coil_dynamics else np.zeros_like(ci)
-    return WarmStart(
-        q[0].copy(),
-        om[0].copy(),
-        int(row[0]),
-        max_tilt,
-        max_lag,
-        ci.copy(),
-        cz.copy(),
-        np.asarray(u, dtype=float).reshape(-1).copy(),
-    )
-
-
-def check_warm_start(ws: WarmStart, params: SWMParams, level: int, switch_interval: float):
-    """ValueError naming the setting if the switching controller's spin-up fails: the rotor
-    tumbles (tilt beyond WARM_TILT_LIMIT) or falls out of step (lag beyond half an electrical
-    period, the env's own lost_sync rule)."""
-    sym = switching.symmetry(params.geometry)
-    setting = (
-        f"preset {params.name!r} (friction {params.rotor.friction_axes.tolist()} N m s/rad), "
-        f"spin level {level} at switch_interval {switch_interval:g} s, "
-        f"ramp {params.timing.ramp_time:g} s"
-    )
-    if not ws.max_tilt <= WARM_TILT_LIMIT:
-        raise ValueError(
-            f"{setting}: the rotor tumbles during the switching controller's spin-up (tilt "
-            f"{math.degrees(ws.max_tilt):.1f} deg); this plant cannot be started at this "
-            "level (docs/spin_map.md lists the held levels; more damping, e.g. the default "
-            "preset's friction, or a lower level holds)"
-        )
-    if not ws.max_lag <= math.pi / sym.p:
-        raise ValueError(
-            f"{setting}: the rotor falls out of step during the spin-up (lag "
-            f"{math.degrees(ws.max_lag):.1f} deg > {math.degrees(math.pi / sym.p):.0f} deg); "
-            "docs/spin_map.md lists the held levels (a longer switch_interval or ramp holds)"
-        )
 
 
 def _hamilton(a, b) -> tuple[float, float, float, float]:
@@ -285,125 +91,25 @@ def check_reset_options(options: dict | None, horizon: float) -> dict:
 
 class SWMBatch:
     """B motors running the task. ``reset(idx, seeds, options)`` and ``step(actions)``; the
-    last step's results are ``self.out`` (:class:`~swm_gym.envs.task_kernel.StepOut`)."""
+    last step's results are ``self.out`` (:class:`~swm_gym.envs.task_arrays.StepOut`)."""
 
     def __init__(self, config: TaskConfig, num_envs: int, num_threads: int | str | None = None):
         self.cfg = c = config
         self.B = B = num_envs
         p = c.params
         g = p.geometry
-        self.sym = sym = switching.symmetry(g)
+        self.sym = switching.symmetry(g)
         self.dt = p.timing.control_period
-        self.layout = lay = c.layout
-        kp = kernel_params(p)
-        # current-mode expansion: independent pairs -> all pairs (push-pull, docs/envs.md)
-        ind = sym.independent
-        expand = np.zeros((ind, g.m_s))
-        for grp in range(sym.n_sym):
-            sign = 1.0 if grp == 0 else -float(sym.group_sign)
-            expand[np.arange(ind), grp * ind + np.arange(ind)] = sign
+        self.layout = c.layout
         ramp, self._ramp_end_row = ramp_rows(p, c.spin_level, c.switch_interval)
-        privileged = c.sensor_model == "privileged"
         # the warm start every reset uses: computed (and checked) once, here
         self.warm = warm_state(
             p, c.spin_level, c.switch_interval, c.n_sub, c.coil_dynamics, c.spin_up
         )
         check_warm_start(self.warm, p, c.spin_level, c.switch_interval)
-        self.consts = TaskConsts(
-            torque_mode=c.action_mode == "torque",
-            sensed_allocation=c.noisy_modes and not c.privileged_allocation,
-            level=int(c.spin_level),
-            sps=round(c.switch_interval / self.dt),
-            n_sub=c.n_sub,
-            torque_scale=float(c.torque_scale),
-            dt=float(self.dt),
-            u_sat=float(p.coils.u_sat),
-            spin_cmd=float(c.spin_rate_cmd),
-            half_period=math.pi / sym.p,
-            error_scale_deg=float(c.error_scale_deg),
-            effort_weight=float(c.effort_weight),
-            workspace=math.radians(c.workspace_deg),
-            theta1=switching.row_theta(sym, 0),
-            estep=float(sym.electrical_step),
-            ramp_time=float(p.timing.ramp_time),
-            sigma_min=SIGMA_MIN,
-            damping=DAMPING,
-            exact_allocation=c.allocator == "exact",
-            alloc_lam=ALLOC_DAMPING,
-            alloc_iter=default_max_iter(g.m_s),
-            coil_dynamics=bool(c.coil_dynamics),
-            voltage_mode=c.action_mode == "voltage",
-            supply_voltage=float(p.electrical.supply_voltage),
-            act_delay=int(c.actuation_split[0]),
-            act_frac_sub=int(c.actuation_split[1]),
-            sense_delay=int(c.sensing_delay),
-            enc_q=0.0 if privileged else math.radians(c.encoder_resolution_deg),
-            measured_state=c.measured_state,
-            rate_alpha=float(c.rate_alpha),
-            delay_spin=c.latency_rule == "whole_command",
-            obs_currents=bool(c.observe_currents),
-            el=electrical_params_array(p, c.action_mode == "voltage"),
-            obs_src=lay.sources,
-            obs_high=lay.high,
-            expand=expand,
-            rows=p.coils.u_spin * switching.switching_rows(g),
-            ramp_rows=ramp,
-            stator_cols=kp.stator_cols,
-            rotor_axes=kp.rotor_axes,
-            table=kp.table,
-        )
-        i64 = np.int64
-        quat = np.zeros((B, 4))
-        quat[:, 0] = 1.0
-        self.state = TaskState(
-            quat=quat,
-            omega=np.zeros((B, 3)),
-            k=np.zeros(B, dtype=i64),
-            row0=np.zeros(B, dtype=i64),
-            block_start=np.zeros(B, dtype=i64),
-            k_spin=np.zeros(B, dtype=i64),
-            k_steady=np.zeros(B, dtype=i64),
-            gamma_prev=np.zeros(B),
-            gamma_unw=np.zeros(B),
-            gamma_start=np.zeros(B),
-            euler=np.zeros((B, 6)),
-            coil_i=np.zeros((B, g.m_s)),
-            coil_z=np.zeros((B, g.m_s)),
-            cmd_prev=np.zeros((B, g.m_s)),
-            act_hist=np.zeros((B, int(c.actuation_split[0]) + 1, c.action_dim)),
-            obs_hist=np.zeros((B, c.sensing_delay + 1, lay.dim)),
-            sens_prev=np.zeros((B, 3)),
-            sens_rate=np.zeros((B, 3)),
-            inc_prev=np.zeros((B, g.m_s)),
-        )
-        self.plant = Plant(
-            inertia=np.tile(p.rotor.inertia, (B, 1)),
-            friction=np.tile(p.rotor.friction_axes, (B, 1)),
-            curve_scale=np.ones(B),
-            noise_sd=np.full(B, self._noise_sd()),
-        )
-        self.target = Target(np.zeros((B, 2)), np.zeros((B, 2)), np.zeros((B, 2)))
-        self.drive = Drive(
-            dist_block=np.zeros((B, BLOCK, 3)),
-            external=np.zeros((B, 3)),
-            use_external=np.zeros(1, dtype=i64),
-            noise_block=np.zeros((B, BLOCK, 3)),
-        )
-        self.out = StepOut(
-            obs=np.zeros((B, lay.dim)),
-            reward=np.zeros(B),
-            tilt_error_deg=np.zeros(B),
-            sync_lag=np.zeros(B),
-            reward_tracking=np.zeros(B),
-            reward_effort=np.zeros(B),
-            saturated_fraction=np.zeros(B),
-            spin_rate_cmd=np.zeros(B),
-            inclination_current_a=np.zeros(B),
-            currents=np.zeros((B, g.m_s)),
-            external_torque=np.zeros((B, 3)),
-            termination=np.zeros(B, dtype=i64),
-            action_clipped=np.zeros(B, dtype=i64),
-            refused=np.zeros(1, dtype=i64),
+        self.consts = task_consts(c, ramp)
+        self.state, self.plant, self.target, self.drive, self.out = batch_arrays(
+            c, B, self._noise_sd()
         )
         self.horizon = c.horizon_steps * self.dt
         self.dist = DisturbanceParams.zeros(B, self.horizon)

@@ -97,8 +97,8 @@ def _vector_rate(num_envs: int, steps: int, repeat: int, env_id: str = "SWM-v0",
 
 def _anchor_runner(num_envs: int, steps: int, num_threads=None):
     from swm_gym.experiments.limit_anchor import LimitAnchor
+    from swm_gym.physics.binding import ThreadPolicy
     from swm_gym.physics.params import default
-    from swm_gym.physics.threads import ThreadPolicy
 
     anchor = LimitAnchor(default(), num_envs)
     acts = np.random.default_rng(0).uniform(-1, 1, (steps, num_envs, 2))

@@ -21,10 +21,11 @@ import numpy as np
 from numba import njit, prange
 
 from swm_gym.physics import switching
-from swm_gym.physics.allocation import bvls_one, default_max_iter
-from swm_gym.physics.kernel import kernel_params
+from swm_gym.physics.allocation import default_max_iter
+from swm_gym.physics.allocation_nb import bvls_one
 from swm_gym.physics.params import SWMParams
 from swm_gym.physics.torque import ALLOC_DAMPING
+from swm_gym.physics.torque_nb import kernel_params
 
 __all__ = ["LimitAnchor"]
 

@@ -54,7 +54,7 @@ from swm_gym.control.context import (
     spin_row_currents,
     unpack_obs,
 )
-from swm_gym.envs.config import torque_from_action
+from swm_gym.envs.actuation import torque_from_action
 from swm_gym.experiments.scenarios import Scenario
 from swm_gym.experiments.stats import fail_score, gmean_ci, paired_ratio
 

@@ -11,7 +11,11 @@ compiled (numba) transcription. Nothing here knows about tasks, policies or Gymn
 - :mod:`~swm_gym.physics.lagrangian`: the corrected Euler-angle Lagrangian (eq. 8)
 - :mod:`~swm_gym.physics.switching`: the switching spin law (eq. 11, Tables 1, 4, 5)
 - :mod:`~swm_gym.physics.spin`: open-loop spin runs (held / lost)
-- :mod:`~swm_gym.physics.kernel`: the compiled RK4 period (numba)
+- the compiled twins (numba), each ``x_nb`` beside its reference ``x``:
+  :mod:`~swm_gym.physics.geometry_nb`, :mod:`~swm_gym.physics.torque_nb`,
+  :mod:`~swm_gym.physics.dynamics_nb`, :mod:`~swm_gym.physics.electrical_nb`,
+  :mod:`~swm_gym.physics.lagrangian_nb`, :mod:`~swm_gym.physics.allocation_nb`;
+  :mod:`~swm_gym.physics.binding` calls them (floating-point flags, threading)
 - :mod:`~swm_gym.physics.magnetics`: first-principles f(phi) with magpylib (offline only)
 - :mod:`~swm_gym.physics.paper_numbers`: the paper's tables and eigenvalues from the model
 """

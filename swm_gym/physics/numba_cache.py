@@ -1,11 +1,11 @@
 """numba's on-disk cache, keyed on every compiled source of the package.
 
 numba keys a cached function on its own file's contents only. The package's kernels inline
-functions from other files (``inline="always"``: task_kernel's step inlines physics.kernel's
+functions from other files (``inline="always"``: the task step inlines physics.torque_nb's
 torque matrix and RK4, the controllers inline the allocator and the Lagrangian) and read flags
 and constants defined elsewhere, so an edit of one file left stale machine code cached for
-the others: after physics.kernel dropped its fast-math flags, task_kernel's step still loaded
-the version compiled with them (task_kernel.py had not changed), and results depended on
+the others: after the physics kernels dropped their fast-math flags, the task step still loaded
+the version compiled with them (its own file had not changed), and results depended on
 which checkout and which cache a run used (0.1-0.5 deg on near-unstable episodes).
 
 :func:`install` puts locators in front of numba's own that use numba's locations unchanged
@@ -32,7 +32,7 @@ _USES_NUMBA = re.compile(rb"^\s*(from numba|import numba)", re.M)
 
 
 # the layers whose every module counts: the kernels read compile-time constants from modules
-# that do not import numba themselves (envs.layout's signal indices, physics.kernel's flags)
+# that do not import numba themselves (envs.layout's signal indices, physics.binding's flags)
 LAYERS = ("physics", "envs", "control")
 
 

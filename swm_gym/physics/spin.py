@@ -13,16 +13,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from swm_gym.physics.dynamics import make_state, substeps_for
+from swm_gym.physics.dynamics_nb import rk4_period
+from swm_gym.physics.electrical_nb import electrical_params_array, rk4_period_electrical
 from swm_gym.physics.geometry import quat_to_euler_xyz, rot_z
-from swm_gym.physics.kernel import (
-    electrical_params_array,
-    kernel_params,
-    rk4_period,
-    rk4_period_electrical,
-)
 from swm_gym.physics.params import SWMParams
 from swm_gym.physics.switching import row_detent_angles, spin_currents, symmetry
 from swm_gym.physics.torque import torque_matrix
+from swm_gym.physics.torque_nb import kernel_params
 
 __all__ = ["SpinRun", "max_spin_torque", "run_open_loop_spin"]
 

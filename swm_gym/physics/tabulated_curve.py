@@ -1,8 +1,8 @@
 """The compiled kernels' tabulated torque curve, evaluated in numpy.
 
-The kernels (swm_gym.physics.kernel, the env's task kernel, the compiled controllers of
-swm_gym.control.compiled) read g(c) from the cubic-spline table of
-:func:`swm_gym.physics.kernel.g_table` (2048 cells in s = sqrt(1 - |c|)), which differs from
+The kernels (swm_gym.physics.dynamics_nb, the env's task step, the compiled controllers of
+swm_gym.control.context_nb and its siblings) read g(c) from the cubic-spline table of
+:func:`swm_gym.physics.torque_nb.g_table` (2048 cells in s = sqrt(1 - |c|)), which differs from
 the closed form :meth:`TorqueCurve.g` by ~1e-9 of the peak. :class:`TabulatedCurve` is a
 :class:`TorqueCurve` whose ``g`` is that table, so a numpy reference (the controllers'
 ``backend="numpy"``, torque.torque_matrix) can run on exactly the curve the compiled code
@@ -36,12 +36,12 @@ class TabulatedCurve(TorqueCurve):
     @functools.cached_property
     def table(self) -> np.ndarray:
         """(cells, 4) cubic coefficients (kernel.g_table of the closed form)."""
-        from swm_gym.physics.kernel import g_table
+        from swm_gym.physics.torque_nb import g_table
 
         return g_table(TorqueCurve(self.widths, self.weights, self.scale, self.source))
 
     def g(self, c: np.ndarray) -> np.ndarray:
-        """g(c) from the table, as kernel._torque_matrix reads it (any shape)."""
+        """g(c) from the table, as kernel.torque_matrix_one reads it (any shape)."""
         t = self.table
         n = t.shape[0]
         x = np.sqrt(np.maximum(1.0 - np.abs(np.asarray(c, dtype=float)), 0.0)) * n

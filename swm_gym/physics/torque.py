@@ -89,7 +89,7 @@ class InverseResult:
 
 
 # damped least squares of the inverse torque model: damping starts below SIGMA_MIN and reaches
-# DAMPING at a singular K [N m/A]; the compiled allocation (envs.task_kernel) is given these
+# DAMPING at a singular K [N m/A]; the compiled allocation (envs.task_nb) is given these
 SIGMA_MIN = 1e-3
 DAMPING = 1e-3
 # the exact allocator's constant Tikhonov damping lam [N m/A]: min |K du - T|^2 + lam^2 |du|^2
@@ -122,7 +122,7 @@ def inverse_torque(
     - "redistribute": redistributed pseudo-inverse (control allocation): clip, fix the currents
       that hit a bound, solve again for the remaining torque with the free currents, repeat
       (at most m_s times); reaches the bounded optimum in the cases we checked, at a fixed
-      small cost (the env's torque mode uses it, in swm_gym.task_kernel);
+      small cost (the env's torque mode uses it, in swm_gym.envs.actuation_nb);
     - "bounded": bounded least squares min |K u - T_d| s.t. bounds (scipy ``lsq_linear``),
       then the minimum-norm correction within the bounds is not sought; it is per sample;
     - "exact": the exact bounded, damped allocation min |K u - T_d|^2 + lam^2 |u|^2 in the

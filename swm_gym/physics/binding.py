@@ -1,4 +1,16 @@
-"""The threading policy of the compiled batch kernels (vector env, batched controllers).
+"""The one binding layer between Python and the compiled (``*_nb``) modules: their floating-point
+flags (:data:`FASTMATH`), how an entry point is called without numba's dispatcher
+(:func:`compiled_entry`), and the threading policy of the compiled batch kernels (vector env,
+batched controllers).
+
+Floating point: strict IEEE arithmetic, no fast-math flags (:data:`FASTMATH` is empty). With
+fused multiply-adds allowed ("contract"), the results depended on how the code was compiled:
+the first run after an install (compiling in-process) and later runs (loading numba's cache)
+gave different last bits, which near-unstable episodes amplify (bisected: with reciprocals,
+no signed zeros and approximate functions alone the two are bit-identical). Dropping all of
+them costs 10-12 % of a single env step, 15-20 % per env at N = 256 and 0-7 % per controller
+act (docs/controllers.md, "Compiled controllers"); tests/test_compile_cache.py checks every
+kernel cold and warm.
 
 The env's step and the compiled controllers are each one compiled function of a range of
 envs that releases the GIL (``nogil=True``). The serial build runs the whole batch in one
@@ -23,6 +35,7 @@ hundreds of us at these batch sizes).
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from collections.abc import Callable
@@ -30,14 +43,21 @@ from typing import Any
 
 __all__ = [
     "ENV_VAR",
+    "FASTMATH",
     "MIN_PARALLEL_BATCH",
     "PROBE_CALLS",
     "REPROBE_EVERY",
+    "RangeKernel",
+    "RangeThreads",
     "ThreadPolicy",
+    "compiled_entry",
+    "flat_bounds",
     "resolve_threads",
     "run_in_ranges",
 ]
 
+# fast-math flags of every compiled kernel: none (module doc, "Floating point")
+FASTMATH: set[str] = set()
 ENV_VAR = "SWM_GYM_THREADS"
 MIN_PARALLEL_BATCH = 64  # below this the threaded build never pays (thread start-up ~10 us)
 PROBE_CALLS = 4  # timed calls per build in a probe
@@ -171,3 +191,73 @@ class ThreadPolicy:
         if k == 2 * PROBE_CALLS - 1:
             self._choice = 1 if self._times[1] < self._times[0] else 0
         return res
+
+
+def compiled_entry(dispatcher, args: tuple):
+    """The compiled entry point of the ``*args`` function ``dispatcher`` for the argument tuple
+    ``args``, called as ``fn(args)``; compiled (or loaded from numba's cache) without running.
+    It skips numba's dispatcher, which types every argument on every call (~2 us per call for
+    the 81 flat arguments of a threaded range); the arguments must keep their types (SWMBatch
+    updates its arrays in place). Falls back to the dispatcher if numba's API differs."""
+    import numba
+
+    sig = (numba.typeof(args),)
+    try:
+        dispatcher.compile(sig)
+        return dispatcher.overloads[sig].entry_point
+    except (AttributeError, KeyError, TypeError):  # pragma: no cover (another numba)
+        return lambda a: dispatcher(*a)
+
+
+class RangeThreads:
+    """The threaded build of a range kernel for a batch of ``batch`` envs."""
+
+    def __init__(self, fn: Any, batch: int):
+        self.fn, self.batch = fn, batch
+
+    def __call__(self, *args: Any) -> None:
+        fn = self.fn
+        run_in_ranges(lambda lo, hi: fn(lo, hi, *args), self.batch)
+
+
+class RangeKernel:
+    """A range kernel (``fn(lo, hi, *args)``, nogil) as a serial build (the whole batch in one
+    call) and a threaded one (ranges on threads), with a ThreadPolicy per batch size (a policy
+    that is serial for good is bypassed: one Python call less per act)."""
+
+    def __init__(self, fn: Any, num_threads: int | str | None):
+        self.fn, self.num_threads = fn, num_threads
+        self._policies: dict[int, ThreadPolicy] = {}
+        self._fns: dict[int, Any] = {}
+
+    def get(self, batch: int) -> Any:
+        """The callable for a batch of ``batch`` envs (call it with the kernel's arguments)."""
+        fn = self._fns.get(batch)
+        if fn is None:
+            serial = functools.partial(self.fn, 0, batch)
+            pol = self._policies[batch] = ThreadPolicy(
+                serial, RangeThreads(self.fn, batch), batch, self.num_threads
+            )
+            fn = self._fns[batch] = serial if pol.fixed == 0 else pol
+        return fn
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_policies": {}, "_fns": {}}
+
+
+def flat_bounds(start: int, *tuples: type) -> tuple[int, ...]:
+    """The slice bounds of NamedTuples passed flat to a ``*args`` entry point after ``start``
+    leading arguments: (start, start + len(fields of the first), ...). Module constants built
+    from it are static for numba (an entry rebuilds each NamedTuple from its slice).
+
+    >>> from typing import NamedTuple
+    >>> class P(NamedTuple):
+    ...     a: int
+    ...     b: int
+    >>> flat_bounds(2, P, P)
+    (2, 4, 6)
+    """
+    out = [start]
+    for t in tuples:
+        out.append(out[-1] + len(t._fields))  # type: ignore[attr-defined]
+    return tuple(out)

@@ -1,4 +1,4 @@
-"""Compiled (numba) transcriptions of swm_gym.physics.lagrangian for one rotor: the generalized
+"""Compiled twin of :mod:`swm_gym.physics.lagrangian`, for one rotor: the generalized
 force Q = J_s^T T (eq. 8c corrected), the mass matrix times a vector (eq. 8a corrected) and the
 generalized accelerations q2_dot = M^-1 (Q - C - C_f) (eq. 8), with the body-axis viscous
 friction C_f = J^T diag(c) J q2.
@@ -15,7 +15,7 @@ the Schur complement of I_a is m00 - m02^2 / I_a = I_t cb^2 exactly, so
 All functions take the angles as scalars (so that, inlined next to the rotation matrix of the
 same pose, their sines and cosines are computed once) and small float64 arrays of one rotor
 (q2, T, v, out: (3,)); they are ``inline="always"`` building blocks for the batched kernels
-(swm_gym.control.compiled).
+(the control package's compiled twins, control.*_nb).
 """
 
 from __future__ import annotations

@@ -1,0 +1,432 @@
+"""Compiled twin of :mod:`swm_gym.envs.task`: the SWM task step of B envs in one call (spin
+schedule, actuation, physics, observation, reward and termination); envs.task holds the Python
+side (resets, random draws, blocks) and calls :func:`kernel_entry` and :func:`task_observe`.
+
+The step is composed of the other twins' building blocks, each tested against its numpy
+reference: the actuation (envs.actuation_nb), the rotor (physics.dynamics_nb,
+physics.electrical_nb), the observation and the sensor model (envs.layout_nb), the reward and
+termination (envs.reward_nb). Its arrays are the NamedTuples of envs.task_arrays (numba passes
+them to ``njit`` code unchanged); tests check the fused step against the references.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit, types
+from numba.experimental import structref
+
+from swm_gym.envs import reward_nb
+from swm_gym.envs.actuation_nb import command_one
+from swm_gym.envs.layout_nb import (
+    N_SIGNALS,
+    emit_delayed_obs,
+    measure_one,
+    observe_currents,
+    observe_one,
+)
+from swm_gym.envs.spin_schedule_nb import commanded_at, row_at
+from swm_gym.envs.task_arrays import (
+    Drive,
+    Plant,
+    StepOut,
+    Target,
+    TaskConsts,
+    TaskScratch,
+    TaskState,
+)
+from swm_gym.physics.binding import (
+    FASTMATH,
+    ThreadPolicy,
+    compiled_entry,
+    flat_bounds,
+    run_in_ranges,
+)
+from swm_gym.physics.dynamics_nb import rk4_one
+from swm_gym.physics.electrical_nb import rk4_one_el
+from swm_gym.physics.geometry_nb import euler6
+
+__all__ = ["kernel_entry", "task_observe", "task_scratch"]
+
+
+@njit(cache=True, inline="always")
+def _target(tg, b, t, out):
+    for i in range(2):
+        out[i] = tg.amp[b, i] * math.sin(2.0 * math.pi * tg.freq[b, i] * t + tg.phase[b, i])
+
+
+@njit(cache=True)
+def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init):
+    R = np.empty((3, 3))
+    target = np.empty(2)
+    noise = np.empty(3)
+    m = np.empty(6)
+    sig = np.empty(N_SIGNALS)
+    n_rows = c.rows.shape[0]
+    for b in idx:
+        euler6(st.quat[b], st.omega[b], R, st.euler[b])
+        k = st.k[b]
+        _target(tg, b, k * c.dt, target)
+        j = k - st.block_start[b]
+        for i in range(3):
+            noise[i] = drive.noise_block[b, j, i] * plant.noise_sd[b]
+        row = row_at(c, st, b, k) % n_rows
+        field = c.theta1 + row * c.estep
+        if c.measured_state:
+            measure_one(c, st, b, st.euler[b], noise, False, init, m)
+            observe_one(c, m, target, noise, field, sig, obs_out[b], 0.0)
+        else:
+            observe_one(c, st.euler[b], target, noise, field, sig, obs_out[b], c.enc_q)
+        if c.obs_currents:
+            observe_currents(c, st.coil_i[b], obs_out[b])
+        spin_cmd_out[b] = commanded_at(c, st, b, k)[1]
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
+    """The task step of env b (its scratch ``sc``: a TaskScratch)."""
+    R, r, K, K0, buf, a, target, noise = sc.R, sc.r, sc.K, sc.K0, sc.buf, sc.a, sc.target, sc.noise
+    cmd, du_acc, sig, fresh, meas, u0 = sc.cmd, sc.du_acc, sc.sig, sc.fresh, sc.meas, sc.u0
+    m_s = c.stator_cols.shape[1]
+    rows = c.rows
+    h = c.dt / c.n_sub
+    cur = out.currents[b]
+    t_ext = out.external_torque[b]
+    n_clip = 0
+    effort = 0.0
+    for i in range(a.shape[0]):
+        v = actions[b, i]
+        cl = min(max(v, -1.0), 1.0)
+        if cl != v:
+            n_clip += 1
+        a[i] = cl
+        effort += cl * cl
+    out.action_clipped[b] = n_clip
+    k = st.k[b]
+    if c.act_delay > 0:
+        # actuation latency: the action sent act_delay ticks ago (zeros before that)
+        D = c.act_delay + 1
+        hist = st.act_hist[b]
+        for i in range(a.shape[0]):
+            hist[k % D, i] = a[i]
+        for i in range(a.shape[0]):
+            a[i] = hist[(k + 1) % D, i]
+    row = row_at(c, st, b, k)
+    reuse_k0 = command_one(c, st, plant, drive, b, k, row, a, sc)
+    nsat = 0
+    for j in range(m_s):
+        if c.voltage_mode:
+            if abs(cmd[j]) >= c.supply_voltage * (1.0 - 1e-12):
+                nsat += 1
+        elif abs(cmd[j]) >= c.u_sat - 1e-12:
+            nsat += 1
+    jb = k - st.block_start[b]
+    use_external = drive.use_external[0] != 0
+    for i in range(3):
+        t_ext[i] = drive.external[b, i] if use_external else drive.dist_block[b, jb, i]
+    if active[b]:
+        # the command takes effect act_frac_sub substeps into the period (fractional latency)
+        n1 = c.act_frac_sub
+        prev = st.cmd_prev[b]
+        if n1 > 0 and not c.delay_spin and not c.voltage_mode:
+            # v1's rule: the spin currents of this period's row from its start, with the last
+            # period's inclination part until the command takes effect
+            for j in range(m_s):
+                if c.torque_mode:
+                    u0[j] = min(max(rows[row, j] + st.inc_prev[b, j], -c.u_sat), c.u_sat)
+                else:
+                    u0[j] = min(max(rows[row, j] * (1.0 + st.inc_prev[b, j]), -c.u_sat), c.u_sat)
+            prev = u0
+        for seg in range(0 if n1 > 0 else 1, 2):
+            ns = n1 if seg == 0 else c.n_sub - n1
+            u = prev if seg == 0 else cmd
+            if c.coil_dynamics:
+                rk4_one_el(
+                    st.quat[b], st.omega[b], st.coil_i[b], st.coil_z[b], u, t_ext,
+                    plant.inertia[b], plant.friction[b], c.el,
+                    c.stator_cols, c.rotor_axes, c.table, plant.curve_scale[b],
+                    ns, h, R, r, K, buf, K0, reuse_k0,
+                )  # fmt: skip
+            else:
+                rk4_one(
+                    st.quat[b], st.omega[b], u, t_ext, plant.inertia[b], plant.friction[b],
+                    c.stator_cols, c.rotor_axes, c.table, plant.curve_scale[b],
+                    ns, h, R, r, K, buf, K0, reuse_k0,
+                )  # fmt: skip
+            reuse_k0 = False  # (the second segment starts elsewhere)
+        for j in range(m_s):
+            st.cmd_prev[b, j] = cmd[j]
+        if not c.delay_spin and not c.voltage_mode:
+            # what v1's latency rule holds for the next period (v0 and the voltage mode: unused)
+            for j in range(m_s):
+                st.inc_prev[b, j] = du_acc[j]
+        k += 1
+        st.k[b] = k
+    # the coil currents: the integrated ones, or the ideal drive's command
+    inc2 = 0.0
+    for j in range(m_s):
+        cur[j] = st.coil_i[b, j] if c.coil_dynamics else cmd[j]
+        d = cur[j] - rows[row, j]
+        inc2 += d * d
+    out.inclination_current_a[b] = math.sqrt(inc2 / m_s)
+    es = st.euler[b]
+    euler6(st.quat[b], st.omega[b], R, es)
+    dg = (es[2] - st.gamma_prev[b] + math.pi) % (2.0 * math.pi) - math.pi
+    st.gamma_unw[b] += dg
+    st.gamma_prev[b] = es[2]
+    t = k * c.dt
+    _target(tg, b, t, target)
+    # reward and termination, stage by stage (envs.reward)
+    e = reward_nb.tilt_error_deg(es, target)
+    rt = reward_nb.tracking(e, c.error_scale_deg)
+    re = reward_nb.effort(effort, a.shape[0], c.effort_weight)
+    cmd_angle, cmd_rate = commanded_at(c, st, b, k)
+    lag = st.gamma_unw[b] - st.gamma_start[b] - cmd_angle
+    code = reward_nb.termination(st.quat[b], st.omega[b], es, lag, c.workspace, c.half_period)
+    out.termination[b] = code
+    out.reward[b] = reward_nb.step_reward(rt, re, code)
+    out.tilt_error_deg[b] = e
+    out.sync_lag[b] = lag
+    out.reward_tracking[b] = rt
+    out.reward_effort[b] = re
+    out.saturated_fraction[b] = nsat / m_s
+    out.spin_rate_cmd[b] = cmd_rate
+    jn = k - st.block_start[b]
+    for i in range(3):
+        noise[i] = drive.noise_block[b, jn, i] * plant.noise_sd[b]
+    row_next = row_at(c, st, b, k)
+    # without sensing latency straight into the output, else through the ring (emit_delayed_obs)
+    dest = out.obs[b] if c.sense_delay == 0 else fresh
+    field = c.theta1 + row_next * c.estep
+    if c.measured_state:
+        measure_one(c, st, b, es, noise, active[b], False, meas)
+        observe_one(c, meas, target, noise, field, sig, dest, 0.0)
+    else:
+        observe_one(c, es, target, noise, field, sig, dest, c.enc_q)
+    if c.obs_currents:
+        observe_currents(c, cur, dest)
+    if c.sense_delay > 0:
+        emit_delayed_obs(c, st, b, k, fresh, out.obs[b])
+
+
+@njit(cache=True, inline="always")
+def _take(fb, o, n0, n1):
+    # an (n0, n1) view of fb at offset o (the scratch of _task_chunk is one allocation)
+    return fb[o : o + n0 * n1].reshape((n0, n1)), o + n0 * n1
+
+
+@njit(cache=True)
+def task_scratch(m_s, m_r, n_act, nobs):
+    """The scratch arrays of the task step (a TaskScratch: envs.task_arrays names them): the
+    float ones are views into one allocation (``floats``; 20 separate ones cost ~0.4 us per
+    call), which _task_rows zeroes before its envs (so it is not zeroed here)."""
+    fb = np.empty(
+        9 + m_r * (3 + m_s) + 3 * m_s + 9 + 6 * (7 + 2 * m_s) + 3 + 3 + n_act + 2 + 3 + m_s
+        + 3 + N_SIGNALS + 3 * m_s + nobs + 5 * m_s + 48 + 3 * m_s + 6 + m_s
+    )  # fmt: skip
+    o = 0
+    R, o = _take(fb, o, 3, 3)
+    r, o = _take(fb, o, m_r, 3 + m_s)
+    K, o = _take(fb, o, 3, m_s)
+    A, o = _take(fb, o, 3, 3)
+    buf, o = _take(fb, o, 6, 7 + 2 * m_s)
+    Td, o = _take(fb, o, 1, 3)
+    y, o = _take(fb, o, 1, 3)
+    a, o = _take(fb, o, 1, n_act)
+    target, o = _take(fb, o, 1, 2)
+    noise, o = _take(fb, o, 1, 3)
+    du_acc, o = _take(fb, o, 1, m_s)
+    res, o = _take(fb, o, 1, 3)
+    sig, o = _take(fb, o, 1, N_SIGNALS)
+    vec, o = _take(fb, o, 3, m_s)
+    fresh, o = _take(fb, o, 1, nobs)
+    awork, o = _take(fb, o, m_s, 5)
+    asmall, o = _take(fb, o, 6, 8)
+    K0, o = _take(fb, o, 3, m_s)
+    meas, o = _take(fb, o, 1, 6)
+    u0, o = _take(fb, o, 1, m_s)
+    return TaskScratch(
+        fb, R, r, K, K0, A, buf, Td[0], y[0], a[0], target[0], noise[0], du_acc[0], res[0],
+        sig[0], vec[0], vec[1], vec[2], fresh[0], awork, asmall, meas[0], u0[0],
+        np.empty(m_s, dtype=np.bool_), np.empty((2, m_s), dtype=np.int64),
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _task_rows(lo, hi, actions, active, c, st, plant, tg, drive, out, sc):
+    # envs lo..hi-1 on the scratch of task_scratch; its float part starts at zero on every
+    # call, as a fresh allocation would (the bool and int parts are written before read)
+    sc.floats[:] = 0.0
+    for b in range(lo, hi):
+        _task_one(b, actions, active, c, st, plant, tg, drive, out, sc)
+
+
+@njit(cache=True)
+def _task_chunk(lo, hi, actions, active, c, st, plant, tg, drive, out):
+    # envs lo..hi-1 with scratch of their own (the threaded build: one range per thread)
+    sc = task_scratch(
+        c.stator_cols.shape[1], c.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
+    )
+    _task_rows(lo, hi, actions, active, c, st, plant, tg, drive, out, sc)
+
+
+@njit(cache=True)
+def _refuse_non_finite(actions, refused):
+    # the step is refused (nothing is changed) if an action is not finite: refused[0] = 1 +
+    # the first such env (0: accepted); the caller raises. The serial entry calls it inside
+    # the kernel, the threaded one (_ThreadedEntry) from Python before its ranges: one check
+    refused[0] = 0
+    for b in range(actions.shape[0]):
+        for i in range(actions.shape[1]):
+            if not math.isfinite(actions[b, i]):
+                refused[0] = 1 + b
+                return True
+    return False
+
+
+# The threaded ranges and the observation take the NamedTuples' fields flat (``*args``) and
+# rebuild the NamedTuples inside: numba's dispatcher types flat arrays in C (~0.05 us each) but
+# a NamedTuple argument in Python (~20 us for these five). The serial step takes one StepArgs
+# (below), cheaper still. The slice bounds are module constants derived from the NamedTuples'
+# fields (numba needs them static).
+_STEP = (TaskConsts, TaskState, Plant, Target, Drive, StepOut)
+_I0, _I1, _I2, _I3, _I4, _I5, _I6 = flat_bounds(2, *_STEP)  # after actions, active
+_R0, _R1, _R2, _R3, _R4, _R5, _R6 = flat_bounds(4, *_STEP)  # _task_step_range: after lo, hi
+# task_observe: consts, state, plant, target, drive, then obs, spin_cmd, idx, init
+_J0, _J1, _J2, _J3, _J4, _J5 = flat_bounds(0, *_STEP[:5])
+_J6, _J7, _J8 = _J5 + 1, _J5 + 2, _J5 + 3
+
+
+@njit(cache=True)
+def _observe_flat(*args):
+    _observe_all(
+        TaskConsts(*args[_J0:_J1]),
+        TaskState(*args[_J1:_J2]),
+        Plant(*args[_J2:_J3]),
+        Target(*args[_J3:_J4]),
+        Drive(*args[_J4:_J5]),
+        args[_J5],
+        args[_J6],
+        args[_J7],
+        args[_J8],
+    )
+
+
+def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init=False) -> None:
+    """Observations of the envs ``idx`` (int64 array) of the current state into the rows
+    ``idx`` of ``obs_out`` (B, nobs), their Euler state into ``st.euler`` and their commanded
+    spin rate into ``spin_cmd_out`` (B,); ``init`` (at a reset) starts the sensor model's rate
+    filter of those envs."""
+    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out, idx, bool(init))
+
+
+# The serial step takes one argument, a StructRef of the batch's NamedTuples and its scratch
+# (built once per batch: SWMBatch updates the arrays in place): numba unboxes it as one
+# pointer, where the 82 flat arguments it replaced cost ~2.6 us and a fresh scratch ~2 us per
+# call, a third of a single env's kernel call (measured: 14.6 -> 9.8 us per single-env call,
+# the same steps bit for bit). The field names must not shadow the names of numba's generated
+# constructor.
+@structref.register
+class StepArgsType(types.StructRef):
+    def preprocess_fields(self, fields):
+        return tuple((name, types.unliteral(t)) for name, t in fields)
+
+
+class StepArgs(structref.StructRefProxy):
+    """The serial step's arguments (:func:`kernel_entry`): held by the batch, opaque here."""
+
+
+structref.define_proxy(
+    StepArgs,
+    StepArgsType,
+    ["actions", "active", "consts", "state", "plant", "target", "drive", "out", "scratch"],
+)
+
+
+@njit(cache=True)
+def _new_step_args(actions, active, consts, state, plant, target, drive, out):
+    sc = task_scratch(
+        consts.stator_cols.shape[1], consts.rotor_axes.shape[0], actions.shape[1], out.obs.shape[1]
+    )
+    return StepArgs(actions, active, consts, state, plant, target, drive, out, sc)
+
+
+# Two entry points (numba's cache keys on the function, not on ``parallel``, so one Python
+# function compiled both ways would share a cache entry).
+@njit(cache=True)
+def _task_step_serial(*args):
+    ws = args[0]
+    out = ws.out
+    actions = ws.actions
+    if _refuse_non_finite(actions, out.refused):
+        return
+    st = ws.state
+    _task_rows(
+        0, st.quat.shape[0], actions, ws.active, ws.consts, st, ws.plant, ws.target, ws.drive,
+        out, ws.scratch,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _task_step_range(*args):
+    # envs args[0]..args[1]-1 of the step, the GIL released: the threaded build runs these
+    # ranges on Python threads (_ThreadedEntry). The same _task_chunk as the serial build, so
+    # the results are identical, and no parallel=True build to compile (that took ~2.5 min).
+    _task_chunk(
+        args[0],
+        args[1],
+        args[2],
+        args[3],
+        TaskConsts(*args[_R0:_R1]),
+        TaskState(*args[_R1:_R2]),
+        Plant(*args[_R2:_R3]),
+        Target(*args[_R3:_R4]),
+        Drive(*args[_R4:_R5]),
+        StepOut(*args[_R5:_R6]),
+    )
+
+
+class _ThreadedEntry:
+    """The threaded step: the non-finite check, then _task_step_range over ranges of the batch
+    on threads (physics.binding.run_in_ranges; the GIL released), on the flat arguments
+    ``(actions, active, *consts, *state, *plant, *target, *drive, *out)`` (81 of them: their
+    unboxing is per range, small next to a range's envs). Its entry is compiled on first call
+    (only if the policy uses it)."""
+
+    def __init__(self, args: tuple):
+        self.fn: Any = None
+        self.args = args
+        self.B = args[0].shape[0]
+        self.refused = args[_I6 - 1]  # StepOut.refused
+
+    def __call__(self) -> None:
+        a = self.args
+        if _refuse_non_finite(a[0], self.refused):  # before anything changes, as serially
+            return
+        if self.fn is None:
+            self.fn = compiled_entry(_task_step_range, (0, self.B, *a))
+        fn = self.fn
+        run_in_ranges(lambda lo, hi: fn((lo, hi, *a)), self.B)
+
+
+def kernel_entry(
+    actions: np.ndarray,
+    active: np.ndarray,
+    c: TaskConsts,
+    st: TaskState,
+    plant: Plant,
+    tg: Target,
+    drive: Drive,
+    out: StepOut,
+    num_threads: int | str | None = None,
+) -> ThreadPolicy:
+    """The compiled step of a batch, called with no arguments: the serial or the threaded
+    build by the threading policy (physics.binding; identical results either way). Both hold
+    the arrays given, which must be updated in place from then on (SWMBatch does)."""
+    ws = _new_step_args(actions, active, c, st, plant, tg, drive, out)
+    serial = functools.partial(compiled_entry(_task_step_serial, (ws,)), (ws,))
+    flat = (actions, active, *c, *st, *plant, *tg, *drive, *out)
+    return ThreadPolicy(serial, _ThreadedEntry(flat), actions.shape[0], num_threads)
