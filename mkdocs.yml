@@ -22,7 +22,7 @@ nav:
       - Spin map: spin_map.md
       - Rotor build: rotor_build.md
       - Reliability: reliability.md
-      - Speed benchmarks: benchmarks.md
+      - Speed: speed.md
       - "Leaderboard: standard (SWM-v1)": bench_standard_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v1)": bench_quick_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v0)": bench_quick_leaderboard.md

@@ -23,7 +23,6 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def tables() -> dict[str, dict[str, str]]:
     from swm_baselines.train_config import TrainConfig
-
     from swm_gym.envs.config import TaskConfig
     from swm_gym.envs.layout import info_markdown_table, markdown_table
     from swm_gym.envs.options import options_table

@@ -408,9 +408,17 @@ def test_absurd_sweep_sizes_are_refused_and_only_takes_a_list(tmp_path):
     assert load_sweep(f)["validation"]["only"] == ["amp_0.5", "mismatch_30"]
 
 
-def test_agent_metadata_that_does_not_fit_its_weights_is_refused_before_building(tmp_path):
+def _no_layer(*args, **kwargs):
+    raise AssertionError("a network layer was built before the metadata was checked")
+
+
+def test_agent_metadata_that_does_not_fit_its_weights_is_refused_before_building(
+    tmp_path, monkeypatch
+):
     pytest.importorskip("stable_baselines3")
     import shutil
+
+    import torch
 
     from swm_baselines.agents import load_agent
     from swm_baselines.registry import PRETRAINED
@@ -420,10 +428,10 @@ def test_agent_metadata_that_does_not_fit_its_weights_is_refused_before_building
         meta = json.loads((PRETRAINED / "ppo.json").read_text())
         meta["policy"]["net_arch"] = arch
         (tmp_path / "a.json").write_text(json.dumps(meta))
-        t0 = time.perf_counter()
-        with pytest.raises(ValueError, match=match):
-            load_agent(str(tmp_path / "a.pt"))
-        assert time.perf_counter() - t0 < 30  # refused from the spec, not after a build
+        with monkeypatch.context() as m:  # refused from the spec, before any layer is built
+            m.setattr(torch.nn, "Linear", _no_layer)
+            with pytest.raises(ValueError, match=match):
+                load_agent(str(tmp_path / "a.pt"))
 
 
 def test_npz_reader_refuses_what_a_crafted_archive_declares(tmp_path):
@@ -602,22 +610,24 @@ def test_sigint_during_benchmark_writes_the_finished_scenarios_marked_partial(tm
         "name: s\ndefaults: {episode_steps: 200, steady_window_s: 0.05}\nscenarios:\n"
         "  - {name: first}\n  - {name: second, episode_steps: 1000000, steady_window_s: 1}\n"
     )
-    # the first scenario's cost, measured as one run of it (and the compile cache warmed)
-    t0 = time.perf_counter()
-    warm = _cli("evaluate", "--policies", "pd", "--scenario", "clean_step_to_5deg", "--episodes", 2,
-                "--out", tmp_path / "warm", timeout=600)  # fmt: skip
-    first = time.perf_counter() - t0
-    assert warm.returncode == 0, warm.stderr
     out = tmp_path / "out"
     p = subprocess.Popen([*CLI, "benchmark", "--suite", str(suite), "--policies", "pd",
                           "--episodes", "2", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    time.sleep(2 * first + 3)  # the first scenario is done, the second (10^6 steps) running
-    assert p.poll() is None
+    # the benchmark says when a scenario is done: interrupt right after the first (the second
+    # runs 10^6 steps), whatever the machine's load
+    lines = []
+    for line in p.stderr:
+        lines.append(line)
+        if "scenario 1/2 'first' done" in line:
+            break
+    assert p.poll() is None, "".join(lines)
     p.send_signal(signal.SIGINT)
-    _stdout, stderr = p.communicate(timeout=120)
-    assert p.returncode == 130, stderr
-    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1, stderr
+    _stdout, rest = p.communicate(timeout=300)
+    assert p.returncode == 130, rest
+    said = rest.strip().splitlines()
+    assert "Traceback" not in rest and said[-1].startswith("interrupted:"), rest
+    assert all(x.startswith("benchmark: scenario") for x in said[:-1]), rest
     board = json.loads((out / "leaderboard.json").read_text())
     assert "second" in board["partial"] and list(board["scenarios"]) == ["first"]
     assert (out / "leaderboard.md").read_text().startswith("**PARTIAL**")

@@ -107,3 +107,23 @@ def test_every_cli_flag_named_in_the_docs_exists():
             known = {o for a in subs[sub]._actions for o in a.option_strings}
             bad += [f"{page.relative_to(ROOT)}: swm-gym {sub} {f}" for f in flags if f not in known]
     assert not bad, "named in the docs, not accepted by the CLI:\n" + "\n".join(sorted(set(bad)))
+
+
+# a page that reads as a log: "session 8", "this round", "(issue 14)", "before issue 12"
+LOG = re.compile(
+    r"\b(sessions? \d+|this round|last round|(before|after|since) issue \d+)\b|\(issue \d+\)",
+    re.I,
+)
+
+
+def test_the_docs_describe_the_present():
+    """History goes to CHANGELOG.md; the docs say what is (generated leaderboards quote the
+    runs they record and are left out)."""
+    found = [
+        f"{page.relative_to(ROOT)}:{i}: {m.group(0)}"
+        for page in _pages()
+        for i, line in enumerate(page.read_text(encoding="utf-8").splitlines(), 1)
+        for m in LOG.finditer(line)
+    ]
+    assert not found, "history in the docs (move it to CHANGELOG.md):\n" + "\n".join(found)
+    assert LOG.search("as measured in session 8") and LOG.search("(issue 14)")

@@ -20,7 +20,7 @@ def test_default_fidelity_rollouts_are_bit_identical_to_the_recorded_ones(tmp_pa
     """Recorded before the fast paths (commit 44cf074's kernel) and now, in a fresh interpreter
     that loads the kernels from numba's cache, as the recording did: numba's freshly JIT-compiled
     code and the code it loads from its cache can differ in the last bit (measured: the warm
-    start's quaternion by 1 ulp with the fast-math flags "arcp"/"nsz", docs/benchmarks.md), so
+    start's quaternion by 1 ulp with the fast-math flags "arcp"/"nsz", CHANGELOG.md), so
     the comparison runs the recorder twice and compares the second (cached) run."""
     out = tmp_path / "now.npz"
     for _ in range(2):  # the first run writes the cache if it is stale
@@ -179,20 +179,23 @@ def test_fast_fidelity_halves_the_substeps_and_stays_within_its_stated_error():
 
 # -- the threading policy -----------------------------------------------------------------------
 def test_threading_policy_settings_and_choice(monkeypatch):
-    import time
+    from types import SimpleNamespace
 
     import pytest
 
     from swm_gym.physics import binding as threads
 
     calls = []
+    clock = [0.0]  # the policy's clock, advanced by the builds themselves: no real timing
+    monkeypatch.setattr(threads, "time", SimpleNamespace(perf_counter=lambda: clock[0]))
 
     def slow(*a):
         calls.append("s")
-        time.sleep(0.002)
+        clock[0] += 2e-3
 
     def fast(*a):
         calls.append("t")
+        clock[0] += 1e-6
 
     assert threads.ThreadPolicy(slow, fast, 16).mode == "serial"  # below 64: serial
     assert threads.ThreadPolicy(slow, fast, 16).direct() is slow

@@ -12,12 +12,12 @@ numpy simulation loop.
 The harness metrics are closed-loop statistics over 300 control periods (maxima and means of
 steady-state errors in degrees, some of them near zero), and two last-bit sources feed them
 that the rollouts above do not see: numba's cache-loaded code differs from freshly compiled code
-in the last bit under the fast-math flags (docs/benchmarks.md, issue 14), and the classical
-controllers' default backend is now the compiled act (control.compiled, equal to the numpy
-reference to 1e-9 per act, tested in test_controllers_compiled.py). Closed loops grow those
-bits. Measured against the reference with cache-loaded code (the worse case): at most 2.8e-5
-relative on a 6e-4 deg offset (1.6e-8 deg absolute), 5.4e-7 deg absolute on any metric. The
-harness check therefore allows 1e-7 deg plus 1e-5 relative, still far below sensor noise
+in the last bit under the fast-math flags (CHANGELOG.md, "History: speed measurements"), and
+the classical controllers' default backend is the compiled act (control's _nb twins, equal
+to the numpy reference to 1e-9 per act, tested in test_controllers_compiled.py). Closed loops
+grow those bits. Measured against the reference with cache-loaded code (the worse case): at
+most 2.8e-5 relative on a 6e-4 deg offset (1.6e-8 deg absolute), 5.4e-7 deg absolute on any
+metric. The harness check therefore allows 1e-7 deg plus 1e-5 relative, still far below sensor noise
 (0.01 deg here) and any physical effect; the measured spread uses at most 0.29 of it (the
 PPO-residual agent's mean offset on paper_fig9).
 

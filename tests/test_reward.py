@@ -27,7 +27,7 @@ def test_the_compiled_stages_equal_the_reference():
         es = rng.normal(0, 0.1, 6)
         target = rng.normal(0, 0.05, 2)
         scale = float(rng.uniform(0.05, 1.0))
-        e = reward_nb.tilt_error_deg(es, target)
+        e = reward_nb.tilt_error_deg(es[0], es[1], target[0], target[1])
         assert e == pytest.approx(float(reward.tilt_error_deg(es[None], target[None])[0]), 1e-14)
         assert reward_nb.tracking(e, scale) == pytest.approx(
             float(reward.tracking(e, scale)), 1e-15
@@ -52,7 +52,7 @@ def test_the_compiled_stages_equal_the_reference():
 def test_termination_causes_in_order(quat, angles, lag, code):
     ws, half = math.radians(20), math.pi / 4
     q, om, es = np.array(quat), np.zeros(3), np.array([*angles, 0, 0, 0, 0])
-    assert reward_nb.termination(q, om, es, lag, ws, half) == code
+    assert reward_nb.termination(q[None], om[None], 0, es[0], es[1], lag, ws, half) == code
     ref = reward.termination(q[None], om[None], es[None], np.array([lag]), ws, half)
     assert ref[0] == code
     r = reward_nb.step_reward(0.9, -0.01, int(code))

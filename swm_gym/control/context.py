@@ -66,7 +66,15 @@ class ControllerContext:
 
 
 def context_from_env(env: Any) -> ControllerContext:
-    """The context of an SWM env (single, vector or wrapped), from public task options."""
+    """The context of an SWM env (single, vector or wrapped), from public task options.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import swm_gym
+        >>> ctx = context_from_env(gym.make("SWM-v1"))
+        >>> ctx.observation_mode, ctx.dt
+        ('full', 0.001)
+    """
     cfg = env.unwrapped.cfg
     p = env.unwrapped.nominal_params
     return ControllerContext(

@@ -172,7 +172,20 @@ def make_controller(
     """A controller by name (see :data:`CONTROLLERS`); ``backend`` "compiled" (default) or
     "numpy" (the reference), ``num_threads`` the compiled build's threading (physics.binding);
     ``options`` go to its factory (e.g. ``observer_params={"substep_scale": 1.0}`` for a
-    controller with an observer)."""
+    controller with an observer).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import swm_gym
+        >>> from swm_gym.control.context import context_from_env
+        >>> env = gym.make("SWM-v1")
+        >>> ctrl = make_controller("pid-scheduled", context_from_env(env))
+        >>> obs, _ = env.reset(seed=0)
+        >>> state = ctrl.init_state(1)  # one env
+        >>> action, state = ctrl.act(obs[None], state)
+        >>> action.shape
+        (1, 2)
+    """
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
     return CONTROLLERS[name].factory(ctx, name, backend=backend, num_threads=num_threads, **options)

@@ -7,7 +7,7 @@
 - :mod:`~swm_gym.envs.actuation`, :mod:`~swm_gym.envs.reward`: the action-to-command mapping,
   the reward and termination stages (numpy references)
 - the compiled twins (``x_nb`` beside ``x``): :mod:`~swm_gym.envs.task_nb` (the task step),
-  :mod:`~swm_gym.envs.actuation_nb`, :mod:`~swm_gym.envs.layout_nb`,
+  :mod:`~swm_gym.envs.layout_nb`,
   :mod:`~swm_gym.envs.reward_nb`, :mod:`~swm_gym.envs.disturbances_nb`
 - :mod:`~swm_gym.envs.disturbances`: seeded external-torque disturbances
 - :mod:`~swm_gym.envs.render`: headless rendering

@@ -12,7 +12,8 @@ A step maps the clipped action a to one command per coil (docs/envs.md, "Actions
   action's entries onto the coils.
 
 :func:`command_currents` is that mapping for a batch, given K; the compiled step
-(envs.actuation_nb) transcribes it and tests/test_env.py checks the two.
+(envs.task_nb, written into the step: as a function of its own it cost the step about
+0.3 us per env, CHANGELOG.md) transcribes it; tests/test_actuation.py checks the two.
 """
 
 from __future__ import annotations

@@ -231,7 +231,20 @@ class TaskConfig(TaskOptions):
 def task_config(kwargs: dict[str, Any], unknown_error: type[Exception] = ValueError) -> TaskConfig:
     """A TaskConfig from env keyword arguments; ValueError naming an impossible value, and
     ``unknown_error`` naming an unknown key with the allowed ones (the env constructors pass
-    TypeError, Python's error for an unknown keyword argument)."""
+    TypeError, Python's error for an unknown keyword argument).
+
+    Example:
+        >>> round(task_config({"spin_level": 2}).spin_rate_cmd, 3)  # 375 rpm [rad/s]
+        39.27
+        >>> task_config({"spinlevel": 2})
+        Traceback (most recent call last):
+        ...
+        ValueError: SWM env: unknown option(s) ['spinlevel']; allowed: [...]
+        >>> task_config({"workspace_deg": 95.0})
+        Traceback (most recent call last):
+        ...
+        ValueError: workspace_deg: must be in (0, 90) deg, got 95.0
+    """
     allowed = {f.name for f in dataclasses.fields(TaskConfig)}
     unknown = set(kwargs) - allowed
     if unknown:

@@ -122,6 +122,18 @@ class SWMEnv(gym.Env):
     keywords raise TypeError; impossible values ValueError naming the option
     (docs/reliability.md).
 
+    ## Example
+    >>> import gymnasium as gym
+    >>> import numpy as np
+    >>> import swm_gym
+    >>> env = gym.make("SWM-v1")
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.action_space.shape
+    ((13,), (2,))
+    >>> obs, reward, terminated, truncated, info = env.step(np.zeros(2, dtype=np.float32))
+    >>> bool(terminated), round(float(info["spin_rate_cmd"]), 2)  # 187.5 rpm [rad/s]
+    (False, 19.63)
+
     ## Version History
     - v1 (``SWM-v1``, ``SWMTrack-v1``; the documented default): every observation through the
       sensor model, full state included (``sensor_model="measured"``); one random stream per

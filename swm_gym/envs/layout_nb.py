@@ -1,16 +1,22 @@
 """Compiled twin of :mod:`swm_gym.envs.layout`: the signal vector and observation of one env
 (``layout.signals``, ``layout.observe``), the encoder quantization and the sensor model (the
 measured angles and their filtered-difference rates: docs/envs.md, "Sensors"), and the
-sensing-latency ring, as ``inline="always"`` building blocks of the task step (envs.task_nb).
+sensing-latency ring, as ``inline="always"`` building blocks of the task step (envs.task_nb),
+and :func:`task_observe`, the observation of the current state (a reset's).
 tests/test_env.py and tests/test_env_v1.py check them against the reference."""
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from swm_gym.envs.layout import SIGNAL_INDEX, SIGNALS
+from swm_gym.envs.spin_schedule_nb import commanded_at, row_at
+from swm_gym.envs.task_arrays import Drive, Plant, Target, TaskConsts, TaskState
+from swm_gym.physics.binding import flat_bounds
+from swm_gym.physics.geometry_nb import euler6
 
 __all__ = [
     "N_SIGNALS",
@@ -19,6 +25,8 @@ __all__ = [
     "observe_currents",
     "observe_one",
     "quantize",
+    "target_at",
+    "task_observe",
 ]
 
 N_SIGNALS = len(SIGNALS)
@@ -125,3 +133,66 @@ def emit_delayed_obs(c, st, b, k, fresh, obs):
     old = st.obs_hist[b, (k + 1) % D]
     for i in range(obs.shape[0]):
         obs[i] = old[i]
+
+
+@njit(cache=True, inline="always")
+def target_at(tg, b, t, out):
+    # the target angles of env b at time t (Target: amp sin(2 pi freq t + phase))
+    for i in range(2):
+        out[i] = tg.amp[b, i] * math.sin(2.0 * math.pi * tg.freq[b, i] * t + tg.phase[b, i])
+
+
+@njit(cache=True)
+def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init):
+    R = np.empty((3, 3))
+    target = np.empty(2)
+    noise = np.empty(3)
+    m = np.empty(6)
+    sig = np.empty(N_SIGNALS)
+    n_rows = c.rows.shape[0]
+    for b in idx:
+        euler6(st.quat[b], st.omega[b], R, st.euler[b])
+        k = st.k[b]
+        target_at(tg, b, k * c.dt, target)
+        j = k - st.block_start[b]
+        for i in range(3):
+            noise[i] = drive.noise_block[b, j, i] * plant.noise_sd[b]
+        row = row_at(c, st, b, k) % n_rows
+        field = c.theta1 + row * c.estep
+        if c.measured_state:
+            measure_one(c, st, b, st.euler[b], noise, False, init, m)
+            observe_one(c, m, target, noise, field, sig, obs_out[b], 0.0)
+        else:
+            observe_one(c, st.euler[b], target, noise, field, sig, obs_out[b], c.enc_q)
+        if c.obs_currents:
+            observe_currents(c, st.coil_i[b], obs_out[b])
+        spin_cmd_out[b] = commanded_at(c, st, b, k)[1]
+
+
+# task_observe's flat arguments: consts, state, plant, target, drive, then obs, spin_cmd, idx,
+# init (numba types flat arrays in C, a NamedTuple argument in Python)
+_J0, _J1, _J2, _J3, _J4, _J5 = flat_bounds(0, TaskConsts, TaskState, Plant, Target, Drive)
+_J6, _J7, _J8 = _J5 + 1, _J5 + 2, _J5 + 3
+
+
+@njit(cache=True)
+def _observe_flat(*args):
+    _observe_all(
+        TaskConsts(*args[_J0:_J1]),
+        TaskState(*args[_J1:_J2]),
+        Plant(*args[_J2:_J3]),
+        Target(*args[_J3:_J4]),
+        Drive(*args[_J4:_J5]),
+        args[_J5],
+        args[_J6],
+        args[_J7],
+        args[_J8],
+    )
+
+
+def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init=False) -> None:
+    """Observations of the envs ``idx`` (int64 array) of the current state into the rows
+    ``idx`` of ``obs_out`` (B, nobs), their Euler state into ``st.euler`` and their commanded
+    spin rate into ``spin_cmd_out`` (B,); ``init`` (at a reset) starts the sensor model's rate
+    filter of those envs."""
+    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out, idx, bool(init))

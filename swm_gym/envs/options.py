@@ -79,7 +79,18 @@ def option(
     default_factory: Any = dataclasses.MISSING,
 ) -> Any:
     """A dataclass field declaring one option (module doc); ``unit`` and ``doc`` are
-    required, and exactly one kind of range: ``choices``, bounds or ``free=True``."""
+    required, and exactly one kind of range: ``choices``, bounds or ``free=True``.
+
+    Example:
+        >>> import dataclasses
+        >>> f = option("xy", unit="-", doc="the torque's axes", choices=("xy", "xyz"))
+        >>> f.default, f.metadata["option"].choices
+        ('xy', ('xy', 'xyz'))
+        >>> option(1.0, unit="s", doc="no range given")
+        Traceback (most recent call last):
+        ...
+        TypeError: option: needs a unit, a meaning and one range (choices, bounds or free)
+    """
     spec = OptionSpec(
         unit, doc, choices, low, high, low_open, high_open, free, nullable, range_doc, default_doc
     )

@@ -1,6 +1,7 @@
 """Compiled twin of :mod:`swm_gym.envs.reward`: the reward and termination stages of one env,
 ``inline="always"`` building blocks of the task step (envs.task_nb). Each function has its
-reference's name and formula; tests/test_reward.py checks them against it."""
+reference's name and formula, on one env's scalars (an array argument of an inlined function
+costs the step a reference count per call); tests/test_reward.py checks them against it."""
 
 from __future__ import annotations
 
@@ -20,10 +21,10 @@ _NON_FINITE = int(Termination.NON_FINITE)
 
 
 @njit(cache=True, inline="always")
-def tilt_error_deg(es, target):
-    # es: (alpha, beta, ...) of one env, target (2,) [rad]
-    ea = es[0] - target[0]
-    eb = es[1] - target[1]
+def tilt_error_deg(alpha, beta, alpha_d, beta_d):
+    # one env's XYZ angles and target [rad]
+    ea = alpha - alpha_d
+    eb = beta - beta_d
     return math.degrees(math.sqrt(ea * ea + eb * eb))
 
 
@@ -39,14 +40,15 @@ def effort(sum_sq, n_act, effort_weight):
 
 
 @njit(cache=True, inline="always")
-def termination(quat, omega, es, lag, workspace, half_period):
+def termination(quat, omega, b, alpha, beta, lag, workspace, half_period):
+    # env b of the batch's attitudes (B, 4) and body rates (B, 3); its angles and lag [rad]
     for i in range(4):
-        if not math.isfinite(quat[i]):
+        if not math.isfinite(quat[b, i]):
             return _NON_FINITE
     for i in range(3):
-        if not math.isfinite(omega[i]):
+        if not math.isfinite(omega[b, i]):
             return _NON_FINITE
-    if abs(es[0]) > workspace or abs(es[1]) > workspace:
+    if abs(alpha) > workspace or abs(beta) > workspace:
         return _LEFT_WORKSPACE
     if abs(lag) > half_period:
         return _LOST_SYNC

@@ -19,11 +19,12 @@ from swm_gym.envs.disturbances import (
     evaluate_disturbance_into,
 )
 from swm_gym.envs.layout import INFO_FIELDS
+from swm_gym.envs.layout_nb import task_observe
 from swm_gym.envs.spin_schedule import check_warm_start, ramp_rows, warm_state
 from swm_gym.envs.state_check import check_batch_state
 from swm_gym.envs.streams import new_streams, restore_streams, streams_state
 from swm_gym.envs.task_arrays import BLOCK, StepOut, batch_arrays, task_consts
-from swm_gym.envs.task_nb import kernel_entry, task_observe
+from swm_gym.envs.task_nb import kernel_entry
 from swm_gym.physics import switching
 from swm_gym.physics.geometry import quat_from_euler_xyz
 from swm_gym.physics.params import SWMParams

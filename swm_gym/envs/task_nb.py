@@ -1,9 +1,9 @@
 """Compiled twin of :mod:`swm_gym.envs.task`: the SWM task step of B envs in one call (spin
 schedule, actuation, physics, observation, reward and termination); envs.task holds the Python
-side (resets, random draws, blocks) and calls :func:`kernel_entry` and :func:`task_observe`.
+side (resets, random draws, blocks) and calls :func:`kernel_entry` (and layout_nb.task_observe).
 
 The step is composed of the other twins' building blocks, each tested against its numpy
-reference: the actuation (envs.actuation_nb), the rotor (physics.dynamics_nb,
+reference: the actuation (here: its reference is envs.actuation), the rotor (physics.dynamics_nb,
 physics.electrical_nb), the observation and the sensor model (envs.layout_nb), the reward and
 termination (envs.reward_nb). Its arrays are the NamedTuples of envs.task_arrays (numba passes
 them to ``njit`` code unchanged); tests check the fused step against the references.
@@ -20,13 +20,14 @@ from numba import njit, types
 from numba.experimental import structref
 
 from swm_gym.envs import reward_nb
-from swm_gym.envs.actuation_nb import command_one
 from swm_gym.envs.layout_nb import (
     N_SIGNALS,
     emit_delayed_obs,
     measure_one,
     observe_currents,
     observe_one,
+    quantize,
+    target_at,
 )
 from swm_gym.envs.spin_schedule_nb import commanded_at, row_at
 from swm_gym.envs.task_arrays import (
@@ -38,6 +39,7 @@ from swm_gym.envs.task_arrays import (
     TaskScratch,
     TaskState,
 )
+from swm_gym.physics.allocation_nb import bvls_one, redistribute_one
 from swm_gym.physics.binding import (
     FASTMATH,
     ThreadPolicy,
@@ -47,42 +49,10 @@ from swm_gym.physics.binding import (
 )
 from swm_gym.physics.dynamics_nb import rk4_one
 from swm_gym.physics.electrical_nb import rk4_one_el
-from swm_gym.physics.geometry_nb import euler6
+from swm_gym.physics.geometry_nb import euler6, euler_xyz_matrix, quat_matrix
+from swm_gym.physics.torque_nb import torque_matrix_one, torque_matrix_pair
 
-__all__ = ["kernel_entry", "task_observe", "task_scratch"]
-
-
-@njit(cache=True, inline="always")
-def _target(tg, b, t, out):
-    for i in range(2):
-        out[i] = tg.amp[b, i] * math.sin(2.0 * math.pi * tg.freq[b, i] * t + tg.phase[b, i])
-
-
-@njit(cache=True)
-def _observe_all(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init):
-    R = np.empty((3, 3))
-    target = np.empty(2)
-    noise = np.empty(3)
-    m = np.empty(6)
-    sig = np.empty(N_SIGNALS)
-    n_rows = c.rows.shape[0]
-    for b in idx:
-        euler6(st.quat[b], st.omega[b], R, st.euler[b])
-        k = st.k[b]
-        _target(tg, b, k * c.dt, target)
-        j = k - st.block_start[b]
-        for i in range(3):
-            noise[i] = drive.noise_block[b, j, i] * plant.noise_sd[b]
-        row = row_at(c, st, b, k) % n_rows
-        field = c.theta1 + row * c.estep
-        if c.measured_state:
-            measure_one(c, st, b, st.euler[b], noise, False, init, m)
-            observe_one(c, m, target, noise, field, sig, obs_out[b], 0.0)
-        else:
-            observe_one(c, st.euler[b], target, noise, field, sig, obs_out[b], c.enc_q)
-        if c.obs_currents:
-            observe_currents(c, st.coil_i[b], obs_out[b])
-        spin_cmd_out[b] = commanded_at(c, st, b, k)[1]
+__all__ = ["kernel_entry", "task_scratch"]
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -90,6 +60,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
     """The task step of env b (its scratch ``sc``: a TaskScratch)."""
     R, r, K, K0, buf, a, target, noise = sc.R, sc.r, sc.K, sc.K0, sc.buf, sc.a, sc.target, sc.noise
     cmd, du_acc, sig, fresh, meas, u0 = sc.cmd, sc.du_acc, sc.sig, sc.fresh, sc.meas, sc.u0
+    lo_a, hi_a, Td = sc.lo, sc.hi, sc.Td
     m_s = c.stator_cols.shape[1]
     rows = c.rows
     h = c.dt / c.n_sub
@@ -115,7 +86,65 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
         for i in range(a.shape[0]):
             a[i] = hist[(k + 1) % D, i]
     row = row_at(c, st, b, k)
-    reuse_k0 = command_one(c, st, plant, drive, b, k, row, a, sc)
+    # the commands (envs.actuation, the reference): voltages, or currents on the row
+    reuse_k0 = False
+    if c.voltage_mode:
+        # terminal voltages (the coil currents follow from the electrical model)
+        for j in range(m_s):
+            cmd[j] = c.supply_voltage * a[j]
+    elif c.torque_mode:
+        # inclination torque (actuation.torque_from_action) -> the allocation of the
+        # increments du in the bounds -u_sat - u_spin, u_sat - u_spin (exact or
+        # redistributed), then u = u_spin + du
+        Td[0] = c.torque_scale * a[0]
+        Td[1] = c.torque_scale * a[1]
+        Td[2] = 0.0
+        if c.sensed_allocation:
+            # the driver allocates at the sensed pose, as a real one does: the measurement the
+            # policy saw (true Euler angles of this tick plus this tick's sensor noise)
+            jb0 = k - st.block_start[b]
+            es0 = st.euler[b]
+            euler_xyz_matrix(
+                quantize(es0[0] + drive.noise_block[b, jb0, 0] * plant.noise_sd[b], c.enc_q),
+                quantize(es0[1] + drive.noise_block[b, jb0, 1] * plant.noise_sd[b], c.enc_q),
+                quantize(es0[2] + drive.noise_block[b, jb0, 2] * plant.noise_sd[b], c.enc_q),
+                R,
+            )
+            torque_matrix_one(R, c.stator_cols, c.rotor_axes, c.table, 1.0, r, K)
+        else:
+            # the nominal K (the driver's, unit scale) and the plant's (RK4's first stage)
+            quat_matrix(st.quat[b], R)
+            torque_matrix_pair(
+                R, c.stator_cols, c.rotor_axes, c.table, plant.curve_scale[b], r, K, K0
+            )
+            reuse_k0 = True
+        if c.exact_allocation:
+            # min |K du - Td|^2 + lam^2 |du|^2 in the bounds (torque.inverse_torque("exact"))
+            for j in range(m_s):
+                lo_a[j] = -c.u_sat - rows[row, j]
+                hi_a[j] = c.u_sat - rows[row, j]
+            bvls_one(
+                K, Td, lo_a, hi_a, c.alloc_lam, c.alloc_iter, du_acc, sc.iwork, sc.awork, sc.asmall
+            )
+        else:
+            # the redistributed pseudo-inverse (torque.inverse_torque("redistribute")): clip,
+            # fix the currents at a bound, solve again with the free ones
+            for j in range(m_s):
+                lo_a[j] = -c.u_sat - rows[row, j]
+                hi_a[j] = c.u_sat - rows[row, j]
+            redistribute_one(
+                K, Td, lo_a, hi_a, c.sigma_min, c.damping, du_acc, sc.free, sc.res, sc.A, sc.y
+            )
+        for j in range(m_s):
+            cmd[j] = min(max(rows[row, j] + du_acc[j], -c.u_sat), c.u_sat)
+    else:
+        for j in range(m_s):
+            uab = 0.0
+            for i in range(a.shape[0]):
+                uab += a[i] * c.expand[i, j]
+            cmd[j] = min(max(rows[row, j] * (1.0 + 2.0 * uab), -c.u_sat), c.u_sat)
+            if not c.delay_spin:
+                du_acc[j] = 2.0 * uab  # the inclination part (the latency rule's)
     nsat = 0
     for j in range(m_s):
         if c.voltage_mode:
@@ -178,14 +207,16 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
     st.gamma_unw[b] += dg
     st.gamma_prev[b] = es[2]
     t = k * c.dt
-    _target(tg, b, t, target)
+    target_at(tg, b, t, target)
     # reward and termination, stage by stage (envs.reward)
-    e = reward_nb.tilt_error_deg(es, target)
+    e = reward_nb.tilt_error_deg(es[0], es[1], target[0], target[1])
     rt = reward_nb.tracking(e, c.error_scale_deg)
     re = reward_nb.effort(effort, a.shape[0], c.effort_weight)
     cmd_angle, cmd_rate = commanded_at(c, st, b, k)
     lag = st.gamma_unw[b] - st.gamma_start[b] - cmd_angle
-    code = reward_nb.termination(st.quat[b], st.omega[b], es, lag, c.workspace, c.half_period)
+    code = reward_nb.termination(
+        st.quat, st.omega, b, es[0], es[1], lag, c.workspace, c.half_period
+    )
     out.termination[b] = code
     out.reward[b] = reward_nb.step_reward(rt, re, code)
     out.tilt_error_deg[b] = e
@@ -295,32 +326,6 @@ def _refuse_non_finite(actions, refused):
 _STEP = (TaskConsts, TaskState, Plant, Target, Drive, StepOut)
 _I0, _I1, _I2, _I3, _I4, _I5, _I6 = flat_bounds(2, *_STEP)  # after actions, active
 _R0, _R1, _R2, _R3, _R4, _R5, _R6 = flat_bounds(4, *_STEP)  # _task_step_range: after lo, hi
-# task_observe: consts, state, plant, target, drive, then obs, spin_cmd, idx, init
-_J0, _J1, _J2, _J3, _J4, _J5 = flat_bounds(0, *_STEP[:5])
-_J6, _J7, _J8 = _J5 + 1, _J5 + 2, _J5 + 3
-
-
-@njit(cache=True)
-def _observe_flat(*args):
-    _observe_all(
-        TaskConsts(*args[_J0:_J1]),
-        TaskState(*args[_J1:_J2]),
-        Plant(*args[_J2:_J3]),
-        Target(*args[_J3:_J4]),
-        Drive(*args[_J4:_J5]),
-        args[_J5],
-        args[_J6],
-        args[_J7],
-        args[_J8],
-    )
-
-
-def task_observe(c, st, plant, tg, drive, obs_out, spin_cmd_out, idx, init=False) -> None:
-    """Observations of the envs ``idx`` (int64 array) of the current state into the rows
-    ``idx`` of ``obs_out`` (B, nobs), their Euler state into ``st.euler`` and their commanded
-    spin rate into ``spin_cmd_out`` (B,); ``init`` (at a reset) starts the sensor model's rate
-    filter of those envs."""
-    _observe_flat(*c, *st, *plant, *tg, *drive, obs_out, spin_cmd_out, idx, bool(init))
 
 
 # The serial step takes one argument, a StructRef of the batch's NamedTuples and its scratch

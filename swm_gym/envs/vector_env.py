@@ -27,6 +27,14 @@ class SWMVectorEnv(VectorEnv):
     ``num_threads`` ("auto", or an int; default ``$SWM_GYM_THREADS`` or "auto"): the kernel's
     threading policy (physics.binding: serial below 64 envs, else the faster of serial and
     threaded, re-measured as the machine's load changes; identical results either way).
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import swm_gym
+        >>> envs = gym.make_vec("SWM-v1", num_envs=4, vectorization_mode="vector_entry_point")
+        >>> obs, info = envs.reset(seed=0)
+        >>> obs.shape
+        (4, 13)
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012

@@ -1,6 +1,6 @@
 """``swm-gym bench``: the env, the controllers and the harness as ratios measured in one run.
 
-Writes ``DIR/bench.json`` (docs/benchmarks.md reads it):
+Writes ``DIR/bench.json`` (docs/speed.md reads it):
 
 - ``single_ratio_to_pendulum``: SWM-v0 against Pendulum-v1, both through ``gymnasium.make``
   with its default wrappers, random actions, timed alternately (target >= 0.85);
@@ -207,7 +207,7 @@ def _kernel_share(steps: int, repeat: int) -> dict[str, float]:
 
 
 # plant and driver options timed against the default on the vector env (N = 64, random
-# torque actions: most allocations saturate), as ratios of one run (docs/benchmarks.md)
+# torque actions: most allocations saturate), as ratios of one run (docs/speed.md)
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "default (exact allocator)": ("SWM-v0", {}),
     "allocator='redistribute'": ("SWM-v0", {"allocator": "redistribute"}),

@@ -182,7 +182,16 @@ def evaluate(
     "paired": ..., "version", "commit", "machine"}`` (plus traces for plots under the private
     key ``_traces``). ``clean``: also run every policy on the same episodes with the
     disturbance off, adding ``clean_rms_error_deg`` and the disturbance-attributable error
-    sqrt(e^2 - e_clean^2) (``disturbance_rms_error_deg``) per episode and in the summary."""
+    sqrt(e^2 - e_clean^2) (``disturbance_rms_error_deg``) per episode and in the summary.
+
+    Example:
+        >>> import dataclasses
+        >>> sc = load_scenario("clean_step_to_5deg")
+        >>> sc = dataclasses.replace(sc, episode_steps=300, steady_window_s=0.1)
+        >>> res = evaluate(make_policies("spin-only,pid-scheduled", sc), sc, episodes=2, seed=7)
+        >>> sorted(res["policies"]), res["seeds"]
+        (['pid-scheduled', 'spin-only'], [7, 8])
+    """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: must be an integer >= 1, got {episodes!r}")
     need = episodes * scenario.episode_steps * RECORD_BYTES

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import fnmatch
+import sys
 import time
 from importlib import resources
 from pathlib import Path
@@ -163,6 +164,15 @@ def run_benchmark(
         }
         board["_traces"][sc.name] = res["_traces"]
         _merge_seed_groups(board, sc.name, pols)
+        # one line per finished scenario, whatever stderr is (a file, a pipe, a terminal)
+        done = time.perf_counter() - t0
+        eta = done / (k + 1) * (len(scenarios) - k - 1)
+        print(
+            f"benchmark: scenario {k + 1}/{len(scenarios)} {sc.name!r} done "
+            f"({done:.0f} s so far, about {eta:.0f} s to go)",
+            file=sys.stderr,
+            flush=True,
+        )
     _rank(board)
     _aggregate(board)
     board["wall_time_s"] = time.perf_counter() - t0

@@ -25,7 +25,7 @@ limit anchor keeps its own ``prange`` build). Which one runs is a policy, set pe
   times both builds on the live calls (alternating, :data:`PROBE_CALLS` each) and keeps the
   faster, probing again every :data:`REPROBE_EVERY` calls. On a 2-core machine whose other
   core is busy the threaded build loses to the serial one (measured 0.6-0.95x), and this is
-  how the policy never does (docs/benchmarks.md, "Threading").
+  how the policy never does (docs/speed.md, "Threading").
 - an int ``n >= 1``: ``1`` is always serial; ``n > 1`` always threaded with ``n`` numba threads
   (at most ``numba.config.NUMBA_NUM_THREADS``).
 

@@ -346,7 +346,13 @@ def default() -> SWMParams:
     """The default preset: the paper's geometry, inertia and limits; a torque curve calibrated
     to the paper's open-loop results; a viscous friction with which the switching controller
     holds the paper's operating point. Departures from Table 3 are listed in
-    docs/parameters.md."""
+    docs/parameters.md.
+
+    Example:
+        >>> p = default()
+        >>> p.geometry.m_s, p.geometry.m_r, p.coils.u_sat  # EMs, PMs, current limit [A]
+        (10, 8, 1.0)
+    """
     return SWMParams(rotor=RotorParams(friction=2.0e-2), name="default")
 
 

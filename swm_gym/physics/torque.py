@@ -53,6 +53,15 @@ def torque_matrix(
 
     Returns:
         K, (B, 3, m_s) [N m/A].
+
+    Example:
+        >>> import numpy as np
+        >>> from swm_gym.physics.params import default
+        >>> p = default()
+        >>> g = p.geometry
+        >>> K = torque_matrix(np.eye(3)[None], g.stator_axes, g.rotor_axes, p.curve)
+        >>> K.shape
+        (1, 3, 10)
     """
     r = np.einsum("bij,kj->bki", R, rotor_axes)  # (B, m_r, 3)
     c = np.einsum("js,bks->bjk", stator_axes, r)  # (B, m_s, m_r)
