@@ -31,6 +31,7 @@ nav:
       - "Leaderboard: standard, physical (SWM-v0)": bench_standard_physical_leaderboard.md
       - "Leaderboard: standard, full-state generalist (SWM-v0)": bench_standard_generalist_full_leaderboard.md
       - "Leaderboard: standard, residual generalist (SWM-v0)": bench_standard_generalist_residual_leaderboard.md
+      - "Leaderboard: standard, residual generalist, 2.5 M steps (SWM-v0)": bench_standard_generalist_residual_2p5M_leaderboard.md
       - "Leaderboard: standard, orientation generalist (SWM-v0)": bench_standard_generalist_orientation_leaderboard.md
       - "Leaderboard: standard, orientation generalist (LSTM, SWM-v0)": bench_standard_generalist_orientation_lstm_leaderboard.md
       - "Leaderboard: standard, full-state references (SWM-v0)": bench_standard_controllers_leaderboard.md
@@ -39,6 +40,7 @@ nav:
       - "RL goals on SWM-v1": rl_goals_v1.md
       - "RL goals: full state (SWM-v0)": rl_goals_full.md
       - "RL goals: residual": rl_goals_residual.md
+      - "RL goals: residual, 2.5 M steps": rl_goals_residual_2p5M.md
       - "RL goals: orientation only": rl_goals_orientation.md
       - "RL goals: orientation only (LSTM)": rl_goals_orientation_lstm.md
 markdown_extensions:
@@ -54,7 +56,7 @@ plugins:
           paths: [.]
           options:
             show_source: false
-            docstring_style: sphinx
+            docstring_style: google
             show_root_heading: true
 validation:
   links:

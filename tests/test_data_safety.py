@@ -67,6 +67,7 @@ def _cli(*args, **kw) -> subprocess.CompletedProcess:
 
 
 # -- resume after finished episodes: logs, model and wall time as an uninterrupted run ------
+@pytest.mark.slow  # two tiny training runs and a resume
 def test_resume_after_finished_episodes_equals_an_uninterrupted_run(tmp_path):
     pytest.importorskip("stable_baselines3")
     import shutil
@@ -327,6 +328,7 @@ CKPT_CASES = {
 }
 
 
+@pytest.mark.slow  # one CLI process per bad file
 @pytest.mark.parametrize("kind", sorted(CKPT_CASES))
 def test_bad_checkpoint_files_are_one_line_errors(kind, checkpoint_run, tmp_path):
     cfg, run = checkpoint_run
@@ -508,6 +510,7 @@ while True:
 """
 
 
+@pytest.mark.slow  # 20 kill -9s of a writing process
 def test_kill9_during_writes_never_leaves_a_torn_file(tmp_path):
     rng = random.Random(0)
     for _ in range(20):
@@ -585,6 +588,7 @@ def test_symlinks_and_foreign_folders_are_refused(tmp_path):
 
 
 # -- signals ----------------------------------------------------------------------------------
+@pytest.mark.slow  # a training process, signalled
 def test_sigterm_during_train_saves_a_checkpoint(tmp_path):
     pytest.importorskip("stable_baselines3")
     cfg = _cfg(tmp_path / "cfg", steps=10**7, ckpt=10**6)
@@ -631,6 +635,30 @@ def test_sigint_during_benchmark_writes_the_finished_scenarios_marked_partial(tm
     board = json.loads((out / "leaderboard.json").read_text())
     assert "second" in board["partial"] and list(board["scenarios"]) == ["first"]
     assert (out / "leaderboard.md").read_text().startswith("**PARTIAL**")
+
+
+@pytest.mark.parametrize("where", ["make_policies", "evaluate", "_store"])
+def test_an_interrupt_anywhere_in_a_scenario_keeps_the_finished_ones(tmp_path, monkeypatch, where):
+    """Deterministically, wherever in the second scenario the interrupt lands."""
+    from swm_gym.experiments import suite as S
+
+    f = tmp_path / "s.yaml"
+    f.write_text(
+        "name: s\ndefaults: {episode_steps: 200, steady_window_s: 0.05}\nscenarios:\n"
+        "  - {name: first}\n  - {name: second}\n  - {name: third}\n"
+    )
+    real, calls = getattr(S, where), []
+
+    def hit(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*a, **kw)
+
+    monkeypatch.setattr(S, where, hit)
+    board = S.run_benchmark("spin-only", str(f), 1, 7, clean=False)
+    assert list(board["scenarios"]) == ["first"] and list(board["_traces"]) == ["first"]
+    assert "'second'" in board["partial"] and "1 of 3" in board["partial"]
 
 
 def test_a_costly_warm_start_says_what_it_costs(monkeypatch):

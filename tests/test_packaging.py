@@ -150,6 +150,7 @@ def test_version_module_entry_and_list():
     assert [a["family-names"] for a in paper["authors"]] == ["Son", "Lee"]
 
 
+@pytest.mark.slow  # builds the docs site twice
 def test_docs_build_strict_and_fail_on_a_broken_reference(tmp_path):
     """The docs site builds in strict mode (as CI's `make docs`), and a broken link or API
     reference fails the build."""

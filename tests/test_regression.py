@@ -123,3 +123,25 @@ def test_fig8_through_the_env_is_the_old_loop_noiseless():
             )
         for key in ("alpha_deg", "beta_deg"):
             np.testing.assert_allclose(new[key], r[key], atol=1e-5, err_msg=f"{c} {key}")
+
+
+@pytest.mark.parametrize("scenario", ["amp_0.5", "spin_375rpm"])
+def test_the_published_v1_leaderboard_reproduces_bit_for_bit(scenario):
+    """The quick suite's leaderboard on SWM-v1 (docs/bench_quick_v1_leaderboard.json, 16
+    episodes from seed 2000000): its first two episodes of four classical controllers, run
+    again through the harness, give the recorded errors exactly (a refactor of the kernels
+    that moved one bit of a step fails here)."""
+    from swm_gym.experiments.harness import evaluate, make_policies
+    from swm_gym.experiments.suite import load_suite
+
+    board = json.loads((ROOT / "docs" / "bench_quick_v1_leaderboard.json").read_text())
+    _, scenarios = load_suite("quick", scenario)
+    names = "ol,pd-tuned,pid-scheduled,lqr"
+    res = evaluate(make_policies(names, scenarios[0]), scenarios[0], 2, board["seed"])
+    for name in names.split(","):
+        got = [e["rms_error_deg"] for e in res["policies"][name]["episodes"]]
+        want = [
+            e["rms_error_deg"]
+            for e in board["scenarios"][scenario]["policies"][name]["episodes"][:2]
+        ]
+        assert got == want, name

@@ -279,6 +279,7 @@ def test_sweep_smoke_two_tiny_trials_on_local_ray(tmp_path):
     assert again["selected"] == res["selected"]
 
 
+@pytest.mark.slow  # starts a local Ray
 def test_a_local_ray_listens_on_the_loopback_only():
     """Every service of a local sweep's Ray listens on the loopback (IPv4, IPv6 or
     IPv4-mapped), none on every interface or the routable address."""

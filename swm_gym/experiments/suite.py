@@ -138,45 +138,68 @@ def run_benchmark(
         "scenarios": {},
         "_traces": {},
     }
-    for k, sc in enumerate(scenarios):
-        pols = make_policies(policies, sc, trust_pickle=trust_pickle)
-        try:
-            res = evaluate(pols, sc, episodes, seed, clean=clean)
-        except KeyboardInterrupt:  # drop the running scenario, keep the finished ones
-            board["partial"] = (
-                f"interrupted during scenario {sc.name!r}: {k} of {len(scenarios)} scenarios "
-                "finished; the others are not in this leaderboard"
-            )
-            break
-        for p in pols:
-            board["groups"][p.name] = _group(p)
-            trained_on = getattr(p, "trained_on", None)  # an agent: its training env id
-            if trained_on:
-                board.setdefault("trained_on", {})[p.name] = trained_on
-        board["scenarios"][sc.name] = {
-            "scenario": dataclasses.asdict(sc),
-            "policies": {
-                n: {c + x: m.get(c + x) for c in COLUMNS for x in STATS if c + x in m}
-                | {"episodes": m["episodes"]}
-                for n, m in res["policies"].items()
-            },
-            "paired": res["paired"],
-        }
-        board["_traces"][sc.name] = res["_traces"]
-        _merge_seed_groups(board, sc.name, pols)
-        # one line per finished scenario, whatever stderr is (a file, a pipe, a terminal)
-        done = time.perf_counter() - t0
-        eta = done / (k + 1) * (len(scenarios) - k - 1)
-        print(
-            f"benchmark: scenario {k + 1}/{len(scenarios)} {sc.name!r} done "
-            f"({done:.0f} s so far, about {eta:.0f} s to go)",
-            file=sys.stderr,
-            flush=True,
+    try:
+        for k, sc in enumerate(scenarios):
+            try:  # an interrupt anywhere in a scenario drops that scenario, keeps the finished ones
+                pols = make_policies(policies, sc, trust_pickle=trust_pickle)
+                res = evaluate(pols, sc, episodes, seed, clean=clean)
+                _store(board, sc, pols, res)
+            except KeyboardInterrupt:
+                for part in ("scenarios", "_traces"):
+                    board[part].pop(sc.name, None)
+                board["partial"] = (
+                    f"interrupted during scenario {sc.name!r}: {k} of {len(scenarios)} scenarios "
+                    "finished; the others are not in this leaderboard"
+                )
+                break
+            try:  # one line per finished scenario, whatever stderr is (a file, a pipe, a terminal)
+                done = time.perf_counter() - t0
+                eta = done / (k + 1) * (len(scenarios) - k - 1)
+                print(
+                    f"benchmark: scenario {k + 1}/{len(scenarios)} {sc.name!r} done "
+                    f"({done:.0f} s so far, about {eta:.0f} s to go)",
+                    file=sys.stderr,
+                    flush=True,
+                )
+            except KeyboardInterrupt:
+                if k + 1 < len(scenarios):
+                    board["partial"] = (
+                        f"interrupted before scenario {scenarios[k + 1].name!r}: {k + 1} of "
+                        f"{len(scenarios)} scenarios finished; the others are not in this "
+                        "leaderboard"
+                    )
+                    break
+    except KeyboardInterrupt:  # between two scenarios: the finished ones are whole
+        n = len(board["scenarios"])
+        board.setdefault(
+            "partial",
+            f"interrupted before scenario {scenarios[min(n, len(scenarios) - 1)].name!r}: {n} "
+            f"of {len(scenarios)} scenarios finished; the others are not in this leaderboard",
         )
     _rank(board)
     _aggregate(board)
     board["wall_time_s"] = time.perf_counter() - t0
     return board
+
+
+def _store(board: dict, sc: Any, pols: list, res: dict) -> None:
+    """One finished scenario's results into the board (groups, scenario, traces, seeds)."""
+    for p in pols:
+        board["groups"][p.name] = _group(p)
+        trained_on = getattr(p, "trained_on", None)  # an agent: its training env id
+        if trained_on:
+            board.setdefault("trained_on", {})[p.name] = trained_on
+    board["scenarios"][sc.name] = {
+        "scenario": dataclasses.asdict(sc),
+        "policies": {
+            n: {c + x: m.get(c + x) for c in COLUMNS for x in STATS if c + x in m}
+            | {"episodes": m["episodes"]}
+            for n, m in res["policies"].items()
+        },
+        "paired": res["paired"],
+    }
+    board["_traces"][sc.name] = res["_traces"]
+    _merge_seed_groups(board, sc.name, pols)
 
 
 def rerank(board: dict) -> dict:

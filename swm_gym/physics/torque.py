@@ -142,7 +142,8 @@ def inverse_torque(
     Args:
         K: (B, 3, m_s) torque matrices.
         T_d: (B, 3) demanded torques [N m].
-        lower, upper: current bounds, scalars or (B, m_s); None means unbounded.
+        lower: lower current bounds, a scalar or (B, m_s); None means unbounded.
+        upper: upper current bounds, likewise.
         method: saturation handling, see above.
         sigma_min: singular-value threshold below which damping starts [N m/A].
         damping: damping lam at a fully singular K [N m/A].
