@@ -14,7 +14,7 @@ from swm_gym.envs.layout import TERMINATION_NAMES
 
 
 def test_every_stage_has_its_compiled_twin_by_name():
-    for name, _ in reward.STAGES:
+    for name in [n for n, _ in reward.STAGES] + ["score"]:
         assert callable(getattr(reward, name)), name
         assert callable(getattr(reward_nb, name)), name
     assert TERMINATION_NAMES == ("", "left_workspace", "lost_sync", "non_finite")
@@ -58,6 +58,8 @@ def test_termination_causes_in_order(quat, angles, lag, code):
     r = reward_nb.step_reward(0.9, -0.01, int(code))
     assert r == (reward.FAILURE_REWARD if code else 0.9 - 0.01)
     assert r == reward.step_reward(0.9, -0.01, int(code))
+    got = reward_nb.score(*es[:2], 0.0, 0.0, 0.5, 2, q[None], om[None], 0, lag, 0.5, 0.05, ws, half)
+    assert got[3] == code and got[4] == (reward.FAILURE_REWARD if code else got[1] - 0.0125)
 
 
 @pytest.mark.parametrize("env_id", ["SWM-v1", "SWM-v0"])
@@ -73,19 +75,17 @@ def test_the_env_step_scores_as_the_reference(env_id):
         a = rng.uniform(-1.3, 1.3, 2)
         _, r, term, _, info = env.step(a)
         ts = true_state(env)
-        e = reward.tilt_error_deg(ts.euler, ts.target)
-        assert info["tilt_error_deg"] == pytest.approx(float(e[0]), rel=1e-12, abs=1e-12)
-        rt = reward.tracking(e, cfg.error_scale_deg)
-        re = reward.effort(a[None], cfg.effort_weight)
-        assert info["reward_tracking"] == pytest.approx(float(rt[0]), rel=1e-12)
-        assert info["reward_effort"] == pytest.approx(float(re[0]), rel=1e-12)
         base = env._task
-        code = reward.termination(
-            base.state.quat, base.state.omega, ts.euler, np.array([info["sync_lag"]]),
+        ref = reward.score(
+            ts.euler, ts.target, a[None], base.state.quat, base.state.omega,
+            np.array([info["sync_lag"]]), cfg.error_scale_deg, cfg.effort_weight,
             math.radians(cfg.workspace_deg), math.pi / base.sym.p,
         )  # fmt: skip
-        assert info["termination"] == code[0]
-        assert r == pytest.approx(float(reward.step_reward(rt, re, code)[0]), rel=1e-12)
+        assert info["tilt_error_deg"] == pytest.approx(float(ref["tilt_error_deg"][0]), 1e-12)
+        assert info["reward_tracking"] == pytest.approx(float(ref["tracking"][0]), rel=1e-12)
+        assert info["reward_effort"] == pytest.approx(float(ref["effort"][0]), rel=1e-12)
+        assert info["termination"] == ref["termination"][0]
+        assert r == pytest.approx(float(ref["step_reward"][0]), rel=1e-12)
         seen += 1
         if term:
             break

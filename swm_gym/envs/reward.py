@@ -3,8 +3,9 @@
 One step scores the state it reaches, stage by stage (:data:`STAGES`; docs/envs.md, "Reward,
 termination, info", shows :func:`stages_table`). The compiled step (envs.reward_nb, called by
 envs.task_nb) transcribes each stage in a function of the same name, and tests/test_reward.py
-checks the two against each other. A new reward term is a function here and its twin there,
-and its use in the two ``step_reward``s.
+checks the two against each other. Each module's :func:`score` runs the stages in order (the
+step calls ``reward_nb.score`` once), so a new reward term is a function here and its twin
+there, each used in its module's ``score`` and ``step_reward``: two places.
 
 Termination causes (:class:`Termination`, shared by both) are checked in this order: a
 non-finite state, a tilt beyond the workspace (either XYZ angle), a spin that has lost
@@ -23,6 +24,7 @@ __all__ = [
     "STAGES",
     "Termination",
     "effort",
+    "score",
     "stages_table",
     "step_reward",
     "termination",
@@ -101,6 +103,41 @@ def step_reward(tracking_term: np.ndarray, effort_term: np.ndarray, code: np.nda
     """The step's reward: FAILURE_REWARD where ``code`` is a termination, else the sum of the
     terms."""
     return np.where(np.asarray(code) > 0, FAILURE_REWARD, tracking_term + effort_term)
+
+
+def score(
+    angles: np.ndarray,
+    target: np.ndarray,
+    actions: np.ndarray,
+    quat: np.ndarray,
+    omega: np.ndarray,
+    sync_lag: np.ndarray,
+    error_scale_deg: float,
+    effort_weight: float,
+    workspace: float,
+    half_period: float,
+) -> dict[str, np.ndarray]:
+    """Every stage in order for a batch (the reference of ``reward_nb.score``): the error, the
+    tracking and effort terms, the termination code and the reward, by stage name.
+
+    >>> import math
+    >>> out = score(np.radians([[0.3, 0.4]]), np.zeros((1, 2)), np.zeros((1, 2)),
+    ...             np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), np.zeros(1),
+    ...             0.5, 0.05, math.radians(20), math.pi / 4)
+    >>> [round(float(out[k][0]), 3) for k in ("tilt_error_deg", "tracking", "step_reward")]
+    [0.5, 0.5, 0.5]
+    """
+    e = tilt_error_deg(angles, target)
+    rt = tracking(e, error_scale_deg)
+    re = effort(actions, effort_weight)
+    code = termination(quat, omega, angles, sync_lag, workspace, half_period)
+    return {
+        "tilt_error_deg": e,
+        "tracking": rt,
+        "effort": re,
+        "termination": code,
+        "step_reward": step_reward(rt, re, code),
+    }
 
 
 def stages_table() -> str:

@@ -11,7 +11,7 @@ from numba import njit
 
 from swm_gym.envs.reward import FAILURE_REWARD, Termination
 
-__all__ = ["effort", "step_reward", "termination", "tilt_error_deg", "tracking"]
+__all__ = ["effort", "score", "step_reward", "termination", "tilt_error_deg", "tracking"]
 
 # the causes as compile-time ints (numba freezes module globals)
 _NONE = int(Termination.NONE)
@@ -58,3 +58,17 @@ def termination(quat, omega, b, alpha, beta, lag, workspace, half_period):
 @njit(cache=True, inline="always")
 def step_reward(tracking_term, effort_term, code):
     return FAILURE_REWARD if code > 0 else tracking_term + effort_term
+
+
+@njit(cache=True, inline="always")
+def score(
+    alpha, beta, alpha_d, beta_d, sum_sq, n_act, quat, omega, b, lag, error_scale_deg,
+    effort_weight, workspace, half_period,
+):  # fmt: skip
+    """Every stage of env b in order (reward.STAGES): (error [deg], tracking term, effort
+    term, termination code, reward); the step calls this once."""
+    e = tilt_error_deg(alpha, beta, alpha_d, beta_d)
+    rt = tracking(e, error_scale_deg)
+    re = effort(sum_sq, n_act, effort_weight)
+    code = termination(quat, omega, b, alpha, beta, lag, workspace, half_period)
+    return e, rt, re, code, step_reward(rt, re, code)

@@ -209,16 +209,14 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
     t = k * c.dt
     target_at(tg, b, t, target)
     # reward and termination, stage by stage (envs.reward)
-    e = reward_nb.tilt_error_deg(es[0], es[1], target[0], target[1])
-    rt = reward_nb.tracking(e, c.error_scale_deg)
-    re = reward_nb.effort(effort, a.shape[0], c.effort_weight)
     cmd_angle, cmd_rate = commanded_at(c, st, b, k)
     lag = st.gamma_unw[b] - st.gamma_start[b] - cmd_angle
-    code = reward_nb.termination(
-        st.quat, st.omega, b, es[0], es[1], lag, c.workspace, c.half_period
-    )
+    e, rt, re, code, reward = reward_nb.score(
+        es[0], es[1], target[0], target[1], effort, a.shape[0], st.quat, st.omega, b, lag,
+        c.error_scale_deg, c.effort_weight, c.workspace, c.half_period,
+    )  # fmt: skip
     out.termination[b] = code
-    out.reward[b] = reward_nb.step_reward(rt, re, code)
+    out.reward[b] = reward
     out.tilt_error_deg[b] = e
     out.sync_lag[b] = lag
     out.reward_tracking[b] = rt
