@@ -32,7 +32,7 @@ from typing import Any
 from swm_baselines.checkpoint import Chain, latest_checkpoint, load_checkpoint, save_checkpoint
 from swm_baselines.logs import append_row, count_rows, cut_to, progress_csv
 from swm_baselines.safe_format import save_policy
-from swm_baselines.train_config import DEFAULTS, load_config, part_kwargs
+from swm_baselines.train_config import DEFAULTS, flags_text, load_config, part_kwargs
 from swm_baselines.train_report import Validation, hardware, plot_learning_curves, versions
 from swm_gym.envs.seeding import spawn_seeds
 from swm_gym.files.atomic import atomic_write
@@ -173,13 +173,13 @@ def train(
     try:
         return _train(
             env_id, cfg, config, out, _resolve_resume(resume, out, trust_pickle), quiet, on_eval,
-            (torch, PPO, BaseCallback, Logger), resume,
+            (torch, PPO, BaseCallback, Logger), resume, flags_text(overrides),
         )  # fmt: skip
     finally:
         claim.release()
 
 
-def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume) -> dict:
+def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume, flags) -> dict:
     torch, PPO, BaseCallback, Logger = libs
     (out / "checkpoints").mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(cfg["torch_threads"])
@@ -319,7 +319,9 @@ def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume) -> dict
     if stop["saved"] is not None and stop["requested"]:  # stopped at a checkpoint
         model.logger.close()
         venv.close()
-        print(f"saved {stop['saved']}; resume with --resume {stop['saved']}", file=sys.stderr)
+        print(
+            f"saved {stop['saved']}; resume with --resume {stop['saved']}{flags}", file=sys.stderr
+        )
         return {
             "interrupted": True,
             "checkpoint": str(stop["saved"]),
@@ -346,7 +348,7 @@ def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume) -> dict
         "torch": torch.__version__,
         "versions": versions(),
         "seeds": {"scheme": "SeedSequence(seed).spawn (swm_gym.envs.seeding)", "seed": cfg["seed"]},
-        "command": f"swm-gym train --config {config} --out {out}"
+        "command": f"swm-gym train --config {config} --out {out}{flags}"
         + (f" --resume {resume}" if resume else ""),
         "resumed_from": str(ckpt) if ckpt else None,
     }

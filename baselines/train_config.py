@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import shlex
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.config import task_config
 from swm_gym.envs.options import check_options, option, option_specs
 from swm_gym.experiments.scenarios import scenario_names
-from swm_gym.files.readers import load_yaml
+from swm_gym.files.readers import load_yaml, parse_yaml
 
 __all__ = [
     "AGENT_KINDS",
@@ -33,6 +34,7 @@ __all__ = [
     "add_flags",
     "env_kwargs",
     "flag_overrides",
+    "flags_text",
     "load_config",
     "part_kwargs",
 ]
@@ -225,10 +227,12 @@ class TrainConfig:
             ("env_mixture", list, "a list of env-option mappings"),
             ("policy_kwargs", dict, "a mapping"),
         )
+        if self.policy_kwargs is None:  # an empty YAML key: the defaults
+            object.__setattr__(self, "policy_kwargs", {})
         for key, kind, what in kinds:
             if not isinstance(getattr(self, key), kind):
                 raise bad(key, what)
-        pk = {**_POLICY_DEFAULTS, **self.policy_kwargs}
+        pk = {**_POLICY_DEFAULTS, **(self.policy_kwargs or {})}
         allowed = POLICY_KWARGS | (LSTM_KWARGS if self.algorithm == "recurrent_ppo" else set())
         if set(pk) - allowed:
             extra = (
@@ -350,7 +354,10 @@ def env_kwargs(cfg: dict, part: dict | None = None) -> dict:
     kw["observation_mode"] = "orientation" if cfg["agent"] == "orientation" else "full"
     for k in ("target_deg", "disturbance_freq_hz"):
         if kw.get(k) is not None:
-            kw[k] = tuple(kw[k])
+            try:
+                kw[k] = tuple(kw[k])
+            except TypeError:
+                raise ValueError(f"env_kwargs: {k} must be a pair, got {kw[k]!r}") from None
     return kw
 
 
@@ -377,24 +384,44 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
         )
 
 
-def flag_overrides(args: argparse.Namespace) -> dict[str, Any]:
-    """The options set by flags (their values parsed as YAML); ValueError naming a flag whose
-    value is not YAML."""
-    out = {}
-    for name in option_specs(TrainConfig):
-        raw = getattr(args, f"set_{name}", None)
-        if raw is None:
-            continue
+def _parse_flag(name: str, raw: str) -> Any:
+    """A flag's value by its option's type: a number, a bool, a string (as typed: patterns
+    and names are not YAML), null for None; mappings and lists through the strict YAML
+    loader. ValueError naming the flag."""
+    kind = str(option_specs(TrainConfig)[name][0].type)
+    base = kind.split(" |")[0]
+    if raw.strip().lower() in ("null", "none", "~") and "None" in kind:
+        return None
+    if base in ("int", "float"):
         try:
-            v = yaml.safe_load(raw)
-        except yaml.YAMLError as e:
-            raise ValueError(f"{_flag(name)}: not a YAML value: {raw!r} ({e})") from None
-        kind = str(option_specs(TrainConfig)[name][0].type)
-        if isinstance(v, str) and kind.split(" |")[0] in ("int", "float"):
-            try:  # YAML 1.1 reads 5e4 as a string; a number flag means the number
-                num = float(v)
-                v = int(num) if kind.startswith("int") and num.is_integer() else num
-            except ValueError:
-                pass  # the config's own check names the bad value
-        out[name] = v
+            num = float(raw)
+        except ValueError:
+            raise ValueError(f"{_flag(name)}: not a number: {raw!r}") from None
+        return int(num) if base == "int" and num.is_integer() else num
+    if base == "bool":
+        if raw.strip().lower() not in ("true", "false"):
+            raise ValueError(f"{_flag(name)}: true or false, got {raw!r}")
+        return raw.strip().lower() == "true"
+    if base == "str":
+        return raw
+    return parse_yaml(raw, _flag(name))
+
+
+def flag_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The options set by flags, each parsed by its type (:func:`_parse_flag`)."""
+    return {
+        name: _parse_flag(name, raw)
+        for name in option_specs(TrainConfig)
+        if (raw := getattr(args, f"set_{name}", None)) is not None
+    }
+
+
+def flags_text(overrides: dict[str, Any] | None) -> str:
+    """The flags that give ``overrides`` (for the command a run records and prints)."""
+    out = ""
+    for name, v in (overrides or {}).items():
+        text = "null" if v is None else (str(v).lower() if isinstance(v, bool) else str(v))
+        if isinstance(v, dict | list):
+            text = yaml.safe_dump(v, default_flow_style=True).strip()
+        out += f" {_flag(name)} {shlex.quote(text)}"
     return out

@@ -1,16 +1,12 @@
 """swm-gym: the spherical wheel motor of Son & Lee (IMECE2007-42347) as a physics core and
 Gymnasium environments.
 
-The physics core is pure, batch-first numpy:
-
-- :mod:`swm_gym.params`: frozen parameter dataclasses and the presets ``default()``, ``paper()``
-- :mod:`swm_gym.geometry`: quaternions, rotation matrices, XYZ / ZYZ Euler angles
-- :mod:`swm_gym.torque_curve`: the pole-pair torque curve f(phi) (calibrated, magpylib fits)
-- :mod:`swm_gym.torque`: torque matrix K(R), forward / inverse torque, magnetic stiffness
-- :mod:`swm_gym.dynamics`: quaternion rigid-body dynamics and RK4 integration
-- :mod:`swm_gym.lagrangian`: the corrected Euler-angle Lagrangian (eq. 8), state form, A(q_d)
-- :mod:`swm_gym.switching`: the switching spin law (eq. 11, Tables 1, 4, 5)
-- :mod:`swm_gym.paper_numbers`: the paper's tables and eigenvalues computed from the model
+Layers (docs/architecture.md, "Where things live"): :mod:`swm_gym.physics` (the pure,
+batch-first numpy core and its compiled twins), :mod:`swm_gym.envs` (the task and its
+Gymnasium shells), :mod:`swm_gym.control` (the classical controllers),
+:mod:`swm_gym.experiments` (the harness, suites, leaderboards, the paper's reproduction) and
+:mod:`swm_gym.files` (atomic writes, strict readers). Importing the package registers the env
+ids (``SWM-v1``, ``SWMTrack-v1``, the v0 ids and the scenario variants).
 """
 
 __version__ = "0.1.0"

@@ -324,7 +324,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--overwrite", action="store_true", help="as for evaluate")
     b.set_defaults(func=_bench)
-    t = sub.add_parser("train", help="train a PPO agent (configs/ppo_swm*.yaml; train extra)")
+    t = sub.add_parser(
+        "train", help="train a PPO agent (configs/ppo_swm*.yaml; train extra)", allow_abbrev=False
+    )
     t.add_argument("--config", required=True, help="YAML, e.g. configs/ppo_swm.yaml")
     t.add_argument("--out", required=True)
     t.add_argument(

@@ -1,7 +1,7 @@
 """The compiled controllers (control.*_nb) against their numpy reference.
 
 The reference is the numpy path (``backend="numpy"``) on the curve the compiled code evaluates:
-the kernels' spline table (physics.tabulated_curve.TabulatedCurve; control.compiled's module
+the kernels' spline table (physics.tabulated_curve.TabulatedCurve; control.context_nb's module
 doc says why). Both controllers see the same observations of one closed loop (the env driven by
 the reference's actions, autoresets and a restart of one env in between); actions must agree to
 1e-9 (absolute, actions in [-1, 1]) and every state array to 1e-9 of its magnitude.

@@ -659,6 +659,7 @@ def test_an_interrupt_anywhere_in_a_scenario_keeps_the_finished_ones(tmp_path, m
     board = S.run_benchmark("spin-only", str(f), 1, 7, clean=False)
     assert list(board["scenarios"]) == ["first"] and list(board["_traces"]) == ["first"]
     assert "'second'" in board["partial"] and "1 of 3" in board["partial"]
+    assert set(board["groups"]) == set(board["scenarios"]["first"]["policies"])
 
 
 def test_a_costly_warm_start_says_what_it_costs(monkeypatch):

@@ -118,3 +118,27 @@ def test_the_training_flags_come_from_the_declaration():
     helptext = parser._subparsers._group_actions[0].choices["train"].format_help()
     for name in option_specs(tc):
         assert "--" + name.replace("_", "-") in helptext, name
+
+
+def test_training_flags_parse_by_their_options_type():
+    _train_config()
+    from swm_baselines.train_config import flag_overrides, flags_text
+    from swm_gym.cli import build_parser
+
+    def parse(*flags):
+        args = build_parser().parse_args(["train", "--config", "c.yaml", "--out", "o", *flags])
+        return flag_overrides(args)
+
+    assert parse("--eval-suite-only", "*step*") == {"eval_suite_only": "*step*"}  # a pattern
+    assert parse("--residual-base", "on") == {"residual_base": "on"}  # a name, not YAML's True
+    assert parse("--n-envs", "16.0", "--gamma", "0.98") == {"n_envs": 16, "gamma": 0.98}
+    assert parse("--env-kwargs", "{disturbance: ou}") == {"env_kwargs": {"disturbance": "ou"}}
+    for bad in (("--env-kwargs", "{a: 1, a: 2}"), ("--n-envs", "many"), ("--tensorboard", "yes")):
+        with pytest.raises(ValueError, match=bad[0]):
+            parse(*bad)
+    with pytest.raises(SystemExit):  # no abbreviations: --res would be two options
+        parse("--res", "0.1")
+    text = flags_text({"n_timesteps": 5000, "env_kwargs": {"disturbance": "ou"}, "target_kl": None})
+    assert text == " --n-timesteps 5000 --env-kwargs '{disturbance: ou}' --target-kl null"
+    again = parse(*__import__("shlex").split(text))
+    assert again == {"n_timesteps": 5000, "env_kwargs": {"disturbance": "ou"}, "target_kl": None}

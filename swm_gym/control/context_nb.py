@@ -248,10 +248,10 @@ def allocate(
 ):  # fmt: skip
     """The env's allocator (context.allocate_currents before the clip): the increments du
     (m_s,) for the inclination torque T at K, in the bounds -u_sat - u_spin, u_sat - u_spin;
-    ``exact``: physics.allocation.bvls_one (damping lam, iteration cap max_iter), else
-    allocation.redistribute_one; the rest is scratch. ``warm``: the last call had the same K and
+    ``exact``: physics.allocation_nb.bvls_one (damping lam, iteration cap max_iter), else
+    allocation_nb.redistribute_one; the rest is scratch. ``warm``: the last call had the same K and
     u_spin, and its result is still in du and iwork: the exact allocator starts from its
-    working set (allocation.bvls_warm: the same minimizer, fewer solves). Not inlined (the two
+    working set (allocation_nb.bvls_warm: the same minimizer, fewer solves). Not inlined (the two
     allocators are the biggest blocks), so its arguments are arrays and scalars: NamedTuple
     arguments made a call ~0.1 us dearer (measured), which added up over the ~40 calls of
     the model pieces per act before those were inlined."""

@@ -74,7 +74,7 @@ def predictive_torque(m, a0, b0, g0, rates, u_spin, Qd0, Qd1, iterations, T, sc)
     (Qd0, Qd1), from the measured angles (a0, b0, g0) and rates (3,). Leaves K at the
     measured pose in sc.K0 and the last allocation in sc.cur[CUR_DU] and sc.iwork (the
     observer's allocation reuses them). The allocations after the first start from the
-    previous one's working set (allocation.bvls_warm)."""
+    previous one's working set (allocation_nb.bvls_warm)."""
     dt = m.dt
     K0, Km = sc.K0, sc.Km
     Tsp, acc, ang_m, Tm, Q = sc.v[V_TSP], sc.v[V_ACC], sc.v[V_ANGM], sc.v[V_TM], sc.v[V_Q]

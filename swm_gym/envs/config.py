@@ -60,7 +60,10 @@ class TaskConfig(TaskOptions):
                     substep=cp if 0 < cp < sub else sub,
                 )
             except (TypeError, ValueError) as e:
-                raise ValueError(f"control_period: {e}") from None
+                msg = str(e)
+                raise ValueError(
+                    msg if msg.startswith("control_period:") else f"control_period: {msg}"
+                ) from None
             object.__setattr__(self, "params", dataclasses.replace(self.params, timing=timing))
         # the effective period, read back as it is used (None above means the preset's)
         object.__setattr__(self, "control_period", self.params.timing.control_period)
@@ -84,7 +87,10 @@ class TaskConfig(TaskOptions):
         try:
             dataclasses.replace(self.params.timing, switch_interval=self.switch_interval)
         except ValueError as e:
-            raise ValueError(f"switch_interval: {e}") from None
+            msg = str(e)
+            raise ValueError(
+                msg if msg.startswith("switch_interval:") else f"switch_interval: {msg}"
+            ) from None
         half_turn = (self.spin_level * sym.electrical_step) % (2 * math.pi)
         req(
             abs(half_turn - math.pi) > 1e-9,

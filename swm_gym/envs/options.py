@@ -124,7 +124,11 @@ def _bound(b: Bound, cfg: Any) -> float | None:
 
 
 def _num(x: float) -> str:
-    return "inf" if x == math.inf else ("-inf" if x == -math.inf else f"{x:g}")
+    if x in (math.inf, -math.inf):
+        return "inf" if x > 0 else "-inf"
+    if float(x).is_integer() and abs(x) < 1e15:
+        return f"{int(x):,}" if abs(x) >= 10_000 else str(int(x))
+    return f"{x:g}"
 
 
 def _interval(spec: OptionSpec, cfg: Any | None) -> str:
@@ -138,7 +142,8 @@ def _interval(spec: OptionSpec, cfg: Any | None) -> str:
 
 
 def _check_value(name: str, f: dataclasses.Field, spec: OptionSpec, v: Any, cfg: Any) -> Any:
-    """The value normalized (ints of a float option become floats), or ValueError."""
+    """The value normalized (an int given for a float option becomes a float), or
+    ValueError."""
     if v is None and spec.nullable:
         return None
     kind = _kind(f)
@@ -153,7 +158,8 @@ def _check_value(name: str, f: dataclasses.Field, spec: OptionSpec, v: Any, cfg:
     elif kind == "float":
         if not isinstance(v, numbers.Real) or isinstance(v, bool) or not math.isfinite(v):
             raise ValueError(f"{name}: must be a finite number, got {v!r}")
-        v = float(v)
+        if isinstance(v, numbers.Integral):
+            v = float(v)  # an int given for a float option (other reals are kept as given)
     if spec.choices is not None and v not in spec.choices:
         raise ValueError(f"{name}: must be one of {list(spec.choices)}, got {v!r}")
     if spec.low is not None or spec.high is not None:

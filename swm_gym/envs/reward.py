@@ -145,5 +145,8 @@ def stages_table() -> str:
     rows = ["| stage | gives |", "|---|---|"]
     rows += [f"| `{name}` | {what} |" for name, what in STAGES]
     rows += ["", "| code | cause |", "|---|---|"]
-    rows += [f"| {int(t)} | `{t.name.lower()}` |" for t in Termination]
+    rows += [
+        f"| {int(t)} | " + ("not terminated |" if t == 0 else f"`{t.name.lower()}` |")
+        for t in Termination
+    ]
     return "\n".join(rows)

@@ -127,7 +127,7 @@ class SWMBatch:
 
     def _bind_kernel(self) -> None:
         # the compiled step, bound once to the batch's arrays (every one is updated in place
-        # from here on) and called with no arguments (task_kernel.kernel_entry)
+        # from here on) and called with no arguments (task_nb.kernel_entry)
         self._kernel = kernel_entry(
             self.actions,
             self.active,

@@ -94,7 +94,8 @@ class TaskOptions:
         doc="the switching law's level n: n rows per switching interval",
         low=1,
         high=_n_max,
-        range_doc="1 .. n_max, except a level that steps the field by 180 deg (1 .. 4 here)",
+        range_doc="1 .. n_max, except a level that steps the field by 180 deg (1 .. 4 for the "
+        "presets' geometry)",
     )
     switch_interval: float = option(
         8e-3,
@@ -191,7 +192,8 @@ class TaskOptions:
         low=0.0,
         low_open=True,
         nullable=True,
-        range_doc="> 0 and a multiple of the RK4 substep (0.25 ms), or None",
+        range_doc="[1e-5, 0.1] s (physics.params.Timing; the RK4 substep must divide it, and a "
+        "period below the 0.25 ms substep becomes the substep), or None",
     )
     target_deg: tuple[float, float] | None = option(
         None,

@@ -3,7 +3,7 @@ plainly, with nothing around it.
 
 Per env and control period (torque mode, the default task): clip the action, allocate the
 increments on the spin row's currents with the exact bounded allocator at the pose
-(physics.allocation.bvls_one, the one shared routine), then 4 RK4 substeps of the rigid body
+(physics.allocation_nb.bvls_one, the one shared routine), then 4 RK4 substeps of the rigid body
 under K(R) u and a constant external torque, evaluating the torque matrix at every stage (17
 evaluations per period; the env reuses the allocation's for the first stage: 16). No
 observation, reward, termination, disturbance draws, resets or Python shell. The torque matrix

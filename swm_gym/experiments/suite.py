@@ -145,8 +145,7 @@ def run_benchmark(
                 res = evaluate(pols, sc, episodes, seed, clean=clean)
                 _store(board, sc, pols, res)
             except KeyboardInterrupt:
-                for part in ("scenarios", "_traces"):
-                    board[part].pop(sc.name, None)
+                _drop(board, sc.name)
                 board["partial"] = (
                     f"interrupted during scenario {sc.name!r}: {k} of {len(scenarios)} scenarios "
                     "finished; the others are not in this leaderboard"
@@ -171,15 +170,26 @@ def run_benchmark(
                     break
     except KeyboardInterrupt:  # between two scenarios: the finished ones are whole
         n = len(board["scenarios"])
-        board.setdefault(
-            "partial",
-            f"interrupted before scenario {scenarios[min(n, len(scenarios) - 1)].name!r}: {n} "
-            f"of {len(scenarios)} scenarios finished; the others are not in this leaderboard",
-        )
+        if n < len(scenarios):
+            board.setdefault(
+                "partial",
+                f"interrupted before scenario {scenarios[n].name!r}: {n} of {len(scenarios)} "
+                "scenarios finished; the others are not in this leaderboard",
+            )
     _rank(board)
     _aggregate(board)
     board["wall_time_s"] = time.perf_counter() - t0
     return board
+
+
+def _drop(board: dict, name: str) -> None:
+    """Remove a scenario that did not finish, and the policies only it had named."""
+    for part in ("scenarios", "_traces"):
+        board[part].pop(name, None)
+    named = {p for sc in board["scenarios"].values() for p in sc["policies"]}
+    for part in ("groups", "trained_on"):
+        if part in board:
+            board[part] = {p: v for p, v in board[part].items() if p in named}
 
 
 def _store(board: dict, sc: Any, pols: list, res: dict) -> None:

@@ -70,7 +70,7 @@ __all__ = ["AllocationResult", "bounded_allocation", "default_max_iter"]
 
 
 def default_max_iter(m: int) -> int:
-    """Default cap on the subproblem solves of :func:`bvls_one` for m currents: 4 m + 10."""
+    """Default cap on the subproblem solves of allocation_nb.bvls_one for m currents: 4 m + 10."""
     return 4 * m + 10
 
 
@@ -104,7 +104,7 @@ def bounded_allocation(
 ) -> np.ndarray | AllocationResult:
     """Exact minimizer of |K u - T|^2 + lam^2 |u|^2 s.t. lo <= u <= hi for each sample.
 
-    Batched front end of :func:`bvls_one` (see the module docstring for the math).
+    Batched front end of allocation_nb.bvls_one (see the module docstring for the math).
 
     Args:
         K: (B, 3, m) torque matrices.

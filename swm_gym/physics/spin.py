@@ -1,8 +1,8 @@
 """Open-loop spin runs: the switching controller alone, from rest at the row-1 detent.
 
 Used by the spin-map script (scripts/spin_map.py), the demo and the tests, so that all of
-them measure "held / lost" the same way. Integrates with the compiled kernel (swm_gym.kernel,
-checked against the numpy reference in tests/test_kernel.py).
+them measure "held / lost" the same way. Integrates with the compiled kernel
+(swm_gym.physics.dynamics_nb, checked against the numpy reference in tests/test_kernel.py).
 """
 
 from __future__ import annotations

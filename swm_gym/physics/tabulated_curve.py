@@ -7,7 +7,7 @@ the closed form :meth:`TorqueCurve.g` by ~1e-9 of the peak. :class:`TabulatedCur
 :class:`TorqueCurve` whose ``g`` is that table, so a numpy reference (the controllers'
 ``backend="numpy"``, torque.torque_matrix) can run on exactly the curve the compiled code
 evaluates: ``dataclasses.replace(params, curve=TabulatedCurve.of(params.curve))``.
-Tabulating it again (kernel.g_table of a TabulatedCurve) gives the same table to rounding:
+Tabulating it again (torque_nb.g_table of a TabulatedCurve) gives the same table to rounding:
 the spline interpolant of a spline with the same knots and end conditions is that spline.
 """
 
@@ -35,13 +35,13 @@ class TabulatedCurve(TorqueCurve):
 
     @functools.cached_property
     def table(self) -> np.ndarray:
-        """(cells, 4) cubic coefficients (kernel.g_table of the closed form)."""
+        """(cells, 4) cubic coefficients (torque_nb.g_table of the closed form)."""
         from swm_gym.physics.torque_nb import g_table
 
         return g_table(TorqueCurve(self.widths, self.weights, self.scale, self.source))
 
     def g(self, c: np.ndarray) -> np.ndarray:
-        """g(c) from the table, as kernel.torque_matrix_one reads it (any shape)."""
+        """g(c) from the table, as torque_nb.torque_matrix_one reads it (any shape)."""
         t = self.table
         n = t.shape[0]
         x = np.sqrt(np.maximum(1.0 - np.abs(np.asarray(c, dtype=float)), 0.0)) * n

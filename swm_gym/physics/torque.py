@@ -131,7 +131,7 @@ def inverse_torque(
     - "redistribute": redistributed pseudo-inverse (control allocation): clip, fix the currents
       that hit a bound, solve again for the remaining torque with the free currents, repeat
       (at most m_s times); reaches the bounded optimum in the cases we checked, at a fixed
-      small cost (the env's torque mode uses it, in swm_gym.envs.actuation_nb);
+      small cost (the env's torque mode uses it, in swm_gym.envs.task_nb);
     - "bounded": bounded least squares min |K u - T_d| s.t. bounds (scipy ``lsq_linear``),
       then the minimum-norm correction within the bounds is not sought; it is per sample;
     - "exact": the exact bounded, damped allocation min |K u - T_d|^2 + lam^2 |u|^2 in the
