@@ -68,7 +68,7 @@ class ControllerContext:
 def context_from_env(env: Any) -> ControllerContext:
     """The context of an SWM env (single, vector or wrapped), from public task options.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import swm_gym
         >>> ctx = context_from_env(gym.make("SWM-v1"))

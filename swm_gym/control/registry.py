@@ -174,7 +174,7 @@ def make_controller(
     ``options`` go to its factory (e.g. ``observer_params={"substep_scale": 1.0}`` for a
     controller with an observer).
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import swm_gym
         >>> from swm_gym.control.context import context_from_env

@@ -239,7 +239,7 @@ def task_config(kwargs: dict[str, Any], unknown_error: type[Exception] = ValueEr
     ``unknown_error`` naming an unknown key with the allowed ones (the env constructors pass
     TypeError, Python's error for an unknown keyword argument).
 
-    Example:
+    Examples:
         >>> round(task_config({"spin_level": 2}).spin_rate_cmd, 3)  # 375 rpm [rad/s]
         39.27
         >>> task_config({"spinlevel": 2})

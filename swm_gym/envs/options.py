@@ -81,7 +81,7 @@ def option(
     """A dataclass field declaring one option (module doc); ``unit`` and ``doc`` are
     required, and exactly one kind of range: ``choices``, bounds or ``free=True``.
 
-    Example:
+    Examples:
         >>> import dataclasses
         >>> f = option("xy", unit="-", doc="the torque's axes", choices=("xy", "xyz"))
         >>> f.default, f.metadata["option"].choices

@@ -56,8 +56,9 @@ class Termination(enum.IntEnum):
 def tilt_error_deg(angles: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Tilt error [deg] of XYZ angles (..., >= 2) against targets (..., 2) [rad].
 
-    >>> float(tilt_error_deg(np.radians([[3.0, 4.0]]), np.zeros((1, 2)))[0])
-    5.0
+    Examples:
+        >>> float(tilt_error_deg(np.radians([[3.0, 4.0]]), np.zeros((1, 2)))[0])
+        5.0
     """
     d = np.asarray(angles)[..., :2] - np.asarray(target)
     return np.degrees(np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2))
@@ -66,8 +67,9 @@ def tilt_error_deg(angles: np.ndarray, target: np.ndarray) -> np.ndarray:
 def tracking(error_deg: np.ndarray, error_scale_deg: float) -> np.ndarray:
     """The tracking term 1 / (1 + (e / scale)^2): 1 on target, 0.5 at e = scale.
 
-    >>> float(tracking(np.array(0.5), 0.5))
-    0.5
+    Examples:
+        >>> float(tracking(np.array(0.5), 0.5))
+        0.5
     """
     return 1.0 / (1.0 + (np.asarray(error_deg) / error_scale_deg) ** 2)
 
@@ -120,12 +122,14 @@ def score(
     """Every stage in order for a batch (the reference of ``reward_nb.score``): the error, the
     tracking and effort terms, the termination code and the reward, by stage name.
 
-    >>> import math
-    >>> out = score(np.radians([[0.3, 0.4]]), np.zeros((1, 2)), np.zeros((1, 2)),
-    ...             np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), np.zeros(1),
-    ...             0.5, 0.05, math.radians(20), math.pi / 4)
-    >>> [round(float(out[k][0]), 3) for k in ("tilt_error_deg", "tracking", "step_reward")]
-    [0.5, 0.5, 0.5]
+    Examples:
+        >>> import math
+        >>> out = score(np.radians([[0.3, 0.4]]), np.zeros((1, 2)), np.zeros((1, 2)),
+        ...             np.array([[1.0, 0, 0, 0]]), np.zeros((1, 3)), np.zeros(1),
+        ...             0.5, 0.05, math.radians(20), math.pi / 4)
+        >>> names = ("tilt_error_deg", "tracking", "step_reward")
+        >>> tuple(round(float(out[name][0]), 3) for name in names)
+        (0.5, 0.5, 0.5)
     """
     e = tilt_error_deg(angles, target)
     rt = tracking(e, error_scale_deg)

@@ -28,7 +28,7 @@ class SWMVectorEnv(VectorEnv):
     threading policy (physics.binding: serial below 64 envs, else the faster of serial and
     threaded, re-measured as the machine's load changes; identical results either way).
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import swm_gym
         >>> envs = gym.make_vec("SWM-v1", num_envs=4, vectorization_mode="vector_entry_point")

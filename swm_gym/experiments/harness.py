@@ -184,7 +184,7 @@ def evaluate(
     disturbance off, adding ``clean_rms_error_deg`` and the disturbance-attributable error
     sqrt(e^2 - e_clean^2) (``disturbance_rms_error_deg``) per episode and in the summary.
 
-    Example:
+    Examples:
         >>> import dataclasses
         >>> sc = load_scenario("clean_step_to_5deg")
         >>> sc = dataclasses.replace(sc, episode_steps=300, steady_window_s=0.1)

@@ -206,7 +206,7 @@ def matrix_to_euler_zyz(R: np.ndarray) -> np.ndarray:
 def quat_from_euler_xyz(angles: np.ndarray) -> np.ndarray:
     """Quaternion (..., 4) of XYZ Euler angles (..., 3): q = qx(alpha) qy(beta) qz(gamma).
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> q = quat_from_euler_xyz(np.array([[0.1, -0.2, 1.0]]))
         >>> np.allclose(quat_to_euler_xyz(q), [[0.1, -0.2, 1.0]])

@@ -348,7 +348,7 @@ def default() -> SWMParams:
     holds the paper's operating point. Departures from Table 3 are listed in
     docs/parameters.md.
 
-    Example:
+    Examples:
         >>> p = default()
         >>> p.geometry.m_s, p.geometry.m_r, p.coils.u_sat  # EMs, PMs, current limit [A]
         (10, 8, 1.0)

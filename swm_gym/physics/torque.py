@@ -54,7 +54,7 @@ def torque_matrix(
     Returns:
         K, (B, 3, m_s) [N m/A].
 
-    Example:
+    Examples:
         >>> import numpy as np
         >>> from swm_gym.physics.params import default
         >>> p = default()
