@@ -32,10 +32,12 @@ __all__ = [
     "MassProperties",
     "PartProperties",
     "RotorBuild",
+    "is_finite",
     "magnet_axes",
     "magnet_centres",
     "mass_properties",
     "parallel_axis",
+    "require",
     "rotate_inertia",
     "rotation_from_z",
     "solid_cylinder_inertia",
@@ -45,12 +47,14 @@ __all__ = [
 G_STANDARD = 9.80665  # standard gravity [m/s^2]
 
 
-def _require(cond: bool, name: str, msg: str) -> None:
+def require(cond: bool, name: str, msg: str) -> None:
+    """ValueError "name: msg" unless ``cond`` (the build's and the friction model's checks)."""
     if not cond:
         raise ValueError(f"{name}: {msg}")
 
 
-def _finite(v: float) -> bool:
+def is_finite(v: float) -> bool:
+    """A finite Python number."""
     return isinstance(v, int | float) and math.isfinite(v)
 
 
@@ -107,19 +111,19 @@ class RotorBuild:
             "shaft_density",
         ):
             v = getattr(self, name)
-            _require(_finite(v), name, f"must be a finite number, got {v!r}")
+            require(is_finite(v), name, f"must be a finite number, got {v!r}")
         for name in ("radius", "magnet_diameter", "magnet_length", "magnet_density"):
             v = getattr(self, name)
-            _require(v > 0, name, f"must be > 0, got {v}")
+            require(v > 0, name, f"must be > 0, got {v}")
         for name in ("shell_density", "shaft_density", "shaft_diameter", "shaft_length"):
             v = getattr(self, name)
-            _require(v >= 0, name, f"must be >= 0, got {v}")
-        _require(
+            require(v >= 0, name, f"must be >= 0, got {v}")
+        require(
             0 < self.shell_thickness <= self.radius,
             "shell_thickness",
             f"must be in (0, radius={self.radius}], got {self.shell_thickness}",
         )
-        _require(
+        require(
             self.magnet_length < self.radius,
             "magnet_length",
             f"must be < radius={self.radius} (the inner face is at radius - length), "
@@ -135,7 +139,7 @@ class RotorBuild:
         cosines = np.clip(axes @ axes.T, -1.0, 1.0)
         np.fill_diagonal(cosines, -1.0)
         closest = math.acos(float(cosines.max()))
-        _require(
+        require(
             closest >= 2 * half,
             "magnet_diameter",
             f"magnets overlap: axes {math.degrees(closest):.2f} deg apart, each magnet needs "
@@ -144,7 +148,7 @@ class RotorBuild:
         # the shaft (radius b along z) must stay clear of every magnet:
         # a magnet point is at least (radius - length) cos(phi_r) - a from the z axis
         clearance = r_inner * math.cos(self.phi_r) - a
-        _require(
+        require(
             self.shaft_diameter / 2 < clearance,
             "shaft_diameter",
             f"a shaft of radius {self.shaft_diameter / 2} m would cut the magnets "

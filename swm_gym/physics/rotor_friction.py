@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from swm_gym.physics.mass_properties import is_finite, require
+
 if TYPE_CHECKING:
     from swm_gym.physics.params import SWMParams
     from swm_gym.physics.torque_curve import TorqueCurve
@@ -39,15 +41,6 @@ __all__ = [
     "spin_equivalent_viscous",
     "thin_sheet_eddy_damping",
 ]
-
-
-def _require(cond: bool, name: str, msg: str) -> None:
-    if not cond:
-        raise ValueError(f"{name}: {msg}")
-
-
-def _finite(v: float) -> bool:
-    return isinstance(v, int | float) and math.isfinite(v)
 
 
 @dataclass(frozen=True)
@@ -79,14 +72,14 @@ class SpinBearing:
     def __post_init__(self) -> None:
         for name in ("bore", "pitch_diameter", "mu", "f0", "viscosity", "seal_torque"):
             v = getattr(self, name)
-            _require(_finite(v) and v >= 0, name, f"must be finite and >= 0, got {v!r}")
-        _require(self.bore > 0, "bore", f"must be > 0, got {self.bore}")
-        _require(
+            require(is_finite(v) and v >= 0, name, f"must be finite and >= 0, got {v!r}")
+        require(self.bore > 0, "bore", f"must be > 0, got {self.bore}")
+        require(
             self.pitch_diameter > self.bore,
             "pitch_diameter",
             f"must exceed the bore {self.bore}, got {self.pitch_diameter}",
         )
-        _require(
+        require(
             isinstance(self.count, int) and self.count >= 1,
             "count",
             f"must be an int >= 1, got {self.count!r}",
@@ -105,7 +98,7 @@ def spin_bearing_torque(
       + count * seal_torque.
     """
     b = bearing or SpinBearing()
-    _require(_finite(load) and load >= 0, "load", f"must be finite and >= 0, got {load!r}")
+    require(is_finite(load) and load >= 0, "load", f"must be finite and >= 0, got {load!r}")
     w = np.abs(np.asarray(omega, dtype=float))
     n_rpm = w * 60.0 / (2 * math.pi)
     nu_n = b.viscosity * 1e6 * n_rpm
@@ -118,7 +111,7 @@ def spin_bearing_torque(
 
 def spin_equivalent_viscous(rpm: float, load: float, bearing: SpinBearing | None = None) -> float:
     """The viscous coefficient c [N m s/rad] that gives the bearing moment at ``rpm``: M/omega."""
-    _require(_finite(rpm) and rpm > 0, "rpm", f"must be > 0, got {rpm!r}")
+    require(is_finite(rpm) and rpm > 0, "rpm", f"must be > 0, got {rpm!r}")
     w = rpm * 2 * math.pi / 60
     return float(spin_bearing_torque(w, load, bearing)) / w
 
@@ -135,9 +128,7 @@ def spin_drag_fit(
     Returns (T_c [N m], c_v [N m s/rad], largest relative error of the pair over the range).
     """
     lo, hi = rpm_range
-    _require(
-        0 < lo < hi and math.isfinite(hi), "rpm_range", f"must be 0 < lo < hi, got {rpm_range}"
-    )
+    require(0 < lo < hi and math.isfinite(hi), "rpm_range", f"must be 0 < lo < hi, got {rpm_range}")
     w = np.geomspace(lo, hi, n) * 2 * math.pi / 60
     M = spin_bearing_torque(w, load, bearing)
     A = np.stack([np.ones_like(w), w], axis=1)
@@ -155,7 +146,7 @@ def damping_ratio(c: float, k: np.ndarray | float, inertia: float) -> np.ndarray
 
 def c_for_damping_ratio(zeta: float, k: float, inertia: float) -> float:
     """Viscous coefficient [N m s/rad] that gives damping ratio ``zeta`` to a mode (k, I)."""
-    _require(_finite(k) and k > 0, "k", f"must be > 0 (a stable mode), got {k!r}")
+    require(is_finite(k) and k > 0, "k", f"must be > 0 (a stable mode), got {k!r}")
     return 2.0 * zeta * math.sqrt(k * inertia)
 
 
@@ -199,7 +190,7 @@ def thin_sheet_eddy_damping(
     cos^2(phi_r) for the spin axis. The same conductor therefore damps spin *more* than tilt.
     """
     for name, v in (("sigma", sigma), ("thickness", thickness), ("b2_area", b2_area)):
-        _require(_finite(v) and v >= 0, name, f"must be finite and >= 0, got {v!r}")
+        require(is_finite(v) and v >= 0, name, f"must be finite and >= 0, got {v!r}")
     c1 = 0.5 * sigma * thickness * b2_area
     cos2 = math.cos(phi_r) ** 2
     base = n_magnets * c1 * arm**2
