@@ -523,3 +523,42 @@ def test_human_mode_runs_at_real_time_and_refreshes_at_most_at_its_rate(monkeypa
     shown = env.unwrapped.shown_frames
     assert 1 <= shown <= sim * env.unwrapped.HUMAN_FPS + 2
     env.close()
+
+
+def _tilt_push(**kw):
+    """The tilt [rad] that one 0.1 ms period of an inclination torque adds to the free motion
+    (short against the magnetic oscillation: the motion is still ballistic, T t^2 / 2 I)."""
+    out = []
+    for a in (0.0, 0.2):
+        env = gym.make(
+            "SWM-v1", disturbance=None, sensor_model="privileged", control_period=1e-4, **kw
+        )
+        env.reset(seed=3)
+        obs = env.step(np.array([a, 0.0]))[0]
+        out.append(obs[layout("full").index("alpha")])
+    return out[1] - out[0]
+
+
+def test_plant_scale_is_a_fixed_plant_error_the_nominal_model_does_not_see():
+    base = _tilt_push()
+    assert base > 0  # a positive T_X tilts alpha up
+    # the torque's response is inversely the inertia and proportional to the curve
+    assert _tilt_push(plant_scale={"inertia": 0.5}) / base == pytest.approx(2.0, rel=0.05)
+    assert _tilt_push(plant_scale={"curve_scale": 1.5}) / base == pytest.approx(1.5, rel=0.05)
+    env = gym.make("SWM-v1", plant_scale={"inertia": 0.5, "curve_scale": 1.5, "friction": 2.0})
+    env.reset(seed=0)
+    assert nominal_params(env) == nominal_params(gym.make("SWM-v1"))
+    true = env.unwrapped._task.true_plant(0)
+    assert true["curve_scale"] == 1.5
+    assert np.allclose(true["inertia"], 0.5 * nominal_params(env).rotor.inertia)
+    # composed with the randomization: the draws are around the scaled plant, and the state's
+    # range check accepts them
+    env = gym.make("SWM-v1", plant_scale={"curve_scale": 1.5}, randomize={"curve_scale": 0.2})
+    for s in range(4):
+        env.reset(seed=s)
+        assert 1.5 * 0.8 <= env.unwrapped._task.true_plant(0)["curve_scale"] <= 1.5 * 1.2
+        env.unwrapped._task.set_state(*env.unwrapped._task.get_state())
+    with pytest.raises(ValueError, match=r"plant_scale\.curve_scale"):
+        gym.make("SWM-v1", plant_scale={"curve_scale": -1.0})
+    with pytest.raises(ValueError, match="unknown key"):
+        gym.make("SWM-v1", plant_scale={"mass": 2.0})

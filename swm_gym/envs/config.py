@@ -13,6 +13,8 @@ from swm_gym.envs.layout import ObsLayout, layout
 from swm_gym.envs.options import check_options
 from swm_gym.envs.task_options import (
     LATENCY_RULES,
+    PLANT_SCALE_KEYS,
+    PLANT_SCALE_RANGE,
     RANDOMIZE_DEFAULTS,
     RNG_STREAMS,
     SENSOR_MODELS,
@@ -68,7 +70,7 @@ class TaskConfig(TaskOptions):
         # the effective period, read back as it is used (None above means the preset's)
         object.__setattr__(self, "control_period", self.params.timing.control_period)
         # each option against its declaration, then the relations between options
-        check_options(self, skip=("params", "randomize", "target_deg", "disturbance_freq_hz"))
+        check_options(self, skip=("params", "randomize", "plant_scale", "target_deg", "disturbance_freq_hz"))
         self._check_relations()
 
     def _check_relations(self) -> None:
@@ -145,6 +147,25 @@ class TaskConfig(TaskOptions):
                     f"randomize.{k}",
                     f"relative range must be in [0, 1), got {v!r}",
                 )
+        if self.plant_scale is not None:
+            req(isinstance(self.plant_scale, dict), "plant_scale", "must be a dict or None")
+            assert isinstance(self.plant_scale, dict)
+            unknown = set(self.plant_scale) - set(PLANT_SCALE_KEYS)
+            req(
+                not unknown,
+                "plant_scale",
+                f"unknown key(s) {sorted(unknown)}; allowed: {list(PLANT_SCALE_KEYS)}",
+            )
+            lo, hi = PLANT_SCALE_RANGE
+            for k, v in self.plant_scale.items():
+                req(
+                    isinstance(v, int | float)
+                    and not isinstance(v, bool)
+                    and math.isfinite(v)
+                    and lo <= v <= hi,
+                    f"plant_scale.{k}",
+                    f"a factor must be a number in [{lo:g}, {hi:g}], got {v!r}",
+                )
         # the RK4 substep for the plant's damping and stiffness (randomized extremes included):
         # ValueError here if it would take more than MAX_SUBSTEPS
         self.n_sub  # noqa: B018
@@ -161,6 +182,10 @@ class TaskConfig(TaskOptions):
         if not isinstance(self.randomize, dict):
             return None
         return {**RANDOMIZE_DEFAULTS, **self.randomize}
+
+    def plant_factor(self, key: str) -> float:
+        """The fixed factor of the true plant's ``key`` (``plant_scale``; 1 when absent)."""
+        return float((self.plant_scale or {}).get(key, 1.0))
 
     @property
     def measured_state(self) -> bool:
@@ -200,14 +225,14 @@ class TaskConfig(TaskOptions):
     @property
     def n_sub(self) -> int:
         """RK4 substeps per control period (dynamics.substeps_for at the commanded spin rate,
-        for the randomization's extreme plant)."""
+        for the extreme plant of ``plant_scale`` and the randomization)."""
         r = self.randomized or {}
         return substeps_for(
             self.params,
             self.spin_rate_cmd,
-            inertia_scale=1.0 - r.get("inertia", 0.0),
-            friction_scale=1.0 + r.get("friction", 0.0),
-            curve_scale=1.0 + r.get("curve_scale", 0.0),
+            inertia_scale=self.plant_factor("inertia") * (1.0 - r.get("inertia", 0.0)),
+            friction_scale=self.plant_factor("friction") * (1.0 + r.get("friction", 0.0)),
+            curve_scale=self.plant_factor("curve_scale") * (1.0 + r.get("curve_scale", 0.0)),
             coil_dynamics=self.coil_dynamics,
             fidelity=self.fidelity,
         )

@@ -11,7 +11,8 @@ Checked: every array's key set, shape, numeric dtype of the field's kind (no str
 objects) and finiteness (``dist.onsets`` and ``dist.pulse_t`` may be +inf); the block index
 ``0 <= k - block_start <= BLOCK - 1``; the start-up ramp ``0 <= k_spin <= k_steady <=
 k_spin + len(ramp)``; ``0 <= row0 < rows``; unit quaternions; the plant inside the config's
-randomization range around the nominal plant (the substep count was chosen for it); target
+randomization range around the nominal plant times ``plant_scale`` (the substep count was
+chosen for it); target
 amplitudes within the workspace and frequencies >= 0; ``use_external`` 0 or 1; a disturbance
 bound >= 0; the read-ahead ``budget <= BLOCK - max(k - block_start)``; B disturbance
 kinds (None or a kind); B bit-generator states that numpy accepts (a list of one per
@@ -92,9 +93,10 @@ def check_batch_state(
         raise _bad("state.quat", "must be unit quaternions")
     r = c.randomized or {}
     p = c.params
-    _in_range(a, "plant.inertia", p.rotor.inertia, r.get("inertia", 0.0))
-    _in_range(a, "plant.friction", p.rotor.friction_axes, r.get("friction", 0.0))
-    _in_range(a, "plant.curve_scale", 1.0, r.get("curve_scale", 0.0))
+    f = c.plant_factor
+    _in_range(a, "plant.inertia", p.rotor.inertia * f("inertia"), r.get("inertia", 0.0))
+    _in_range(a, "plant.friction", p.rotor.friction_axes * f("friction"), r.get("friction", 0.0))
+    _in_range(a, "plant.curve_scale", f("curve_scale"), r.get("curve_scale", 0.0))
     _in_range(a, "plant.noise_sd", math.radians(c.sensor_noise_deg), r.get("sensor_noise", 0.0))
     if np.any(np.abs(a["target.amp"]) > math.radians(c.workspace_deg)):
         raise _bad("target.amp", f"must be within the {c.workspace_deg} deg workspace")

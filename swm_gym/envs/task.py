@@ -235,9 +235,11 @@ class SWMBatch:
                 def mult(key: str, rng=rs.plant, r=r) -> float:
                     return 1.0 + r.get(key, 0.0) * rng.uniform(-1.0, 1.0)
 
-                pl.inertia[i] = p.rotor.inertia * mult("inertia")
-                pl.friction[i] = p.rotor.friction_axes * mult("friction")
-                pl.curve_scale[i] = mult("curve_scale")
+                pl.inertia[i] = p.rotor.inertia * c.plant_factor("inertia") * mult("inertia")
+                pl.friction[i] = (
+                    p.rotor.friction_axes * c.plant_factor("friction") * mult("friction")
+                )
+                pl.curve_scale[i] = c.plant_factor("curve_scale") * mult("curve_scale")
                 pl.noise_sd[i] = self._noise_sd() * mult("sensor_noise")
             self.dist_kind[i] = draw_disturbance(
                 self.dist,

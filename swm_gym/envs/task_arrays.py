@@ -277,9 +277,9 @@ def batch_arrays(
         inc_prev=np.zeros((B, g.m_s)),
     )
     plant = Plant(
-        inertia=np.tile(p.rotor.inertia, (B, 1)),
-        friction=np.tile(p.rotor.friction_axes, (B, 1)),
-        curve_scale=np.ones(B),
+        inertia=np.tile(p.rotor.inertia * c.plant_factor("inertia"), (B, 1)),
+        friction=np.tile(p.rotor.friction_axes * c.plant_factor("friction"), (B, 1)),
+        curve_scale=np.full(B, c.plant_factor("curve_scale")),
         noise_sd=np.full(B, noise_sd),
     )
     target = Target(np.zeros((B, 2)), np.zeros((B, 2)), np.zeros((B, 2)))

@@ -18,6 +18,8 @@ __all__ = [
     "LATENCY_RULES",
     "MAX_DELAY",
     "MAX_HORIZON_STEPS",
+    "PLANT_SCALE_KEYS",
+    "PLANT_SCALE_RANGE",
     "RANDOMIZE_DEFAULTS",
     "RNG_STREAMS",
     "SENSOR_MODELS",
@@ -27,6 +29,10 @@ __all__ = [
 ]
 
 RANDOMIZE_DEFAULTS = {"inertia": 0.1, "friction": 0.3, "curve_scale": 0.1, "sensor_noise": 0.5}
+# a fixed plant error (the stress suite's corners, the margins' bisection): the true plant's
+# inertia, friction and torque curve times these factors, the nominal model unchanged
+PLANT_SCALE_KEYS = ("inertia", "friction", "curve_scale")
+PLANT_SCALE_RANGE = (0.1, 10.0)
 # latency bounds [control periods]: 32 periods (32 ms at 1 ms) is far beyond any drive's
 MAX_DELAY = 32
 SPIN_UP_MODES = ("free", "tilt_locked")
@@ -152,6 +158,15 @@ class TaskOptions:
         free=True,
         range_doc="None, a bool, or a dict of relative ranges in [0, 1) with keys "
         + ", ".join(RANDOMIZE_DEFAULTS),
+    )
+    plant_scale: dict | None = option(
+        None,
+        unit="-",
+        doc="a fixed plant error: the true plant's factors (the nominal model stays), before "
+        "`randomize`'s draws",
+        free=True,
+        nullable=True,
+        range_doc="None or a dict of factors in [0.1, 10] with keys " + ", ".join(PLANT_SCALE_KEYS),
     )
     sensor_noise_deg: float = option(
         0.01, unit="deg", doc="Gaussian noise of the measured angles (seeded per env)", low=0.0
