@@ -177,8 +177,10 @@ def test_the_inclination_command_is_delayed(delay):
         assert 0 < moved < np.abs(now[first] - base[first]).max()
 
 
-def test_v1_state_round_trip_continues_identically():
-    env = gym.make("SWM-v1", observation_mode="full")
+@pytest.mark.parametrize("sensor", ["measured", "privileged"])
+def test_v1_state_round_trip_continues_identically(sensor):
+    # the privileged sensor's state too (its noise SD is 0: set_state refused it once)
+    env = gym.make("SWM-v1", observation_mode="full", sensor_model=sensor)
     env.reset(seed=4)
     for _ in range(30):
         env.step(np.full(2, 0.1, np.float32))
