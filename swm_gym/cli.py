@@ -201,8 +201,10 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _benchmark(args: argparse.Namespace) -> int:
-    if args.episodes < 1:
+    if args.episodes is not None and args.episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
+    if args.margin_episodes < 1:
+        raise ValueError(f"--margin-episodes: must be >= 1, got {args.margin_episodes}")
     load_suite(args.suite, args.scenarios)  # validated before the run
     with claim_out_dir(args.out, "swm-gym benchmark", overwrite=args.overwrite):
         board = run_benchmark(
@@ -212,6 +214,8 @@ def _benchmark(args: argparse.Namespace) -> int:
             args.seed,
             trust_pickle=args.trust_pickle,
             only=args.scenarios,
+            margins=args.margins,
+            margin_episodes=args.margin_episodes,
         )
         if board.get("partial"):
             return _partial(board, write_leaderboard, args.out, bool(board["scenarios"]))
@@ -295,7 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
     bm = sub.add_parser(
         "benchmark", help="a suite of scenarios, every policy, a leaderboard (docs/benchmark.md)"
     )
-    bm.add_argument("--suite", default="standard", help="standard, quick or a YAML path")
+    bm.add_argument("--suite", default="standard", help="standard, quick, stress or a YAML path")
     bm.add_argument("--policies", required=True, help="as for evaluate")
     bm.add_argument(
         "--scenarios",
@@ -303,8 +307,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="run only these scenarios of the suite: comma list of names or patterns "
         "(e.g. 'physical_*')",
     )
-    bm.add_argument("--episodes", type=int, default=16)
-    bm.add_argument("--seed", type=int, default=2_000_000)
+    bm.add_argument(
+        "--episodes", type=int, default=None, help="per scenario (default: the suite's; 16)"
+    )
+    bm.add_argument(
+        "--seed", type=int, default=None, help="episode i: seed + i (default: the suite's)"
+    )
+    bm.add_argument(
+        "--margins",
+        action="store_true",
+        help="also each policy's gain and delay margins on the suite's margins_scenario "
+        "(bisection, docs/benchmark.md)",
+    )
+    bm.add_argument("--margin-episodes", type=int, default=8, help="episodes per margin trial")
     bm.add_argument("--out", required=True)
     bm.add_argument("--trust-pickle", action="store_true", help="as for evaluate")
     bm.add_argument(

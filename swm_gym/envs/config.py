@@ -70,7 +70,9 @@ class TaskConfig(TaskOptions):
         # the effective period, read back as it is used (None above means the preset's)
         object.__setattr__(self, "control_period", self.params.timing.control_period)
         # each option against its declaration, then the relations between options
-        check_options(self, skip=("params", "randomize", "plant_scale", "target_deg", "disturbance_freq_hz"))
+        check_options(
+            self, skip=("params", "randomize", "plant_scale", "target_deg", "disturbance_freq_hz")
+        )
         self._check_relations()
 
     def _check_relations(self) -> None:

@@ -53,6 +53,8 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
         L += ["| policy | mean rank |", "|---|---|"]
         L += [f"| {n} | {board['overall'][n]['mean_rank']:.2f} |" for n in names]
         L.append("")
+        L += _holds_lines(board, names)
+        L += _margin_lines(board, names)
         L += _aggregate_lines(board, g)
         for scn, sc in board["scenarios"].items():
             L += [
@@ -91,6 +93,68 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
 
 def _f(v: float | None) -> str:
     return "–" if v is None else f"{v:.3g}"
+
+
+def _holds_lines(board: dict, names: list[str]) -> list[str]:
+    verdicts = board.get("holds")
+    if not verdicts:
+        return []
+    bound = board["holds_rms_deg"]
+    L = [
+        f"Holds: every episode of every scenario survives with its steady RMS error <= "
+        f"{bound:g} deg (experiments.holds). worst: the worst episode over the suite (inf: a "
+        "failure) and its scenario; failures: failed episodes over the suite; failure rate "
+        "<=: the largest per-scenario one-sided 95 % Clopper-Pearson upper bound.",
+        "",
+        "| policy | holds | scenarios held | worst [deg] | failures | failure rate <= |",
+        "|---|---|---|---|---|---|",
+    ]
+    for n in names:
+        v = verdicts.get(n)
+        if v is None:
+            continue
+        per = v["per_scenario"].values()
+        worst = "inf" if v["worst_rms_deg"] is None else f"{v['worst_rms_deg']:.3g}"
+        fails = sum(x["failures"] for x in per)
+        eps = sum(x["episodes"] for x in per)
+        ub = max(x["failure_rate_upper95"] for x in per)
+        L.append(
+            f"| {n} | {'yes' if v['holds'] else 'no'} | {v['held']}/{v['scenarios']} | "
+            f"{worst} ({v['worst_scenario']}) | {fails}/{eps} | {ub:.1%} |"
+        )
+    return [*L, ""]
+
+
+def _margin_lines(board: dict, names: list[str]) -> list[str]:
+    margins = board.get("margins")
+    if not margins:
+        return []
+    crit = margins["criterion"]
+    L = [
+        f"Margins (experiments.margins, on `{margins['scenario']}`, {margins['episodes']} "
+        f"episodes from seed {margins['seed']}): the torque-curve scale down and up, and the "
+        "unmodelled actuation delay [control periods], at which the controller first "
+        f"{crit} (bisection to {margins['tolerance']:g}; '>=' marks the searched range's end "
+        "held).",
+        "",
+        "| policy | gain down | gain up | delay [periods] |",
+        "|---|---|---|---|",
+    ]
+    for n in names:
+        m = margins["policies"].get(n)
+        if m is None:
+            continue
+        L.append(
+            f"| {n} | {_margin(m['gain_down'], '<=')} | {_margin(m['gain_up'], '>=')} | "
+            f"{_margin(m['delay'], '>=')} |"
+        )
+    return [*L, ""]
+
+
+def _margin(m: dict, beyond: str) -> str:
+    if m["value"] is None:
+        return "fails nominal"
+    return f"{beyond} {m['value']:.3g}" if m["beyond_range"] else f"{m['value']:.3g}"
 
 
 def _aggregate_lines(board: dict, group: str) -> list[str]:

@@ -15,22 +15,20 @@ failure rate beside its survivors' error, and the effort it took (docs/benchmark
 from __future__ import annotations
 
 import dataclasses
-import fnmatch
 import sys
 import time
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from swm_gym.experiments.aggregate import aggregates, reference
 from swm_gym.experiments.harness import evaluate, make_policies, provenance
+from swm_gym.experiments.holds import holds_verdicts
 from swm_gym.experiments.leaderboard import write_leaderboard
+from swm_gym.experiments.margins import margins as measure_margins
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
-from swm_gym.experiments.scenarios import Scenario
 from swm_gym.experiments.stats import RANK_METRIC, entry_scores, gmean_ci, rank_with_ties
-from swm_gym.files.readers import parse_yaml
+from swm_gym.experiments.suite_file import load_suite, suite_names, suite_run
 
 __all__ = ["load_suite", "rerank", "run_benchmark", "suite_names", "write_leaderboard"]
 
@@ -48,67 +46,6 @@ COLUMNS = (
 STATS = ("", "_gmean", "_gmean_ci95", "_deterministic")
 
 
-def _suite_dir():
-    return resources.files("swm_gym").joinpath("data/suites")
-
-
-def suite_names() -> list[str]:
-    """The suites shipped with the package."""
-    return sorted(p.name[:-5] for p in _suite_dir().iterdir() if p.name.endswith(".yaml"))
-
-
-def load_suite(
-    name_or_path: str, only: str | list[str] | None = None
-) -> tuple[str, list[Scenario]]:
-    """(suite name, scenarios) of a shipped suite or a YAML path; ValueError naming the
-    problem (unknown suite, key or scenario option). ``only``: a comma list of scenario names
-    or shell-style patterns (``physical_*``) that selects some of them."""
-    p = Path(name_or_path)
-    if p.suffix:
-        if not p.is_file():
-            raise ValueError(f"suite: no such file {name_or_path!r}")
-        text, where = p.read_text(), str(p)
-    else:
-        res = _suite_dir().joinpath(f"{name_or_path}.yaml")
-        if not res.is_file():
-            raise ValueError(f"suite: {name_or_path!r} not found; known: {suite_names()}")
-        text, where = res.read_text(), f"suite {name_or_path}"
-    data = parse_yaml(text, where) or {}
-    if not isinstance(data, dict) or set(data) - {"name", "defaults", "scenarios"}:
-        raise ValueError(f"{where}: keys must be name, defaults, scenarios")
-    defaults = data.get("defaults") or {}
-    entries = data.get("scenarios") or []
-    if not entries:
-        raise ValueError(f"{where}: no scenarios")
-    out = []
-    for i, entry in enumerate(entries):
-        if not isinstance(entry, dict) or "name" not in entry:
-            raise ValueError(f"{where}: scenario {i} must be a mapping with a name")
-        try:
-            out.append(Scenario(**{**defaults, **entry}))
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"{where}: scenario {entry['name']!r}: {e}") from None
-        if out[-1].env_kwargs.get("sensor_model") == "privileged":
-            raise ValueError(
-                f"{where}: scenario {entry['name']!r}: sensor_model 'privileged' (exact "
-                "observations) is for debugging; a suite's results go to a leaderboard"
-            )
-    names = [s.name for s in out]
-    if len(set(names)) != len(names):
-        raise ValueError(f"{where}: duplicate scenario names")
-    if only is not None:
-        if isinstance(only, list | tuple) and all(isinstance(x, str) for x in only):
-            only = ",".join(only)  # a YAML list (a sweep's validation.only) as a comma list
-        if not isinstance(only, str):
-            raise ValueError(f"--scenarios: a comma list or a list of names, got {only!r}")
-        pats = [x.strip() for x in only.split(",") if x.strip()]
-        for pat in pats:
-            if not any(fnmatch.fnmatchcase(n, pat) for n in names):
-                raise ValueError(f"--scenarios: {pat!r} matches no scenario of {where}: {names}")
-        out = [s for s in out if any(fnmatch.fnmatchcase(s.name, pat) for pat in pats)]
-    return str(data.get("name", Path(name_or_path).stem)), out
-
-
 def _group(policy: Any) -> str:
     mode = (getattr(policy, "env_overrides", None) or {}).get("observation_mode", "full")
     return "orientation-only" if mode == "orientation" else "full state"
@@ -117,21 +54,33 @@ def _group(policy: Any) -> str:
 def run_benchmark(
     policies: str | list[str],
     suite: str,
-    episodes: int,
-    seed: int,
+    episodes: int | None = None,
+    seed: int | None = None,
     trust_pickle: bool = False,
     clean: bool = True,
     only: str | None = None,
+    margins: bool = False,
+    margin_episodes: int = 8,
 ) -> dict:
     """Every policy on every scenario of ``suite`` (episode i of a scenario: seed + i), with
     the clean re-run; returns the leaderboard dict (``write_leaderboard`` writes it).
-    ``only`` selects scenarios (see :func:`load_suite`)."""
+    ``episodes`` and ``seed`` default to the suite's declared run (experiments.suite_file);
+    ``only`` selects scenarios (see :func:`load_suite`). A suite with ``holds_rms_deg`` gets
+    the holds verdicts (experiments.holds); ``margins``: each policy's gain and delay margins
+    on the suite's ``margins_scenario`` (experiments.margins; ``margin_episodes`` episodes
+    from the suite's seed), after the scenarios."""
     suite_name, scenarios = load_suite(suite, only)
+    run = suite_run(suite)
+    if margins and run.margins_scenario is None:
+        raise ValueError(f"--margins: suite {suite_name!r} declares no margins_scenario")
+    episodes = run.episodes if episodes is None else episodes
+    seed = run.seed if seed is None else seed
     t0 = time.perf_counter()
     board: dict[str, Any] = {
         "suite": suite_name,
         "episodes": episodes,
         "seed": seed,
+        "holds_rms_deg": run.holds_rms_deg,
         "rank_metric": RANK_METRIC,
         **provenance(),
         "groups": {},
@@ -176,7 +125,16 @@ def run_benchmark(
                 f"interrupted before scenario {scenarios[n].name!r}: {n} of {len(scenarios)} "
                 "scenarios finished; the others are not in this leaderboard",
             )
+    if margins and not board.get("partial"):
+        (nominal,) = load_suite(suite, run.margins_scenario)[1]
+        try:
+            board["margins"] = measure_margins(
+                policies, nominal, margin_episodes, seed, run.holds_rms_deg or 0.5, trust_pickle
+            )
+        except KeyboardInterrupt:
+            board["partial"] = "interrupted while measuring the margins: no margins"
     _rank(board)
+    _holds(board)
     _aggregate(board)
     board["wall_time_s"] = time.perf_counter() - t0
     return board
@@ -222,8 +180,15 @@ def rerank(board: dict) -> dict:
             m.pop("tied", None)
     board.pop("references", None)
     _rank(board)
+    _holds(board)
     _aggregate(board)
     return board
+
+
+def _holds(board: dict) -> None:
+    bound = board.get("holds_rms_deg")
+    if bound is not None:
+        board["holds"] = holds_verdicts(board, bound)
 
 
 def _aggregate(board: dict) -> None:
