@@ -13,6 +13,7 @@ docs/controllers.md has the derivations.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -28,6 +29,7 @@ from swm_gym.physics.torque import forward_torque, inverse_torque, torque_matrix
 
 __all__ = [
     "BACKENDS",
+    "PERIOD_NODES",
     "ControllerContext",
     "Obs",
     "allocate_currents",
@@ -45,6 +47,16 @@ __all__ = [
 ]
 
 
+# the period-matched torque's quadrature (control.feedback.period_torque): 3-point
+# Gauss-Legendre nodes s on the period [0, 1] with the end-position weights 2 w (1 - s): the
+# weighted mean of an acceleration a(s) is the constant acceleration that ends the period at
+# the same position (the weights sum to 1; exact for a(s) of degree <= 4)
+_GL = math.sqrt(15.0) / 10.0
+PERIOD_NODES = tuple(
+    (s, 2.0 * w * (1.0 - s)) for s, w in ((0.5 - _GL, 5 / 18), (0.5, 8 / 18), (0.5 + _GL, 5 / 18))
+)
+
+
 @dataclass(frozen=True)
 class ControllerContext:
     """What a controller may know: the nominal model and the env's public task options."""
@@ -59,6 +71,10 @@ class ControllerContext:
     coil_dynamics: bool = False  # the drive's currents follow the coil model (params.electrical)
     actuation_delay: float = 0.0  # [control periods]
     sensing_delay: int = 0  # [control periods]
+    # the measured angles' noise SD and encoder step [rad] (the sensor's datasheet: the env's
+    # sensor_noise_deg and encoder_resolution_deg where its observation is measured, else 0)
+    sensor_noise: float = 0.0
+    encoder_resolution: float = 0.0
 
     @property
     def sym(self) -> switching.SwitchingSymmetry:
@@ -88,6 +104,8 @@ def context_from_env(env: Any) -> ControllerContext:
         coil_dynamics=cfg.coil_dynamics,
         actuation_delay=cfg.actuation_delay,
         sensing_delay=cfg.sensing_delay,
+        sensor_noise=math.radians(cfg.sensor_noise_deg) if cfg.noisy_modes else 0.0,
+        encoder_resolution=math.radians(cfg.encoder_resolution_deg) if cfg.noisy_modes else 0.0,
     )
 
 

@@ -92,7 +92,10 @@ V_RES, V_Y, V_TSP, V_ACC, V_ANGM, V_TM, V_Q, V_D, V_P1, V_P2 = range(10)
 V_KV = 10  # 4 rows: the observer's RK4 stages, accelerations
 V_KX = 14  # 4 rows: the stages, rates
 V_XS, V_TX, V_YM, V_RATES, V_T, V_TINC, V_V3, V_QFB = range(18, 26)
-N_VEC = 26
+V_NODE = 26  # 3 rows: the period-matched torque's node poses
+V_NRATE = 29  # 3 rows: their rates
+V_NACC = 32  # the weighted tilt acceleration
+N_VEC = 33
 # rows of the scratch block of current vectors (ControllerScratch.cur)
 CUR_USPIN, CUR_U, CUR_DU, CUR_LO, CUR_HI = range(5)
 
@@ -180,6 +183,7 @@ class ControllerScratch(NamedTuple):
     K0: np.ndarray  # (3, m_s) K at the measured pose
     Km: np.ndarray  # (3, m_s) K at the feed-forward / mid-period pose
     Kx: np.ndarray  # (3, m_s) K at the observer's stage poses
+    Kn: np.ndarray  # (3, 3, m_s) K at the period-matched torque's nodes
     cur: np.ndarray  # (5, m_s) u_spin, u, du, lo, hi
     free: np.ndarray  # (m_s,) bool (redistributed inverse)
     iwork: np.ndarray  # bvls_one workspace
@@ -198,6 +202,7 @@ def controller_scratch(m_s, m_r):
         np.empty((3, m_s)),
         np.empty((3, m_s)),
         np.empty((3, m_s)),
+        np.empty((3, 3, m_s)),
         np.empty((5, m_s)),
         np.empty(m_s, dtype=np.bool_),
         np.empty((2, m_s), dtype=np.int64),

@@ -21,6 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from swm_gym.control.context import (
+    PERIOD_NODES,
     ControllerContext,
     allocate_currents,
     check_backend,
@@ -39,7 +40,15 @@ from swm_gym.physics.lagrangian import generalized_force, lagrangian_accel, mass
 from swm_gym.physics.paper_numbers import PAPER_GAINS as _PAPER
 from swm_gym.physics.torque import forward_torque, inverse_torque
 
-__all__ = ["PAPER_GAINS", "PD", "PID_GAINS", "TUNED_GAINS", "PDState", "predictive_torque"]
+__all__ = [
+    "PAPER_GAINS",
+    "PD",
+    "PID_GAINS",
+    "TUNED_GAINS",
+    "PDState",
+    "period_torque",
+    "predictive_torque",
+]
 
 PAPER_GAINS = {"kp": _PAPER["kp"], "kd": _PAPER["kd"]}
 # scripts/tune_controllers.py (docs/tuning.json, docs/controllers.md): Kp = w^2, Kd = 2 zeta w
@@ -52,7 +61,9 @@ TUNED_GAINS = {"kp": 1.44e6, "kd": 1.68e3}
 # w = 1500 rad/s, zeta = 0.5
 PID_GAINS = {"kp": 2.25e6, "kd": 1.5e3, "ki": 3.375e8}
 # what ``observer_params`` may set (HighGainObserver's options; the disturbance state is eso)
-OBSERVER_OPTIONS = frozenset({"a1", "a2", "eps", "n_sub", "eso_bandwidth", "substep_scale"})
+OBSERVER_OPTIONS = frozenset(
+    {"a1", "a2", "eps", "n_sub", "eso_bandwidth", "substep_scale", "kalman"}
+)
 
 
 def predictive_torque(
@@ -93,6 +104,57 @@ def predictive_torque(
     return T
 
 
+def period_torque(
+    ctx: ControllerContext,
+    ang0: np.ndarray,
+    rates: np.ndarray,
+    u_spin: np.ndarray,
+    v: np.ndarray,
+    iterations: int = 3,
+) -> np.ndarray:
+    """Inclination torque (B, 3), held over the period, under which the nominal model's tilt
+    ends the period where a constant tilt acceleration v (B, 2) would take it (the ripple
+    cancellation: docs/controllers.md, "The period-matched torque").
+
+    The tilt acceleration of the full Lagrangian (M^-1 (Q - C - C_f): the spin currents' and
+    the increments' magnetic torque, the gyroscopic terms and, through M13 = I_a sin beta, the
+    spin's own acceleration) is averaged over the period with the end-position weights of
+    control.context.PERIOD_NODES, at the poses predicted from the measured angles ang0 (B, 3)
+    and rates (B, 3) with the tilt accelerating at v and the spin at the nominal model's rate.
+    The increments are the env's allocation at ang0 (as the env allocates); fixed-point
+    iterations correct the request by the tilt mass block of mid-period."""
+    dt = ctx.dt
+    r = ctx.params.rotor
+    u_sat = ctx.params.coils.u_sat
+    K0 = nominal_torque_matrix(ctx, ang0)
+    acc = lagrangian_accel(ang0, rates, forward_torque(K0, u_spin), r.I_a, r.I_t, r.friction_axes)
+    acc[:, :2] = v
+    nodes = []
+    for s, c in PERIOD_NODES:
+        t = s * dt
+        pose = ang0 + t * rates + 0.5 * t * t * acc
+        nodes.append((pose, rates + t * acc, nominal_torque_matrix(ctx, pose), c))
+    mid = ang0 + 0.5 * dt * rates + 0.125 * dt * dt * acc
+    M2 = mass_matrix(mid, r.I_a, r.I_t)[:, :2, :2]
+
+    def tilt_accel(du: np.ndarray) -> np.ndarray:
+        out = np.zeros_like(v)
+        for pose, rate, K, c in nodes:
+            T = forward_torque(K, u_spin + du)
+            out = out + c * lagrangian_accel(pose, rate, T, r.I_a, r.I_t, r.friction_axes)[:, :2]
+        return out
+
+    def correction(du: np.ndarray) -> np.ndarray:
+        Q = np.einsum("bij,bj->bi", M2, v - tilt_accel(du))
+        return torque_for_moments(Q, ang0[:, 0])
+
+    T = correction(np.zeros_like(u_spin))
+    for _ in range(iterations):
+        du = inverse_torque(K0, T, -u_sat - u_spin, u_sat - u_spin, method=ctx.allocator).u
+        T = T + correction(du)
+    return T
+
+
 class PDState(NamedTuple):
     """PD / PID memory for a batch of B envs."""
 
@@ -102,8 +164,11 @@ class PDState(NamedTuple):
 
 class PD:
     """PD (eq. 15) on top of the OL feed-forward; optional integral action (``ki`` > 0),
-    rates from the high-gain observer (``observer=True``, orientation-only observations) and
-    the predictive torque of :func:`predictive_torque` (``predictive=True``). Immutable:
+    rates from the high-gain observer (``observer=True``: on orientation-only observations, or
+    on the full observation's measured angles with ``observation_mode="full"``) and the
+    predictive torque of :func:`predictive_torque` (``predictive=True``; ``ripple=True``: the
+    period-matched :func:`period_torque`; ``estimated_error=True``: the error of the
+    observer's angles, not the measured ones). Immutable:
     ``act(obs, state) -> (actions, state)``. ``observer_params``: the observer's options
     (:class:`~swm_gym.control.observer.HighGainObserver`: ``a1``, ``a2``, ``eps``, ``n_sub``,
     ``substep_scale``, ``eso_bandwidth``), for the controllers that run one (``observer`` or
@@ -125,15 +190,33 @@ class PD:
         eso: bool = False,
         backend: str = "compiled",
         num_threads: int | str | None = None,
+        ripple: bool = False,
+        observation_mode: str | None = None,
+        estimated_error: bool = False,
     ):
         for key, v in (("kp", kp), ("kd", kd), ("ki", ki), ("integral_limit", integral_limit)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{key}: must be a finite number >= 0, got {v!r}")
-        require_modes(ctx, "torque", "orientation" if observer else "full")
+        mode = observation_mode or ("orientation" if observer else "full")
+        if mode not in ("full", "orientation") or (mode == "orientation" and not observer):
+            raise ValueError(
+                f"observation_mode: {mode!r} with observer={observer}: 'full', or "
+                "'orientation' with the observer (the rates are not observed)"
+            )
+        if ripple and not predictive:
+            raise ValueError("ripple: the period-matched torque is a predictive torque")
+        if estimated_error and not (observer or eso):
+            raise ValueError("estimated_error: the error of the observer's angles needs one")
+        require_modes(ctx, "torque", mode)
         self.ctx = ctx
         self.kp, self.kd, self.ki = float(kp), float(kd), float(ki)
         self.integral_limit = float(integral_limit)  # |int e dt| bound [rad s] (anti-windup)
         self.predictive = predictive
+        # the period-matched torque (period_torque) instead of the midpoint one
+        self.ripple = bool(ripple)
+        self.observation_mode = mode
+        # the tracking error of the observer's angles instead of the measured ones
+        self.estimated_error = bool(estimated_error)
         # conditional integration: the integral does not grow in the envs whose torque
         # request saturates the action (the others' windup stays bounded by integral_limit)
         self.anti_windup = bool(anti_windup)
@@ -160,10 +243,7 @@ class PD:
             else None
         )
         self.name = name
-        self.env_overrides = {
-            "action_mode": "torque",
-            "observation_mode": "orientation" if observer else "full",
-        }
+        self.env_overrides = {"action_mode": "torque", "observation_mode": mode}
         self.backend = check_backend(backend)
         self.num_threads = num_threads
         self._kernel = PDKernel(self, num_threads=num_threads) if backend == "compiled" else None
@@ -184,6 +264,9 @@ class PD:
             self.eso,
             self.backend,
             self.num_threads,
+            self.ripple,
+            self.observation_mode,
+            self.estimated_error,
         )
 
     def init_state(self, num_envs: int) -> PDState:
@@ -221,7 +304,11 @@ class PD:
         else:
             assert o.rates is not None and o.spin_rate is not None
             rates3 = np.concatenate([o.rates, o.spin_rate[:, None]], axis=1)
-        e = target - q
+        if self.estimated_error:
+            assert ob is not None
+            e = target - ob.x1[:, :2]
+        else:
+            e = target - q
         integral = state.integral
         if self.ki > 0:
             integral = np.clip(integral + e * ctx.dt, -self.integral_limit, self.integral_limit)
@@ -234,7 +321,9 @@ class PD:
         v3 = np.concatenate([v, np.zeros((B, 1))], axis=1)
         Q_fb = np.einsum("bij,bj->bi", mass_matrix(y, r.I_a, r.I_t), v3)[:, :2]
         u_spin = spin_row_currents(ctx, theta)
-        if self.predictive:
+        if self.ripple:
+            T = period_torque(ctx, y, rates3, u_spin, v)
+        elif self.predictive:
             T = predictive_torque(ctx, y, rates3, u_spin, Q_fb)
         else:
             T = feedforward_torque(ctx, target, gamma, theta) + torque_for_moments(Q_fb, q[:, 0])

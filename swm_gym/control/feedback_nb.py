@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from swm_gym.control.context import obs_batch
+from swm_gym.control.context import PERIOD_NODES, obs_batch
 from swm_gym.control.context_nb import (
     COL_ADOT,
     COL_ALPHA,
@@ -32,6 +32,9 @@ from swm_gym.control.context_nb import (
     V_ACC,
     V_ANGM,
     V_D,
+    V_NACC,
+    V_NODE,
+    V_NRATE,
     V_P1,
     V_P2,
     V_Q,
@@ -106,6 +109,64 @@ def predictive_torque(m, a0, b0, g0, rates, u_spin, Qd0, Qd1, iterations, T, sc)
         T[1] = T[1] + (Qd1 - Q[1]) / c0
 
 
+@njit(cache=True, inline="always")
+def _node_accel(m, u_spin, du, nodes, sc):
+    # the end-position-weighted tilt acceleration over the period's nodes into sc.v[V_NACC]
+    u, Tm, acc, out = sc.cur[CUR_U], sc.v[V_TM], sc.v[V_ACC], sc.v[V_NACC]
+    for j in range(u.shape[0]):
+        u[j] = u_spin[j] + du[j]
+    out[0] = 0.0
+    out[1] = 0.0
+    for i in range(nodes.shape[0]):
+        pose, rate = sc.v[V_NODE + i], sc.v[V_NRATE + i]
+        matvec(sc.Kn[i], u, Tm)
+        lagrangian_accel_one(pose[0], pose[1], pose[2], rate, Tm, m.I_a, m.I_t, m.friction, acc)
+        out[0] += nodes[i, 1] * acc[0]
+        out[1] += nodes[i, 1] * acc[1]
+
+
+@njit(cache=True, inline="always")
+def period_torque(m, a0, b0, g0, rates, u_spin, v0, v1, iterations, nodes, T, sc):
+    """feedback.period_torque: T (3,), held over the period, whose end-position-weighted tilt
+    acceleration of the nominal Lagrangian equals (v0, v1), from the measured angles
+    (a0, b0, g0) and rates (3,); ``nodes`` (3, 2): context.PERIOD_NODES. Leaves K at the
+    measured pose in sc.K0 and the last allocation in sc.cur[CUR_DU] and sc.iwork, as
+    :func:`predictive_torque` does."""
+    dt = m.dt
+    K0 = sc.K0
+    Tsp, acc, du = sc.v[V_TSP], sc.v[V_ACC], sc.cur[CUR_DU]
+    torque_matrix_at(m, a0, b0, g0, sc.R, sc.r, K0)
+    matvec(K0, u_spin, Tsp)
+    lagrangian_accel_one(a0, b0, g0, rates, Tsp, m.I_a, m.I_t, m.friction, acc)
+    acc[0] = v0
+    acc[1] = v1
+    ang = (a0, b0, g0)
+    for i in range(nodes.shape[0]):
+        t = nodes[i, 0] * dt
+        pose, rate = sc.v[V_NODE + i], sc.v[V_NRATE + i]
+        for k in range(3):
+            pose[k] = ang[k] + t * rates[k] + 0.5 * t * t * acc[k]
+            rate[k] = rates[k] + t * acc[k]
+        torque_matrix_at(m, pose[0], pose[1], pose[2], sc.R, sc.r, sc.Kn[i])
+    # the tilt mass block at mid-period (M12 = 0): the corrections' generalized moments
+    bm = b0 + 0.5 * dt * rates[1] + 0.125 * dt * dt * acc[1]
+    cb, sb = math.cos(bm), math.sin(bm)
+    m00 = m.I_t * cb * cb + m.I_a * sb * sb
+    c0 = math.cos(a0)
+    out = sc.v[V_NACC]
+    for j in range(du.shape[0]):
+        du[j] = 0.0
+    _node_accel(m, u_spin, du, nodes, sc)
+    T[0] = m00 * (v0 - out[0])
+    T[1] = m.I_t * (v1 - out[1]) / c0
+    T[2] = 0.0
+    for it in range(iterations):
+        allocate_m(m, K0, T, u_spin, du, sc, it > 0)
+        _node_accel(m, u_spin, du, nodes, sc)
+        T[0] = T[0] + m00 * (v0 - out[0])
+        T[1] = T[1] + m.I_t * (v1 - out[1]) / c0
+
+
 class PDConsts(NamedTuple):
     """The PD family's gains and switches (:class:`PDKernel`)."""
 
@@ -114,6 +175,9 @@ class PDConsts(NamedTuple):
     ki: float  # [1/s^3]
     integral_limit: float  # [rad s]
     predictive: bool
+    ripple: bool  # the period-matched predictive torque (feedback.period_torque)
+    nodes: np.ndarray  # (3, 2) its quadrature (context.PERIOD_NODES)
+    estimated: bool  # the error of the observer's angles (feedback.PD's estimated_error)
     iterations: int  # fixed-point iterations of the predictive torque
     anti_windup: bool
     observer: bool  # the observer runs (observer rates or ESO)
@@ -178,7 +242,10 @@ def _pd_one(b, obs, m, g, mi, mo, actions, sc):
         rates[0] = col(o, c[COL_ADOT])
         rates[1] = col(o, c[COL_BDOT])
         rates[2] = col(o, c[COL_SPIN])
-    e0, e1 = t0 - alpha, t1 - beta
+    if g.estimated:
+        e0, e1 = t0 - mo.x1[b, 0], t1 - mo.x1[b, 1]
+    else:
+        e0, e1 = t0 - alpha, t1 - beta
     old0, old1 = mi.integral[b, 0], mi.integral[b, 1]
     i0, i1 = old0, old1
     if g.ki > 0:
@@ -194,7 +261,11 @@ def _pd_one(b, obs, m, g, mi, mo, actions, sc):
     mass_times_one(y[1], v3, m.I_a, m.I_t, Qfb)  # Q_fb = [M(q) (v, 0)]_{alpha, beta}
     u_spin = sc.cur[CUR_USPIN]
     row_currents(m, theta, u_spin)
-    if g.predictive:
+    if g.ripple:
+        period_torque(
+            m, y[0], y[1], y[2], rates, u_spin, v3[0], v3[1], g.iterations, g.nodes, T, sc
+        )
+    elif g.predictive:
         predictive_torque(m, y[0], y[1], y[2], rates, u_spin, Qfb[0], Qfb[1], g.iterations, T, sc)
     else:
         feedforward_torque(m, t0, t1, gamma, u_spin, T, sc)
@@ -261,6 +332,7 @@ def _pd_range(*args):
 
 
 _E2 = np.empty((0, 2))
+_NODES = np.array(PERIOD_NODES, dtype=np.float64)
 _E3 = np.empty((0, 3))
 _EB = np.empty(0, dtype=np.bool_)
 
@@ -290,6 +362,9 @@ class PDKernel:
             ki=pd.ki,
             integral_limit=pd.integral_limit,
             predictive=bool(pd.predictive),
+            ripple=bool(pd.ripple),
+            nodes=_NODES,
+            estimated=bool(pd.estimated_error),
             iterations=3,
             anti_windup=pd.anti_windup,
             observer=ob is not None,

@@ -16,7 +16,9 @@ generalized acceleration the model does not explain (external torque, model erro
 constant over a period: x1' = x2 + h1 e, x2' = phi0 + x3 + h2 e, x3' = h3 e. Its discrete gains
 (:func:`eso_discrete_gains`) place the three error poles at exp(-w_o dt) (a triple pole at the
 bandwidth w_o, Gao's parametrization, by Ackermann's formula). A constant disturbance is then
-estimated without bias (tests/test_controllers.py).
+estimated without bias (tests/test_controllers.py). ``kalman=True``: the steady-state Kalman
+gains of the same model instead (:func:`kalman_eso_gains`), for the sensor's declared noise
+(ControllerContext.sensor_noise) and a design disturbance (KALMAN_DISTURBANCE_*).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ __all__ = [
     "HighGainObserver",
     "ObserverState",
     "eso_discrete_gains",
+    "kalman_eso_gains",
     "observer_discrete_gains",
     "observer_gains",
 ]
@@ -44,6 +47,12 @@ __all__ = [
 # default ESO bandwidth [rad/s]: about the geometric mean of the paper's observer poles
 # (138 and 362 rad/s)
 ESO_BANDWIDTH = 250.0
+# the Kalman ESO's design disturbance (kalman=True): a torque of SWM-v1's default bound,
+# 0.2 N m, changing on a 10 ms scale (the disturbance acceleration a random walk of
+# intensity (0.2 N m / I_t) / sqrt(10 ms)); the noise floor where the sensor declares none
+KALMAN_DISTURBANCE_NM = 0.2
+KALMAN_DISTURBANCE_TIME = 10.0
+KALMAN_MIN_NOISE = math.radians(0.01)  # [rad]: v1's default sensor noise
 
 
 def eso_discrete_gains(w_o: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -61,6 +70,30 @@ def eso_discrete_gains(w_o: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     pA = M @ M @ M
     O = np.vstack([C, C @ Phi, C @ Phi @ Phi])
     L = pA @ np.linalg.solve(O, np.array([0.0, 0.0, 1.0]))
+    E = (np.eye(3) - np.outer(L, [1.0, 0.0, 0.0])) @ Phi
+    return L, E
+
+
+def kalman_eso_gains(sigma: float, accel_rate: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Steady-state Kalman gains L (3,) of the extended-state current estimator (the model of
+    :func:`eso_discrete_gains`: Phi, the measurement of x1 at the same instant): the angle
+    measured with white noise of SD ``sigma`` [rad], the disturbance acceleration x3 a random
+    walk whose increments have the SD ``accel_rate`` sqrt(dt) [rad/s^2] per period
+    (``accel_rate`` [rad/s^2/sqrt(s)]), the rest exact. P, the predicted covariance, solves
+    the filter's discrete Riccati equation (scipy.linalg.solve_discrete_are on the dual);
+    L = P C^T / (C P C^T + sigma^2). Returns (L, error matrix (I - L C) Phi)."""
+    from scipy.linalg import solve_discrete_are
+
+    for key, v in (("sigma", sigma), ("accel_rate", accel_rate)):
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{key}: must be finite and > 0, got {v!r}")
+    Phi = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    C = np.array([[1.0, 0.0, 0.0]])
+    W = np.zeros((3, 3))
+    W[2, 2] = accel_rate**2 * dt
+    R = np.array([[sigma**2]])
+    P = solve_discrete_are(Phi.T, C.T, W, R)
+    L = (P @ C.T / (C @ P @ C.T + R)).ravel()
     E = (np.eye(3) - np.outer(L, [1.0, 0.0, 0.0])) @ Phi
     return L, E
 
@@ -121,6 +154,7 @@ class HighGainObserver:
         disturbance: bool = False,
         eso_bandwidth: float = ESO_BANDWIDTH,
         substep_scale: float = 1.0,
+        kalman: bool = False,
     ):
         ok = isinstance(substep_scale, numbers.Real) and not isinstance(substep_scale, bool)
         if not (ok and math.isfinite(substep_scale) and substep_scale > 0):
@@ -134,7 +168,14 @@ class HighGainObserver:
         self.disturbance = bool(disturbance)
         self.eso_bandwidth = float(eso_bandwidth)
         self.h1, self.h2 = observer_gains(a1, a2, eps)
-        if self.disturbance:
+        self.kalman = bool(kalman)
+        if self.kalman and not self.disturbance:
+            raise ValueError("kalman: the Kalman gains are the extended-state observer's")
+        if self.kalman:
+            self.L, self.error_matrix = kalman_eso_gains(
+                self.measurement_noise, self.design_accel_rate, ctx.dt
+            )
+        elif self.disturbance:
             self.L, self.error_matrix = eso_discrete_gains(self.eso_bandwidth, ctx.dt)
         else:
             self.L, self.error_matrix = observer_discrete_gains(self.h1, self.h2, ctx.dt)
@@ -155,6 +196,20 @@ class HighGainObserver:
             raise ValueError(f"n_sub: at most {MAX_SUBSTEPS} RK4 substeps, got {n_sub}")
         self.n_sub = n_sub
 
+    @property
+    def measurement_noise(self) -> float:
+        """The SD [rad] of the measured angles the Kalman gains assume: the sensor's noise and
+        the encoder's quantization (step^2 / 12), at least KALMAN_MIN_NOISE."""
+        c = self.ctx
+        return max(math.hypot(c.sensor_noise, c.encoder_resolution / math.sqrt(12.0)),
+                   KALMAN_MIN_NOISE)  # fmt: skip
+
+    @property
+    def design_accel_rate(self) -> float:
+        """The Kalman design's disturbance-acceleration random-walk intensity [rad/s^2/sqrt(s)]."""
+        I_t = self.ctx.params.rotor.I_t
+        return KALMAN_DISTURBANCE_NM / I_t / math.sqrt(KALMAN_DISTURBANCE_TIME)
+
     def with_context(self, ctx: ControllerContext) -> HighGainObserver:
         return HighGainObserver(
             ctx,
@@ -165,6 +220,7 @@ class HighGainObserver:
             self.disturbance,
             self.eso_bandwidth,
             self.substep_scale,
+            self.kalman,
         )
 
     @property

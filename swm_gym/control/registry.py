@@ -65,6 +65,17 @@ def _scheduled_observed(
     return ScheduledPID(ctx, name, observer=True, observer_params=op, **opt)
 
 
+def _kalman(mode: str) -> Callable[..., ScheduledPID]:
+    def make(ctx: ControllerContext, name: str, observer_params: dict | None = None, **opt: Any):
+        op = _predictive_observer({"kalman": True, **(observer_params or {})})
+        kw = {"eso": True, "ripple": True, "estimated_error": True, **opt}
+        return ScheduledPID(
+            ctx, name, observer=True, observation_mode=mode, observer_params=op, **kw
+        )
+
+    return make
+
+
 CONTROLLERS: dict[str, ControllerSpec] = {
     "ol": ControllerSpec(
         lambda ctx, name, **opt: OpenLoop(ctx, name, **opt),
@@ -153,6 +164,17 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         _scheduled_observed,
         _ORIENT,
         "pid-scheduled on the high-gain observer (orientation only)",
+    ),
+    "pid-kalman": ControllerSpec(
+        _kalman("full"),
+        _FULL,
+        "pid-scheduled on a Kalman extended-state observer of the measured angles (angles, "
+        "rates, disturbance cancelled) with the period-matched torque (ripple cancellation)",
+    ),
+    "pid-kalman-observer": ControllerSpec(
+        _kalman("orientation"),
+        _ORIENT,
+        "pid-kalman on orientation-only observations",
     ),
     "spin-drive-voltage": ControllerSpec(
         lambda ctx, name, **opt: SpinDrive(ctx, name, **opt),

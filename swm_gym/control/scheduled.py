@@ -161,8 +161,10 @@ class ScheduledPID:
     on the reference and anti-windup (module doc). The shaper's limits: the reference may move
     at w e_lin (a ramp's tracking error of a loop of bandwidth w is then about e_lin) and
     accelerate at w^2 e_lin. ``observer``: rates from the high-gain observer (orientation-only
-    observations), configured by ``observer_params`` (HighGainObserver's options, as for
-    :class:`PD`)."""
+    observations, or the full observation's measured angles with ``observation_mode="full"``),
+    configured by ``observer_params`` (HighGainObserver's options, as for :class:`PD`);
+    ``eso``: its disturbance state, cancelled; ``ripple``: the period-matched torque
+    (feedback.period_torque)."""
 
     def __init__(
         self,
@@ -172,6 +174,10 @@ class ScheduledPID:
         backend: str = "compiled",
         num_threads: int | str | None = None,
         observer_params: dict | None = None,
+        eso: bool = False,
+        ripple: bool = False,
+        observation_mode: str | None = None,
+        estimated_error: bool = False,
     ):
         self.ctx = ctx
         self.name = name
@@ -187,6 +193,10 @@ class ScheduledPID:
             anti_windup=True,
             name=name,
             observer_params=observer_params,
+            eso=eso,
+            ripple=ripple,
+            observation_mode=observation_mode,
+            estimated_error=estimated_error,
             backend="numpy",  # the compiled act is the fused one below
         )
         self.shaper = Shaper(v_max=gn.w * E_LIN, a_max=gn.w * gn.w * E_LIN)
