@@ -16,6 +16,7 @@ from swm_gym.control.context import ControllerContext
 from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
 from swm_gym.control.lqr import LQR
 from swm_gym.control.open_loop import OpenLoop, OpenLoopFourier
+from swm_gym.control.predictor import Predicted
 from swm_gym.control.scheduled import ScheduledPID
 from swm_gym.control.voltage import SpinDrive
 
@@ -175,6 +176,17 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         _kalman("orientation"),
         _ORIENT,
         "pid-kalman on orientation-only observations",
+    ),
+    "pid-predicted": ControllerSpec(
+        lambda ctx, name, **opt: Predicted(ctx, name, **opt),
+        _FULL,
+        "a delay predictor (Kalman observer, the model over the declared latency) in front of "
+        "pid-scheduled (or any full-state controller: inner=NAME)",
+    ),
+    "pid-predicted-observer": ControllerSpec(
+        lambda ctx, name, **opt: Predicted(ctx, name, **opt),
+        _ORIENT,
+        "pid-predicted on orientation-only observations",
     ),
     "spin-drive-voltage": ControllerSpec(
         lambda ctx, name, **opt: SpinDrive(ctx, name, **opt),

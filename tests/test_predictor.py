@@ -1,0 +1,92 @@
+"""The delay predictor (control.predictor): the switching rows ahead, the state it predicts
+for the tick a command arrives against the true one, and what it buys under latency."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import swm_gym  # noqa: F401
+from swm_gym.control.context import context_from_env
+from swm_gym.control.predictor import Predicted, RowTracker, _theta_ahead, _track
+from swm_gym.control.registry import make_controller
+from swm_gym.envs import true_state
+from swm_gym.experiments.harness import evaluate
+from swm_gym.experiments.scenarios import Scenario
+
+
+def test_the_row_tracker_learns_the_switching_period_and_step():
+    sps, step = 8, 0.3
+    z = np.zeros(1)
+    tr = RowTracker(z, np.zeros(1, int), np.zeros(1, int), z.copy(), np.zeros(1, bool))
+    fresh = np.array([True])
+    theta = 1.0
+    for k in range(40):
+        if k > 0 and k % sps == 3:  # switches at ticks 3, 11, 19, ...
+            theta += step
+        tr = _track(tr, np.array([theta]), fresh)
+        fresh = np.array([False])
+        if k < 11:  # fewer than two changes seen: the row is held
+            assert _theta_ahead(tr, 5)[0] == pytest.approx(theta)
+    # tick 39: the last switch at 35; the next ones at 43 and 51
+    for j, n in ((1, 0), (3, 0), (4, 1), (11, 1), (12, 2)):
+        assert _theta_ahead(tr, j)[0] == pytest.approx(theta + n * step), j
+
+
+@pytest.mark.parametrize("delay", [(2.0, 0), (2.0, 1)])
+def test_the_prediction_is_the_state_when_the_command_arrives(delay):
+    D, s = delay
+    env = gym.make(
+        "SWM-v1", actuation_delay=D, sensing_delay=s, disturbance=None, target_deg=[4.0, -3.0]
+    )
+    ctx = context_from_env(env)
+    pred = Predicted(ctx)
+    assert (pred.D, pred.s) == (2, s)
+    obs, _ = env.reset(seed=2)
+    st = pred.init_state(1)
+    ahead = int(D)
+    made, truth = {}, {}
+    for k in range(400):
+        if k >= 300:
+            x1, x2, *_ = pred.predict(obs[None], st)
+            made[k + ahead] = np.concatenate([x1[0, :2], x2[0, :2]])
+        a, st = pred.act(obs[None], st)
+        obs = env.step(a[0])[0]
+        ts = true_state(env)
+        truth[k + 1] = np.concatenate([ts.euler[0, :2], ts.rates[0, :2]])
+    ks = [k for k in made if k in truth]
+    err = np.array([made[k] - truth[k] for k in ks])
+    # measured: the angles within 0.0105 deg (the measured ones carry 0.01 deg of noise), the
+    # rates within 5 % of their RMS; one period early or late misses by 0.036-0.042 deg and
+    # 1.6-1.8 rad/s (140 % of the rates' RMS)
+    assert np.sqrt(np.mean(err[:, :2] ** 2)) < math.radians(0.02)
+    rates = np.array([truth[k][2:] for k in ks])
+    assert np.sqrt(np.mean(err[:, 2:] ** 2)) < 0.1 * np.sqrt(np.mean(rates**2))
+
+
+def test_the_predictor_holds_where_the_delay_breaks_the_controller_alone():
+    sc = Scenario(
+        name="latency_2",
+        env_kwargs={"actuation_delay": 2.0, "disturbance": "mixed", "disturbance_max": 0.2},
+        episode_steps=400,
+        steady_window_s=0.2,
+    )
+    env = gym.make("SWM-v1", **sc.env_kwargs)
+    ctx = context_from_env(env)
+    pols = [make_controller("pid-predicted", ctx), make_controller("pid-kalman", ctx)]
+    res = evaluate(pols, sc, episodes=4, seed=10_000_100)
+    p = res["policies"]
+    assert p["pid-predicted"]["failure_rate"] == 0.0
+    assert p["pid-predicted"]["rms_error_deg_gmean"] < 0.3
+    # the delay-free design on the same episodes: fails or errs several times more
+    worse = p["pid-kalman"]["rms_error_penalized_deg_gmean"]
+    assert worse > 5 * p["pid-predicted"]["rms_error_penalized_deg_gmean"]
+
+
+def test_the_inner_controller_is_checked():
+    ctx = context_from_env(gym.make("SWM-v1"))
+    with pytest.raises(ValueError, match="full-state"):
+        Predicted(ctx, inner="pd-observer")
+    with pytest.raises(ValueError, match="full-state"):
+        Predicted(ctx, inner="nope")
