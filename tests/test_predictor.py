@@ -34,6 +34,7 @@ def test_the_row_tracker_learns_the_switching_period_and_step():
         assert _theta_ahead(tr, j)[0] == pytest.approx(theta + n * step), j
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay", [(2.0, 0), (2.0, 1)])
 def test_the_prediction_is_the_state_when_the_command_arrives(delay):
     D, s = delay
@@ -65,6 +66,7 @@ def test_the_prediction_is_the_state_when_the_command_arrives(delay):
     assert np.sqrt(np.mean(err[:, 2:] ** 2)) < 0.1 * np.sqrt(np.mean(rates**2))
 
 
+@pytest.mark.slow
 def test_the_predictor_holds_where_the_delay_breaks_the_controller_alone():
     sc = Scenario(
         name="latency_2",

@@ -36,6 +36,11 @@ def test_schema(paper):
         "pd": {"alpha_deg": 0.20, "beta_deg": 0.07},
         "pd_observer": {"alpha_deg": 0.05, "beta_deg": 0.04},
     }
+    # issue 30's Table 8 goal for the full state at the env's 1 ms period: below the paper's OL
+    # and PD values on both axes (measured 0.030 / 0.038 deg)
+    for ref in ("ol", "pd"):
+        assert t8["pid_kalman"]["alpha_deg"] < t8["paper"][ref]["alpha_deg"]
+        assert t8["pid_kalman"]["beta_deg"] < t8["paper"][ref]["beta_deg"]
     tc = res["torque_curve"]
     assert len(tc["phi_deg"]) == len(tc["torque_nm_per_a"]) > 100
     assert (out / "paper.md").read_text().startswith("# The paper, reproduced")

@@ -49,7 +49,7 @@ _TWO_PI = 2.0 * math.pi
 
 def horizon(ctx: ControllerContext) -> tuple[int, int]:
     """(D, s): the actuation delay in whole periods (rounded) and the sensing delay."""
-    return int(round(ctx.actuation_delay)), int(ctx.sensing_delay)
+    return round(ctx.actuation_delay), int(ctx.sensing_delay)
 
 
 def _wrap(x: np.ndarray) -> np.ndarray:

@@ -219,6 +219,24 @@ def _ci(m: dict, key: str) -> str:
     return f"{v:.4g}" if ci is None else f"{v:.4g} [{ci[0]:.3g}, {ci[1]:.3g}]"
 
 
+def _log_ticks(axis) -> None:
+    """A log axis (after its data is drawn) labelled in plain numbers: at the decades when it
+    spans two or more, at 1 and 3 x 10^k over one or two, else at three round values inside
+    it; no minor labels (they overlap when the range is under a decade)."""
+    import matplotlib.ticker as mt
+
+    lo, hi = sorted(axis.get_view_interval())
+    if lo <= 0 or hi / lo >= 100:
+        axis.set_major_locator(mt.LogLocator(subs=(1.0,), numticks=8))
+    elif hi / lo >= 10:
+        axis.set_major_locator(mt.LogLocator(subs=(1.0, 3.0), numticks=8))
+    else:
+        ticks = [t for t in mt.MaxNLocator(nbins=3).tick_values(lo, hi) if lo <= t <= hi]
+        axis.set_major_locator(mt.FixedLocator(ticks))
+    axis.set_major_formatter(mt.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_minor_formatter(mt.NullFormatter())
+
+
 def _plots(board: dict, out: Path) -> list[Path]:
     try:
         import matplotlib
@@ -256,6 +274,7 @@ def _plots(board: dict, out: Path) -> list[Path]:
                             xytext=(4, 4), textcoords="offset points")  # fmt: skip
         ax.set_yticks(range(len(names)), names, fontsize=7)
         ax.set_xscale("log")
+        _log_ticks(ax.xaxis)
         ax.set_title(s, fontsize=9)
         ax.grid(axis="x", alpha=0.3)
     for ax in axs.ravel()[len(scen) :]:
@@ -279,6 +298,8 @@ def _plots(board: dict, out: Path) -> list[Path]:
             ax.scatter([x for x, _ in pts], [y for _, y in pts], color=colors[n], label=n, s=18)
     ax.set_xscale("log")
     ax.set_yscale("log")
+    _log_ticks(ax.xaxis)
+    _log_ticks(ax.yaxis)
     ax.set_xlabel("RMS feedback torque beyond the feed-forward [N m]")
     ax.set_ylabel("score [deg] (geometric mean)")
     ax.set_title("error vs effort (one point per scenario)")

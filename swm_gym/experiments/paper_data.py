@@ -53,6 +53,8 @@ TABLE8_POLICIES = {
     "pd_tuned_observer": "pd-tuned-observer",
     "pid": "pid",
     "pid_observer": "pid-observer",
+    "pid_kalman": "pid-kalman",
+    "pid_kalman_observer": "pid-kalman-observer",
 }
 
 
