@@ -23,6 +23,7 @@ nav:
       - Rotor build: rotor_build.md
       - Reliability: reliability.md
       - Speed: speed.md
+      - "Leaderboard: stress (SWM-v1)": bench_stress_leaderboard.md
       - "Leaderboard: standard (SWM-v1)": bench_standard_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v1)": bench_quick_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v0)": bench_quick_leaderboard.md

@@ -17,7 +17,8 @@ is held). A fractional actuation delay is rounded to whole periods in the predic
 The inner controller may be any full-state controller of the registry (its observation is
 synthesized: the predicted angles, rates, spin angle and rate, the target and the predicted
 row); the observer reads only the measured angles, so the predictor serves orientation-only
-observations too. ``backend`` is the inner controller's; the predictor itself is numpy.
+observations too. ``backend`` is the inner controller's; the predictor itself is numpy (with
+"compiled", on the kernels' tabulated curve, as the compiled controllers' model is).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from swm_gym.control.observer import HighGainObserver, ObserverState
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.envs.layout import layout
 from swm_gym.physics.lagrangian import mass_matrix
+from swm_gym.physics.tabulated_curve import TabulatedCurve
 
 __all__ = ["Predicted", "PredictedState", "RowTracker", "horizon"]
 
@@ -130,11 +132,34 @@ class Predicted:
         self.inner = make_controller(
             inner, self.inner_ctx, backend=backend, num_threads=num_threads, **inner_options
         )
+        self.backend = self.inner.backend
+        self._options = {
+            "name": name,
+            "inner": inner,
+            "inner_options": inner_options,
+            "observer_params": observer_params,
+            "cancel_disturbance": cancel_disturbance,
+            "backend": backend,
+            "num_threads": num_threads,
+        }
         op = {"kalman": True, "substep_scale": 2.0, **(observer_params or {})}
-        self.observer = HighGainObserver(ctx, disturbance=True, **op)
+        # the compiled build's model reads the curve from the kernels' table (control.context_nb):
+        # so does its predictor, so that both backends predict with the same curve
+        model_ctx = ctx
+        if self.backend == "compiled" and not isinstance(ctx.params.curve, TabulatedCurve):
+            curve = TabulatedCurve.of(ctx.params.curve)
+            model_ctx = dataclasses.replace(
+                ctx, params=dataclasses.replace(ctx.params, curve=curve)
+            )
+        self.model_ctx = model_ctx
+        self.observer = HighGainObserver(model_ctx, disturbance=True, **op)
         self.env_overrides = {"action_mode": "torque", "observation_mode": ctx.observation_mode}
         self.cancel_disturbance = bool(cancel_disturbance)
         self._full = layout("full")
+
+    def with_context(self, ctx: ControllerContext) -> Predicted:
+        """The same predictor (and inner controller) for another context."""
+        return Predicted(ctx, **self._options)
 
     def init_state(self, num_envs: int) -> PredictedState:
         z = np.zeros(num_envs)
@@ -159,7 +184,7 @@ class Predicted:
 
     def _step(self, x1, x2, x3, a, theta):
         """The nominal model over one period under the command a (B, 2) on the row theta."""
-        ctx = self.ctx
+        ctx = self.model_ctx
         u_spin = spin_row_currents(ctx, theta)
         u = allocate_currents(ctx, x1, u_spin, torque_from_action(a, ctx.torque_scale))
         return self.observer.predict(x1, x2, u, np.zeros((x1.shape[0], 3)), x3)
@@ -214,7 +239,7 @@ class Predicted:
             full[:, lay.index(key)] = v
         a, inner = self.inner.act(full, state.inner)
         if self.cancel_disturbance:  # the estimated disturbance acceleration, cancelled
-            r = ctx.params.rotor
+            r = self.model_ctx.params.rotor
             M = mass_matrix(x1, r.I_a, r.I_t)[:, :2, :2]
             Q = np.einsum("bij,bj->bi", M, ob.x3[:, :2])
             a = np.clip(a - to_action(ctx, torque_for_moments(Q, x1[:, 0])), -1.0, 1.0)
