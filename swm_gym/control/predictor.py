@@ -133,7 +133,7 @@ class Predicted:
             inner, self.inner_ctx, backend=backend, num_threads=num_threads, **inner_options
         )
         self.backend = self.inner.backend
-        self._options = {
+        self._options: dict[str, Any] = {
             "name": name,
             "inner": inner,
             "inner_options": inner_options,
