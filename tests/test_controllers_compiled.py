@@ -114,7 +114,12 @@ def compare_rollout(name, seed, allocator="exact", steps=200, num_envs=4, episod
 def test_compiled_controller_equals_the_numpy_reference(name):
     wa, ws, where = compare_rollout(name, seed=11, steps=160)
     assert wa <= TOL, f"{name}: actions differ by {wa:.3g}"
-    assert ws <= TOL, f"{name}: states differ by {ws:.3g} ({where})"
+    # the delay predictor is numpy in both builds (only its inner controller is compiled):
+    # its Kalman disturbance state, of gain ~1e4 on the innovation, turns the inner
+    # controller's 4e-10 action difference at an allocator constraint switch (step 139 here)
+    # into 2e-8 of its own scale (measured); its other states stay within 1e-9
+    tol = 1e-7 if name.startswith("pid-predicted") else TOL
+    assert ws <= tol, f"{name}: states differ by {ws:.3g} ({where})"
 
 
 @pytest.mark.parametrize("name", ["pid", "pid-observer", "pd-eso", "pid-scheduled", "lqr", "ol"])

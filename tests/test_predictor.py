@@ -9,7 +9,7 @@ import pytest
 
 import swm_gym  # noqa: F401
 from swm_gym.control.context import context_from_env
-from swm_gym.control.predictor import Predicted, RowTracker, _theta_ahead, _track
+from swm_gym.control.predictor import RowTracker, _theta_ahead, _track
 from swm_gym.control.registry import make_controller
 from swm_gym.envs import true_state
 from swm_gym.experiments.harness import evaluate
@@ -42,7 +42,7 @@ def test_the_prediction_is_the_state_when_the_command_arrives(delay):
         "SWM-v1", actuation_delay=D, sensing_delay=s, disturbance=None, target_deg=[4.0, -3.0]
     )
     ctx = context_from_env(env)
-    pred = Predicted(ctx)
+    pred = make_controller("pid-predicted", ctx)
     assert (pred.D, pred.s) == (2, s)
     obs, _ = env.reset(seed=2)
     st = pred.init_state(1)
@@ -89,6 +89,8 @@ def test_the_predictor_holds_where_the_delay_breaks_the_controller_alone():
 def test_the_inner_controller_is_checked():
     ctx = context_from_env(gym.make("SWM-v1"))
     with pytest.raises(ValueError, match="full-state"):
-        Predicted(ctx, inner="pd-observer")
+        make_controller("pid-predicted", ctx, inner="pd-observer")
     with pytest.raises(ValueError, match="full-state"):
-        Predicted(ctx, inner="nope")
+        make_controller("pid-predicted", ctx, inner="nope")
+    # any full-state controller behind the predictor
+    assert make_controller("pid-predicted", ctx, inner="lqr").inner.name == "lqr"

@@ -37,7 +37,7 @@ def test_schema(paper):
         "pd_observer": {"alpha_deg": 0.05, "beta_deg": 0.04},
     }
     # issue 30's Table 8 goal for the full state at the env's 1 ms period: below the paper's OL
-    # and PD values on both axes (measured 0.030 / 0.038 deg)
+    # and PD values on both axes (measured 0.014 / 0.020 deg)
     for ref in ("ol", "pd"):
         assert t8["pid_kalman"]["alpha_deg"] < t8["paper"][ref]["alpha_deg"]
         assert t8["pid_kalman"]["beta_deg"] < t8["paper"][ref]["beta_deg"]

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -39,6 +40,7 @@ from swm_gym.control.context import (
     unpack_obs,
 )
 from swm_gym.control.observer import HighGainObserver, ObserverState
+from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.envs.layout import layout
 from swm_gym.physics.lagrangian import mass_matrix
@@ -104,6 +106,7 @@ class Predicted:
     def __init__(
         self,
         ctx: ControllerContext,
+        make_inner: Callable[..., Any],
         name: str = "pid-predicted",
         inner: str = "pid-scheduled",
         inner_options: dict | None = None,
@@ -112,28 +115,27 @@ class Predicted:
         backend: str = "compiled",
         num_threads: int | str | None = None,
     ):
-        from swm_gym.control.registry import CONTROLLERS, make_controller
-
         require_modes(ctx, "torque", None)
-        spec = CONTROLLERS.get(inner)
-        if spec is None or spec.env_overrides.get("observation_mode") != "full":
-            raise ValueError(f"inner: {inner!r} is not a full-state torque-mode controller")
         self.ctx = ctx
         self.name = name
         self.inner_name = inner
         self.D, self.s = horizon(ctx)
         # the inner controller: the same task without latency, on full observations
+        # (``make_inner(name, ctx, backend=, num_threads=, **options)``: the registry's)
         self.inner_ctx = dataclasses.replace(
             ctx, observation_mode="full", actuation_delay=0.0, sensing_delay=0
         )
-        # pid-scheduled with the period-matched torque unless told otherwise
+        # pid-scheduled with the period-matched torque and the robust design unless told
+        # otherwise
         if inner_options is None:
-            inner_options = {"ripple": True} if inner == "pid-scheduled" else {}
-        self.inner = make_controller(
+            robust = {"ripple": True, "w_dt": ROBUST_W_DT, "zeta": ROBUST_ZETA}
+            inner_options = robust if inner == "pid-scheduled" else {}
+        self.inner = make_inner(
             inner, self.inner_ctx, backend=backend, num_threads=num_threads, **inner_options
         )
         self.backend = self.inner.backend
         self._options: dict[str, Any] = {
+            "make_inner": make_inner,
             "name": name,
             "inner": inner,
             "inner_options": inner_options,

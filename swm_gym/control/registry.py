@@ -17,7 +17,7 @@ from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
 from swm_gym.control.lqr import LQR
 from swm_gym.control.open_loop import OpenLoop, OpenLoopFourier
 from swm_gym.control.predictor import Predicted
-from swm_gym.control.scheduled import ScheduledPID
+from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA, ScheduledPID
 from swm_gym.control.voltage import SpinDrive
 
 __all__ = ["CONTROLLERS", "PREDICTIVE_OBSERVER_PARAMS", "ControllerSpec", "make_controller"]
@@ -66,15 +66,25 @@ def _scheduled_observed(
     return ScheduledPID(ctx, name, observer=True, observer_params=op, **opt)
 
 
+ROBUST = {"w_dt": ROBUST_W_DT, "zeta": ROBUST_ZETA}
+
+
 def _kalman(mode: str) -> Callable[..., ScheduledPID]:
     def make(ctx: ControllerContext, name: str, observer_params: dict | None = None, **opt: Any):
         op = _predictive_observer({"kalman": True, **(observer_params or {})})
-        kw = {"eso": True, "ripple": True, "estimated_error": True, **opt}
+        kw = {"eso": True, "ripple": True, "estimated_error": True, **ROBUST, **opt}
         return ScheduledPID(
             ctx, name, observer=True, observation_mode=mode, observer_params=op, **kw
         )
 
     return make
+
+
+def _predicted(ctx: ControllerContext, name: str, inner: str = "pid-scheduled", **opt: Any):
+    spec = CONTROLLERS.get(inner)
+    if spec is None or spec.env_overrides != _FULL:
+        raise ValueError(f"inner: {inner!r} is not a full-state torque-mode controller")
+    return Predicted(ctx, make_controller, name, inner, **opt)
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -178,13 +188,13 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         "pid-kalman on orientation-only observations",
     ),
     "pid-predicted": ControllerSpec(
-        lambda ctx, name, **opt: Predicted(ctx, name, **opt),
+        lambda ctx, name, **opt: _predicted(ctx, name, **opt),
         _FULL,
         "a delay predictor (Kalman observer, the model over the declared latency) in front of "
         "pid-scheduled (or any full-state controller: inner=NAME)",
     ),
     "pid-predicted-observer": ControllerSpec(
-        lambda ctx, name, **opt: Predicted(ctx, name, **opt),
+        lambda ctx, name, **opt: _predicted(ctx, name, **opt),
         _ORIENT,
         "pid-predicted on orientation-only observations",
     ),

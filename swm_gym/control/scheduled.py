@@ -44,6 +44,8 @@ from swm_gym.envs.layout import layout
 
 __all__ = [
     "E_LIN",
+    "ROBUST_W_DT",
+    "ROBUST_ZETA",
     "W_DT",
     "W_LAG",
     "ZETA",
@@ -59,6 +61,10 @@ W_DT = 1.5
 W_LAG = 0.35
 E_LIN = math.radians(0.5)
 ZETA = 0.5
+# the Kalman family's design (pid-kalman, pid-predicted): a slower, better-damped loop with the
+# same nominal error and 1.5 x the gain margin (measured on tuning episodes: docs/controllers.md)
+ROBUST_W_DT = 1.3
+ROBUST_ZETA = 0.7
 KI_RATIO = 0.1
 
 
@@ -93,13 +99,23 @@ def _min_damping(kp, kd, I_t, I_a, g) -> float:
     return float(np.min(-lam.real / np.abs(lam)))
 
 
-def schedule(ctx: ControllerContext, spin_rate: float | None = None) -> Gains:
+def schedule(
+    ctx: ControllerContext,
+    spin_rate: float | None = None,
+    w_dt_bound: float | None = None,
+    zeta: float | None = None,
+) -> Gains:
     """The designed gains for the context's plant and options at ``spin_rate`` [rad/s]
-    (default: the commanded rate)."""
+    (default: the commanded rate); ``w_dt_bound`` and ``zeta`` replace W_DT and ZETA (the
+    Kalman family's robust design: ROBUST_W_DT, ROBUST_ZETA)."""
+    W, Z = (W_DT if w_dt_bound is None else w_dt_bound), (ZETA if zeta is None else zeta)
+    for key, v in (("w_dt", W), ("zeta", Z)):
+        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{key}: must be a finite number > 0, got {v!r}")
     p = ctx.params
     g = ctx.spin_rate if spin_rate is None else float(spin_rate)
     I_t, I_a = p.rotor.I_t, p.rotor.I_a
-    w_dt = W_DT / ctx.dt
+    w_dt = W / ctx.dt
     tau = (ctx.actuation_delay + ctx.sensing_delay) * ctx.dt
     if ctx.coil_dynamics:
         tau += p.electrical.inductance / p.electrical.resistance
@@ -107,17 +123,17 @@ def schedule(ctx: ControllerContext, spin_rate: float | None = None) -> Gains:
     w_torque = math.sqrt(ctx.torque_scale / (2.0 * I_t * E_LIN))
     w = min(w_dt, w_lag, w_torque)
     kp = w * w
-    # Kd: the smallest with both gyroscopic modes damped >= ZETA (2 ZETA w without spin)
-    lo, hi = 0.0, 2.0 * ZETA * w
-    while _min_damping(kp, hi, I_t, I_a, g) < ZETA:
+    # Kd: the smallest with both gyroscopic modes damped >= zeta (2 zeta w without spin)
+    lo, hi = 0.0, 2.0 * Z * w
+    while _min_damping(kp, hi, I_t, I_a, g) < Z:
         hi *= 2.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        if _min_damping(kp, mid, I_t, I_a, g) < ZETA:
+        if _min_damping(kp, mid, I_t, I_a, g) < Z:
             lo = mid
         else:
             hi = mid
-    return Gains(w, w_dt, w_lag, w_torque, ZETA, kp, hi, KI_RATIO * kp * w)
+    return Gains(w, w_dt, w_lag, w_torque, Z, kp, hi, KI_RATIO * kp * w)
 
 
 class ShapedState(NamedTuple):
@@ -164,7 +180,8 @@ class ScheduledPID:
     observations, or the full observation's measured angles with ``observation_mode="full"``),
     configured by ``observer_params`` (HighGainObserver's options, as for :class:`PD`);
     ``eso``: its disturbance state, cancelled; ``ripple``: the period-matched torque
-    (feedback.period_torque)."""
+    (feedback.period_torque); ``w_dt``, ``zeta``: the design's sampling bound and damping
+    (:func:`schedule`)."""
 
     def __init__(
         self,
@@ -178,10 +195,13 @@ class ScheduledPID:
         ripple: bool = False,
         observation_mode: str | None = None,
         estimated_error: bool = False,
+        w_dt: float | None = None,
+        zeta: float | None = None,
     ):
         self.ctx = ctx
         self.name = name
-        self.gains = schedule(ctx)
+        self.w_dt, self.zeta = w_dt, zeta
+        self.gains = schedule(ctx, w_dt_bound=w_dt, zeta=zeta)
         gn = self.gains
         self.inner = PD(
             ctx,
