@@ -42,7 +42,7 @@ from swm_gym.control.context import (
 from swm_gym.control.observer import HighGainObserver, ObserverState
 from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA
 from swm_gym.envs.actuation import torque_from_action
-from swm_gym.envs.layout import layout
+from swm_gym.envs.layout import observe
 from swm_gym.physics.lagrangian import mass_matrix
 from swm_gym.physics.tabulated_curve import TabulatedCurve
 
@@ -157,7 +157,6 @@ class Predicted:
         self.observer = HighGainObserver(model_ctx, disturbance=True, **op)
         self.env_overrides = {"action_mode": "torque", "observation_mode": ctx.observation_mode}
         self.cancel_disturbance = bool(cancel_disturbance)
-        self._full = layout("full")
 
     def with_context(self, ctx: ControllerContext) -> Predicted:
         """The same predictor (and inner controller) for another context."""
@@ -219,26 +218,9 @@ class Predicted:
     def act(self, obs: np.ndarray, state: PredictedState):
         ctx = self.ctx
         x1, x2, theta, ob, rows, o = self.predict(obs, state)
-        B = x1.shape[0]
-        lay = self._full
-        full = np.zeros((B, lay.dim))
-        vals = {
-            "alpha": x1[:, 0],
-            "beta": x1[:, 1],
-            "alpha_dot": x2[:, 0],
-            "beta_dot": x2[:, 1],
-            "spin_rate": x2[:, 2],
-            "sin_gamma": np.sin(x1[:, 2]),
-            "cos_gamma": np.cos(x1[:, 2]),
-            "alpha_target": o.target[:, 0],
-            "beta_target": o.target[:, 1],
-            "alpha_error": x1[:, 0] - o.target[:, 0],
-            "beta_error": x1[:, 1] - o.target[:, 1],
-            "sin_field": np.sin(theta),
-            "cos_field": np.cos(theta),
-        }
-        for key, v in vals.items():
-            full[:, lay.index(key)] = v
+        # the full observation of the predicted state, as the env's exact sensor would give it
+        euler = np.concatenate([x1, x2], axis=1)
+        full = observe("full", euler, o.target, np.zeros_like(x1), theta)
         a, inner = self.inner.act(full, state.inner)
         if self.cancel_disturbance:  # the estimated disturbance acceleration, cancelled
             r = self.model_ctx.params.rotor

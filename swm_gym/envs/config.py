@@ -190,6 +190,11 @@ class TaskConfig(TaskOptions):
         return float((self.plant_scale or {}).get(key, 1.0))
 
     @property
+    def nominal_noise_sd(self) -> float:
+        """The nominal sensor's noise SD [rad] (0 for the privileged sensor)."""
+        return 0.0 if self.sensor_model == "privileged" else math.radians(self.sensor_noise_deg)
+
+    @property
     def measured_state(self) -> bool:
         """Every observed angle and rate comes from the sensor model (sensor_model
         "measured"): noisy, quantized angles and rates from their filtered difference."""

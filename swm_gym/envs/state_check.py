@@ -97,9 +97,7 @@ def check_batch_state(
     _in_range(a, "plant.inertia", p.rotor.inertia * f("inertia"), r.get("inertia", 0.0))
     _in_range(a, "plant.friction", p.rotor.friction_axes * f("friction"), r.get("friction", 0.0))
     _in_range(a, "plant.curve_scale", f("curve_scale"), r.get("curve_scale", 0.0))
-    # the nominal sensor's noise (0 for the privileged sensor: the task's own rule)
-    noise = 0.0 if c.sensor_model == "privileged" else math.radians(c.sensor_noise_deg)
-    _in_range(a, "plant.noise_sd", noise, r.get("sensor_noise", 0.0))
+    _in_range(a, "plant.noise_sd", c.nominal_noise_sd, r.get("sensor_noise", 0.0))
     if np.any(np.abs(a["target.amp"]) > math.radians(c.workspace_deg)):
         raise _bad("target.amp", f"must be within the {c.workspace_deg} deg workspace")
     if np.any(a["target.freq"] < 0):

@@ -110,7 +110,7 @@ class SWMBatch:
         check_warm_start(self.warm, p, c.spin_level, c.switch_interval)
         self.consts = task_consts(c, ramp)
         self.state, self.plant, self.target, self.drive, self.out = batch_arrays(
-            c, B, self._noise_sd()
+            c, B, self.cfg.nominal_noise_sd
         )
         self.horizon = c.horizon_steps * self.dt
         self.dist = DisturbanceParams.zeros(B, self.horizon)
@@ -240,7 +240,7 @@ class SWMBatch:
                     p.rotor.friction_axes * c.plant_factor("friction") * mult("friction")
                 )
                 pl.curve_scale[i] = c.plant_factor("curve_scale") * mult("curve_scale")
-                pl.noise_sd[i] = self._noise_sd() * mult("sensor_noise")
+                pl.noise_sd[i] = self.cfg.nominal_noise_sd * mult("sensor_noise")
             self.dist_kind[i] = draw_disturbance(
                 self.dist,
                 i,
@@ -353,11 +353,6 @@ class SWMBatch:
         the two are the same."""
         obs = self._observe(self._all_idx if idx is None else np.asarray(idx, dtype=np.int64))
         return (obs if idx is None else obs[idx]).astype(np.float32)
-
-    def _noise_sd(self) -> float:
-        """The sensor noise std [rad] of the nominal sensor (0 for the privileged one)."""
-        c = self.cfg
-        return 0.0 if c.sensor_model == "privileged" else math.radians(c.sensor_noise_deg)
 
     def _observe(self, idx: np.ndarray, init: bool = False) -> np.ndarray:
         obs = np.zeros((self.B, self.layout.dim))

@@ -10,7 +10,7 @@ from typing import Any
 
 from scipy.stats import beta
 
-__all__ = ["failure_rate_upper", "holds_verdicts"]
+__all__ = ["episodes_hold", "failure_rate_upper", "holds_verdicts", "worst_episode"]
 
 
 def failure_rate_upper(failures: int, episodes: int, level: float = 0.95) -> float:
@@ -23,9 +23,18 @@ def failure_rate_upper(failures: int, episodes: int, level: float = 0.95) -> flo
     return float(beta.ppf(level, failures + 1, episodes - failures))
 
 
-def _episode_rms(e: dict) -> float:
-    v = e.get("rms_error_deg")
-    return math.inf if v is None else float(v)
+def worst_episode(episodes: list[dict]) -> float:
+    """The largest steady RMS error [deg] of the episodes, inf if one failed (or has none)."""
+    worst = 0.0
+    for e in episodes:
+        v = e.get("rms_error_deg")
+        worst = max(worst, math.inf if e.get("failed") or v is None else float(v))
+    return worst
+
+
+def episodes_hold(episodes: list[dict], bound_deg: float) -> bool:
+    """Every episode survived with its steady RMS error <= ``bound_deg``."""
+    return worst_episode(episodes) <= bound_deg
 
 
 def holds_verdicts(board: dict, bound_deg: float) -> dict[str, Any]:
@@ -38,12 +47,12 @@ def holds_verdicts(board: dict, bound_deg: float) -> dict[str, Any]:
         for name, m in sc["policies"].items():
             eps = m["episodes"]
             fails = sum(bool(e.get("failed")) for e in eps)
-            worst = max((math.inf if e.get("failed") else _episode_rms(e)) for e in eps)
+            worst = worst_episode(eps)
             v = out.setdefault(
                 name, {"holds": True, "held": 0, "scenarios": 0, "worst_rms_deg": 0.0,
                        "worst_scenario": None, "per_scenario": {}},
             )  # fmt: skip
-            ok = fails == 0 and worst <= bound_deg
+            ok = worst <= bound_deg  # episodes_hold
             v["per_scenario"][scn] = {
                 "holds": ok,
                 "failures": fails,

@@ -21,6 +21,7 @@ from typing import Any
 
 from swm_gym.envs.task_options import MAX_DELAY, PLANT_SCALE_RANGE
 from swm_gym.experiments.harness import evaluate, make_policies
+from swm_gym.experiments.holds import episodes_hold
 from swm_gym.experiments.scenarios import Scenario
 
 __all__ = ["AXES", "bisect_margin", "margins"]
@@ -65,12 +66,7 @@ def _perturbed(sc: Scenario, axis: str, v: float) -> Scenario:
 
 
 def _verdict(res: dict, name: str, bound_deg: float) -> bool:
-    eps = res["policies"][name]["episodes"]
-    return all(
-        not e.get("failed") and e.get("rms_error_deg") is not None
-        and e["rms_error_deg"] <= bound_deg
-        for e in eps
-    )  # fmt: skip
+    return episodes_hold(res["policies"][name]["episodes"], bound_deg)
 
 
 def margins(

@@ -77,13 +77,16 @@ def _read(name_or_path: str) -> tuple[dict, str]:
     return data, where
 
 
-def suite_run(name_or_path: str) -> SuiteRun:
-    """The run a suite declares (:class:`SuiteRun`; its defaults where it declares none)."""
-    data, where = _read(name_or_path)
+def _run(data: dict, where: str) -> SuiteRun:
     try:
         return SuiteRun(**{k: data[k] for k in RUN_KEYS if k in data})
     except ValueError as e:
         raise ValueError(f"{where}: {e}") from None
+
+
+def suite_run(name_or_path: str) -> SuiteRun:
+    """The run a suite declares (:class:`SuiteRun`; its defaults where it declares none)."""
+    return _run(*_read(name_or_path))
 
 
 def load_suite(
@@ -93,7 +96,7 @@ def load_suite(
     problem (unknown suite, key or scenario option). ``only``: a comma list of scenario names
     or shell-style patterns (``physical_*``) that selects some of them."""
     data, where = _read(name_or_path)
-    suite_run(name_or_path)  # its declared run, validated with the scenarios
+    _run(data, where)  # its declared run, validated with the scenarios
     defaults = data.get("defaults") or {}
     entries = data.get("scenarios") or []
     if not entries:
