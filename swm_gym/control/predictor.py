@@ -99,9 +99,10 @@ class PredictedState(NamedTuple):
 
 
 class Predicted:
-    """The delay predictor in front of ``inner`` (a registry name of a full-state controller;
-    module doc). ``observation_mode``: what the env observes ("full": the measured angles of
-    the full observation are read; "orientation")."""
+    """The delay predictor in front of ``inner`` (a registry name of a full-state controller,
+    built by ``make_inner``; module doc). It reads the measured angles of the context's
+    observation mode, full or orientation; ``inner_options`` go to the inner controller,
+    ``observer_params`` to the Kalman observer (control.observer.HighGainObserver)."""
 
     def __init__(
         self,
