@@ -119,7 +119,6 @@ class Predicted:
         require_modes(ctx, "torque", None)
         self.ctx = ctx
         self.name = name
-        self.inner_name = inner
         self.D, self.s = horizon(ctx)
         # the inner controller: the same task without latency, on full observations
         # (``make_inner(name, ctx, backend=, num_threads=, **options)``: the registry's)

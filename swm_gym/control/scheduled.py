@@ -200,7 +200,6 @@ class ScheduledPID:
     ):
         self.ctx = ctx
         self.name = name
-        self.w_dt, self.zeta = w_dt, zeta
         self.gains = schedule(ctx, w_dt_bound=w_dt, zeta=zeta)
         gn = self.gains
         self.inner = PD(
