@@ -62,7 +62,7 @@ TUNED_GAINS = {"kp": 1.44e6, "kd": 1.68e3}
 PID_GAINS = {"kp": 2.25e6, "kd": 1.5e3, "ki": 3.375e8}
 # what ``observer_params`` may set (HighGainObserver's options; the disturbance state is eso)
 OBSERVER_OPTIONS = frozenset(
-    {"a1", "a2", "eps", "n_sub", "eso_bandwidth", "substep_scale", "kalman"}
+    {"a1", "a2", "eps", "n_sub", "eso_bandwidth", "substep_scale", "kalman", "kalman_time"}
 )
 
 

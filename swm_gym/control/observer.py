@@ -18,7 +18,8 @@ constant over a period: x1' = x2 + h1 e, x2' = phi0 + x3 + h2 e, x3' = h3 e. Its
 bandwidth w_o, Gao's parametrization, by Ackermann's formula). A constant disturbance is then
 estimated without bias (tests/test_controllers.py). ``kalman=True``: the steady-state Kalman
 gains of the same model instead (:func:`kalman_eso_gains`), for the sensor's declared noise
-(ControllerContext.sensor_noise) and a design disturbance (KALMAN_DISTURBANCE_*).
+(ControllerContext.sensor_noise) and a design disturbance (KALMAN_DISTURBANCE_NM drifting over
+``kalman_time``).
 """
 
 from __future__ import annotations
@@ -48,8 +49,9 @@ __all__ = [
 # (138 and 362 rad/s)
 ESO_BANDWIDTH = 250.0
 # the Kalman ESO's design disturbance (kalman=True): a torque of SWM-v1's default bound,
-# 0.2 N m, changing on a 10 ms scale (the disturbance acceleration a random walk of
-# intensity (0.2 N m / I_t) / sqrt(10 ms)); the noise floor where the sensor declares none
+# 0.2 N m, drifting over the time kalman_time (10 s by default; the disturbance acceleration
+# a random walk of intensity (0.2 N m / I_t) / sqrt(kalman_time)); the noise floor where the
+# sensor declares none
 KALMAN_DISTURBANCE_NM = 0.2
 KALMAN_DISTURBANCE_TIME = 10.0
 KALMAN_MIN_NOISE = math.radians(0.01)  # [rad]: v1's default sensor noise
@@ -155,7 +157,11 @@ class HighGainObserver:
         eso_bandwidth: float = ESO_BANDWIDTH,
         substep_scale: float = 1.0,
         kalman: bool = False,
+        kalman_time: float = KALMAN_DISTURBANCE_TIME,
     ):
+        real = isinstance(kalman_time, numbers.Real) and not isinstance(kalman_time, bool)
+        if not (real and math.isfinite(kalman_time) and kalman_time > 0):
+            raise ValueError(f"kalman_time: must be a finite number > 0 [s], got {kalman_time!r}")
         ok = isinstance(substep_scale, numbers.Real) and not isinstance(substep_scale, bool)
         if not (ok and math.isfinite(substep_scale) and substep_scale > 0):
             raise ValueError(f"substep_scale: must be a finite number > 0, got {substep_scale!r}")
@@ -169,6 +175,7 @@ class HighGainObserver:
         self.eso_bandwidth = float(eso_bandwidth)
         self.h1, self.h2 = observer_gains(a1, a2, eps)
         self.kalman = bool(kalman)
+        self.kalman_time = float(kalman_time)
         if self.kalman and not self.disturbance:
             raise ValueError("kalman: the Kalman gains are the extended-state observer's")
         if self.kalman:
@@ -208,7 +215,7 @@ class HighGainObserver:
     def design_accel_rate(self) -> float:
         """The Kalman design's disturbance-acceleration random-walk intensity [rad/s^2/sqrt(s)]."""
         I_t = self.ctx.params.rotor.I_t
-        return KALMAN_DISTURBANCE_NM / I_t / math.sqrt(KALMAN_DISTURBANCE_TIME)
+        return KALMAN_DISTURBANCE_NM / I_t / math.sqrt(self.kalman_time)
 
     def with_context(self, ctx: ControllerContext) -> HighGainObserver:
         return HighGainObserver(
@@ -221,6 +228,7 @@ class HighGainObserver:
             self.eso_bandwidth,
             self.substep_scale,
             self.kalman,
+            self.kalman_time,
         )
 
     @property

@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 from swm_gym.control.context import ControllerContext
 from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
 from swm_gym.control.lqr import LQR
+from swm_gym.control.mpc import MPC
 from swm_gym.control.open_loop import OpenLoop, OpenLoopFourier
 from swm_gym.control.predictor import Predicted
 from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA, ScheduledPID
@@ -197,6 +198,17 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         lambda ctx, name, **opt: _predicted(ctx, name, **opt),
         _ORIENT,
         "pid-predicted on orientation-only observations",
+    ),
+    "mpc": ControllerSpec(
+        lambda ctx, name, **opt: MPC(ctx, name, observation_mode="full", **opt),
+        _FULL,
+        "constrained offset-free MPC (Kalman ESO, integral, torque box; OSQP where the box "
+        "binds) with the period-matched torque",
+    ),
+    "mpc-observer": ControllerSpec(
+        lambda ctx, name, **opt: MPC(ctx, name, observation_mode="orientation", **opt),
+        _ORIENT,
+        "mpc on orientation-only observations",
     ),
     "spin-drive-voltage": ControllerSpec(
         lambda ctx, name, **opt: SpinDrive(ctx, name, **opt),
