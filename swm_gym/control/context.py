@@ -13,6 +13,7 @@ docs/controllers.md has the derivations.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -25,6 +26,7 @@ from swm_gym.physics import switching
 from swm_gym.physics.geometry import euler_xyz_to_matrix
 from swm_gym.physics.lagrangian import generalized_force
 from swm_gym.physics.params import SWMParams
+from swm_gym.physics.tabulated_curve import TabulatedCurve
 from swm_gym.physics.torque import forward_torque, inverse_torque, torque_matrix
 
 __all__ = [
@@ -36,6 +38,7 @@ __all__ = [
     "check_backend",
     "context_from_env",
     "feedforward_torque",
+    "model_context",
     "model_torque",
     "nominal_torque_matrix",
     "obs_batch",
@@ -213,6 +216,16 @@ def feedforward_torque(ctx: ControllerContext, target, gamma, theta) -> np.ndarr
 def to_action(ctx: ControllerContext, T: np.ndarray) -> np.ndarray:
     """Torque-mode actions (B, 2) requesting the inclination torque T (B, 3)."""
     return action_from_torque(T, ctx.torque_scale)
+
+
+def model_context(ctx: ControllerContext, backend: str) -> ControllerContext:
+    """The context whose model a controller's numpy part evaluates beside its compiled part:
+    with ``backend="compiled"``, the curve of the kernels' table (control.context_nb reads
+    it), so that both parts predict with the same curve; else ``ctx``."""
+    if backend != "compiled" or isinstance(ctx.params.curve, TabulatedCurve):
+        return ctx
+    curve = TabulatedCurve.of(ctx.params.curve)
+    return dataclasses.replace(ctx, params=dataclasses.replace(ctx.params, curve=curve))
 
 
 def require_modes(ctx: ControllerContext, action_mode: str, observation_mode: str | None) -> None:

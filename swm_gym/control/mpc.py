@@ -28,7 +28,6 @@ is redone with it. ``backend="numpy"`` runs the PD part as the numpy reference.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, NamedTuple
@@ -38,16 +37,16 @@ import numpy as np
 from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
+    model_context,
     spin_row_currents,
     to_action,
     unpack_obs,
 )
 from swm_gym.control.feedback import PD, PDState, period_torque
-from swm_gym.control.observer import KALMAN_MIN_NOISE, HighGainObserver
+from swm_gym.control.observer import KALMAN_MIN_NOISE, measurement_noise
 from swm_gym.control.scheduled import schedule
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.physics.lagrangian import mass_matrix
-from swm_gym.physics.tabulated_curve import TabulatedCurve
 
 __all__ = [
     "MPC",
@@ -212,7 +211,7 @@ class MPC:
         # the input weight: rho at the default sensor (KALMAN_MIN_NOISE), x (sigma / it)^2 for
         # a noisier one, and raised until the loop's bandwidth sqrt(kp) is within the scheduled
         # PID's physical bounds (sampling, actuation lag, torque range: scheduled.schedule)
-        sigma = HighGainObserver(ctx, disturbance=True, kalman=True).measurement_noise
+        sigma = measurement_noise(ctx)
         self.rho = float(rho) * max(1.0, (sigma / KALMAN_MIN_NOISE) ** 2)
         self.w_bound = schedule(ctx).w
         self.design = design_within(ctx.dt, self.w_bound, horizon, self.rho, qv, qz)
@@ -263,13 +262,7 @@ class MPC:
         self.env_overrides = self.inner.env_overrides
         # the compiled PD's model reads the curve from the kernels' table: so does the
         # constrained envs' torque and prediction here (both backends: one model each)
-        model_ctx = ctx
-        if self.backend == "compiled" and not isinstance(ctx.params.curve, TabulatedCurve):
-            curve = TabulatedCurve.of(ctx.params.curve)
-            model_ctx = dataclasses.replace(
-                ctx, params=dataclasses.replace(ctx.params, curve=curve)
-            )
-        self.model_ctx = model_ctx
+        self.model_ctx = model_ctx = model_context(ctx, self.backend)
         assert self.inner.observer is not None  # the PD runs the Kalman ESO
         self.observer = self.inner.observer.with_context(model_ctx)
         self._solver: Any = None

@@ -41,6 +41,7 @@ __all__ = [
     "ObserverState",
     "eso_discrete_gains",
     "kalman_eso_gains",
+    "measurement_noise",
     "observer_discrete_gains",
     "observer_gains",
 ]
@@ -98,6 +99,13 @@ def kalman_eso_gains(sigma: float, accel_rate: float, dt: float) -> tuple[np.nda
     L = (P @ C.T / (C @ P @ C.T + R)).ravel()
     E = (np.eye(3) - np.outer(L, [1.0, 0.0, 0.0])) @ Phi
     return L, E
+
+
+def measurement_noise(ctx: ControllerContext) -> float:
+    """The SD [rad] of the measured angles that the Kalman gains assume: the sensor's declared
+    noise and the encoder's quantization (step^2 / 12), at least KALMAN_MIN_NOISE."""
+    q = ctx.encoder_resolution / math.sqrt(12.0)
+    return max(math.hypot(ctx.sensor_noise, q), KALMAN_MIN_NOISE)
 
 
 def observer_gains(a1: float, a2: float, eps: float) -> tuple[float, float]:
@@ -205,11 +213,9 @@ class HighGainObserver:
 
     @property
     def measurement_noise(self) -> float:
-        """The SD [rad] of the measured angles the Kalman gains assume: the sensor's noise and
-        the encoder's quantization (step^2 / 12), at least KALMAN_MIN_NOISE."""
-        c = self.ctx
-        return max(math.hypot(c.sensor_noise, c.encoder_resolution / math.sqrt(12.0)),
-                   KALMAN_MIN_NOISE)  # fmt: skip
+        """The SD [rad] of the measured angles the Kalman gains assume
+        (:func:`measurement_noise`)."""
+        return measurement_noise(self.ctx)
 
     @property
     def design_accel_rate(self) -> float:

@@ -33,6 +33,7 @@ import numpy as np
 from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
+    model_context,
     require_modes,
     spin_row_currents,
     to_action,
@@ -44,7 +45,6 @@ from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.envs.layout import observe
 from swm_gym.physics.lagrangian import mass_matrix
-from swm_gym.physics.tabulated_curve import TabulatedCurve
 
 __all__ = ["Predicted", "PredictedState", "RowTracker", "horizon"]
 
@@ -147,13 +147,7 @@ class Predicted:
         op = {"kalman": True, "substep_scale": 2.0, **(observer_params or {})}
         # the compiled build's model reads the curve from the kernels' table (control.context_nb):
         # so does its predictor, so that both backends predict with the same curve
-        model_ctx = ctx
-        if self.backend == "compiled" and not isinstance(ctx.params.curve, TabulatedCurve):
-            curve = TabulatedCurve.of(ctx.params.curve)
-            model_ctx = dataclasses.replace(
-                ctx, params=dataclasses.replace(ctx.params, curve=curve)
-            )
-        self.model_ctx = model_ctx
+        self.model_ctx = model_ctx = model_context(ctx, self.backend)
         self.observer = HighGainObserver(model_ctx, disturbance=True, **op)
         self.env_overrides = {"action_mode": "torque", "observation_mode": ctx.observation_mode}
         self.cancel_disturbance = bool(cancel_disturbance)
