@@ -117,9 +117,8 @@ def test_compiled_controller_equals_the_numpy_reference(name):
     # the delay predictor is numpy in both builds (only its inner controller is compiled):
     # its Kalman disturbance state, of gain ~1e4 on the innovation, turns the inner
     # controller's 4e-10 action difference at an allocator constraint switch (step 139 here)
-    # into 2e-8 of its own scale (measured); its other states stay within 1e-9. The MPC's
-    # constrained envs (its numpy part, in both builds) run the same Kalman state: 1.6e-8
-    tol = 1e-7 if name.startswith(("pid-predicted", "mpc")) else TOL
+    # into 2e-8 of its own scale (measured); its other states stay within 1e-9
+    tol = 1e-7 if name.startswith("pid-predicted") else TOL
     assert ws <= tol, f"{name}: states differ by {ws:.3g} ({where})"
 
 

@@ -29,42 +29,52 @@ def _lq_gain(A, B, Q, R):
     return K.ravel()
 
 
+A3 = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
+B3 = np.array([1.0, 1.0, 2.0])
+
+
 @pytest.mark.parametrize("qz", [0.0, 0.3])
 def test_unconstrained_first_move_is_the_lq_gain(qz):
     d = mpc_design(DT, horizon=20, rho=1e-2, qv=0.0, qz=qz)
-    A = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
-    B = np.array([[1.0], [1.0], [2.0]])
     Q = np.diag([qz, 1.0, 0.0])
+    R = np.array([[1e-2]])
     if qz == 0:
-        K = np.concatenate([[0.0], _lq_gain(A[1:, 1:], B[1:], Q[1:, 1:], np.array([[1e-2]]))])
+        K = np.concatenate([[0.0], _lq_gain(A3[1:, 1:], B3[1:, None], Q[1:, 1:], R)])
     else:
-        K = _lq_gain(A, B, Q, np.array([[1e-2]]))
-    np.testing.assert_allclose(d.G[0], K, rtol=1e-6, atol=1e-12)
+        K = _lq_gain(A3, B3[:, None], Q, R)
+    np.testing.assert_allclose(-d.Ls[0], K, rtol=1e-6, atol=1e-12)
     # the physical gains: v + d = 2 s0 / dt^2
     assert d.kp == pytest.approx(2 * K[1] / DT**2) and d.kd == pytest.approx(2 * K[2] / DT)
     assert d.ki == pytest.approx(2 * K[0] / DT**3)
 
 
-def test_condensed_cost_matches_a_rollout():
-    """1/2 s'Hs + (F x0)'s + const is the horizon's cost of the model rolled out step by step."""
+def _rollout_cost(d, x0, s, Q):
+    """The horizon's cost of the plan s, the model rolled out step by step."""
+    x, c = x0, 0.0
+    for i, si in enumerate(s):
+        x = A3 @ x + B3 * si
+        c += (x @ d.P @ x if i == len(s) - 1 else x @ Q @ x) + d.rho * si * si
+    return c
+
+
+def test_prestabilized_plan_and_its_cost_match_a_rollout():
+    """s = Ls x0 + Ms c: with c = 0 the LQ law rolled out; for any c the horizon's cost is
+    that of c = 0 plus weight |c|^2 (the terminal weight is the Riccati solution)."""
     d = mpc_design(DT, horizon=6, rho=0.1, qv=0.2, qz=0.3)
-    rng = np.random.default_rng(0)
-    A = np.array([[1.0, 1.0, 1.0], [0.0, 1.0, 1.0], [0.0, 0.0, 1.0]])
-    B = np.array([1.0, 1.0, 2.0])
     Q = np.diag([0.3, 1.0, 0.2])
+    K = -d.Ls[0]
+    rng = np.random.default_rng(0)
     x0 = rng.normal(size=3)
-
-    def rollout_cost(s):
-        x, c = x0, 0.0
-        for i, si in enumerate(s):
-            x = A @ x + B * si
-            c += (x @ d.P @ x if i == len(s) - 1 else x @ Q @ x) + 0.1 * si * si
-        return c
-
-    c0 = rollout_cost(np.zeros(6))
+    x, s_lq = x0, []
+    for _ in range(6):
+        s_lq.append(-K @ x)
+        x = A3 @ x + B3 * s_lq[-1]
+    np.testing.assert_allclose(d.Ls @ x0, s_lq, rtol=1e-10, atol=1e-12)
+    c0 = _rollout_cost(d, x0, d.Ls @ x0, Q)
     for _ in range(3):
-        s = rng.normal(size=6)
-        assert 0.5 * s @ d.H @ s + (d.F @ x0) @ s + c0 == pytest.approx(rollout_cost(s), rel=1e-9)
+        c = rng.normal(size=6)
+        cost = _rollout_cost(d, x0, d.Ls @ x0 + d.Ms @ c, Q)
+        assert cost == pytest.approx(c0 + d.weight * c @ c, rel=1e-9)
 
 
 def _ctx():
@@ -75,24 +85,48 @@ def _ctx():
 
 
 def test_box_solve_is_the_qp_optimum():
-    """OSQP's plan (polished to its active set) against the same QP solved as a bounded least
-    squares problem by scipy's BVLS (an exact active-set method): 1/2 s'Hs + q's =
-    1/2 |R s + R^-T q|^2 + const, H = R'R."""
+    """DAQP's plan (min |c|^2 under the box on Ls x0 + Ms c) meets the KKT conditions with its
+    multipliers, equals the same QP solved by scipy's BVLS in the plan's variables, no
+    feasible perturbation of it costs less, and a warm start from its multipliers gives it
+    again."""
     from scipy.optimize import lsq_linear
 
     mpc = MPC(_ctx())
     d = mpc.design
-    x0 = np.array([0.0, 0.05, 0.0])  # a 3 deg error: the unconstrained plan leaves the box
-    lo, hi = -1e-3, 1e-3
-    s_unc = -d.G @ x0
-    assert s_unc.min() < lo or s_unc.max() > hi
-    s = mpc.solve_box(x0, lo, hi, np.zeros(d.horizon))
-    q = d.F @ x0
-    R = np.linalg.cholesky(d.H).T
-    ref = lsq_linear(R, -np.linalg.solve(R.T, q), bounds=(lo, hi), method="bvls", tol=1e-14).x
+    x0 = np.array([0.0, 0.01, 0.0])  # a 0.6 deg error: the unconstrained plan leaves the box
+    lo, hi = -1e-4, 1e-4
+    s_lq = d.Ls @ x0
+    assert s_lq.min() < lo or s_lq.max() > hi
+    s, lam = mpc.solve_box(x0, lo, hi)
     assert np.all(s >= lo) and np.all(s <= hi)
-    np.testing.assert_allclose(s, ref, atol=1e-7 * (hi - lo))
-    assert mpc.qp_solves == 1
+    M, w = d.Ms, hi - lo
+    c = np.linalg.solve(M, s - s_lq) / w  # DAQP's variables: min 1/2 |c|^2
+    # its KKT conditions with its multipliers: c + M' lam = 0, lam > 0 only on rows at the
+    # upper bound, < 0 only on rows at the lower bound
+    g = M @ c * w + s_lq
+    upper, lower = (
+        np.isclose(g, hi, rtol=0, atol=1e-9 * w),
+        np.isclose(g, lo, rtol=0, atol=1e-9 * w),
+    )
+    assert upper.any() and lower.any()
+    np.testing.assert_allclose(c + M.T @ lam, 0.0, atol=1e-9 * np.abs(c).max())
+    assert (
+        np.all(lam[~(upper | lower)] == 0) and np.all(lam[upper] >= 0) and np.all(lam[lower] <= 0)
+    )
+    # the same QP in the plan's own variables, a bounded least-squares problem (|c| =
+    # |M^-1 (s - s_lq)|, the box on s), by scipy's BVLS
+    Minv = np.linalg.inv(M)
+    ref = lsq_linear(Minv, Minv @ s_lq, bounds=(lo, hi), method="bvls", tol=1e-14)
+    np.testing.assert_allclose(s, ref.x, rtol=0, atol=1e-9 * w)
+    c = c * w
+    rng = np.random.default_rng(1)
+    for _ in range(200):  # feasible perturbations of the plan cost more (|c| grows)
+        other = np.clip(s + rng.normal(scale=1e-4, size=d.horizon), lo, hi)
+        c_other = np.linalg.solve(M, other - s_lq)
+        assert c_other @ c_other >= c @ c * (1 - 1e-9)
+    s2, _ = mpc.solve_box(x0, lo, hi, lam)
+    np.testing.assert_allclose(s2, s, rtol=0, atol=1e-12)
+    assert mpc.qp_solves == 2
 
 
 def test_bandwidth_within_the_scheduled_bounds():
@@ -152,7 +186,5 @@ def test_bad_options_name_the_problem():
         MPC(ctx, horizon=0)
     with pytest.raises(ValueError, match="rho"):
         MPC(ctx, rho=-1.0)
-    with pytest.raises(ValueError, match="osqp_settings"):
-        MPC(ctx, osqp_settings={"eps": 1.0})
     with pytest.raises(ValueError, match="kalman_time"):
         MPC(ctx, observer_params={"kalman_time": 0.0})

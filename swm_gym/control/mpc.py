@@ -6,31 +6,31 @@ end each period where a constant generalized acceleration v would take it, so pe
 (alpha, beta) the nominal tilt is a sampled double integrator, q'' = v + d, with d the
 disturbance acceleration that a Kalman extended-state observer estimates (control.observer,
 ``kalman=True``; d held over the horizon: the offset-free part). In the scaled coordinates
-x = (e, e' dt), e = q - q_d, and the input s = (v + d) dt^2 / 2 [rad],
+x = (z, e, e' dt), e = q - q_d, z the sum of e (the integral over dt), and the input
+s = (v + d) dt^2 / 2 [rad]: e+ = e + e' dt + s, (e' dt)+ = e' dt + 2 s, z+ = z + e+.
 
-    x+ = A x + B s,  A = [[1, 1], [0, 1]],  B = (1, 2),
-
-the MPC minimizes sum_{i=1}^{N-1} x_i' Q x_i + x_N' P x_N + rho sum_{i=0}^{N-1} s_i^2
-(Q = diag(1, qv), P the discrete Riccati solution, so the unconstrained plan's first move
+The MPC minimizes sum_{i=1}^{N-1} x_i' Q x_i + x_N' P x_N + rho sum_{i=0}^{N-1} s_i^2
+(Q = diag(qz, 1, qv), P the discrete Riccati solution, so the unconstrained plan's first move
 is the infinite-horizon LQ gain) subject to the torque box |T| <= torque_scale (the action's
 range) per axis and period of the horizon, with T affine in v at the current pose: T = T_ff +
 diag(D M) v (M the tilt mass block, D = diag(1, 1 / cos alpha): torque_for_moments).
 
-Solving: the condensed QP, min 1/2 s' H s + (F x0)' s over the box, has one Hessian for every
-env and axis. Where the unconstrained optimum s* = -H^-1 F x0 lies in the box it is the QP's
-solution (the KKT conditions hold with zero multipliers), and it is a linear law: the
-compiled PD kernel with the LQ gains (control.feedback_nb) computes it with the observer and the
-period-matched torque. Where it leaves the box, OSQP solves the QP (one workspace, factorized
-once; warm-started from the env's last plan shifted by one period; polished to the exact
-active set); the first move's torque is then period_torque's and the observer's prediction
-is redone with it. ``backend="numpy"`` runs the PD part as the numpy reference.
+Solving: the plan is prestabilized around the LQ law, s_i = -K x_i + c_i, so s = Ls x0 + Ms c
+and the horizon's cost is a constant plus (rho + B'PB) |c|^2: the QP min |c|^2 subject to the
+box on s is well conditioned (the condensed form in s has a Hessian of condition 1e8). Where
+the LQ plan (c = 0) lies in the box it is the QP's solution, and its first move is a PID: the
+compiled PD kernel with those gains (control.feedback_nb) computes it with the observer and
+the period-matched torque. Where it leaves the box, DAQP (a dual active-set QP solver: exact
+in finitely many steps) solves the QP, warm-started from the env's last multipliers shifted
+by one period; the first move's torque is then period_torque's and the observer's
+prediction is redone with it. ``backend="numpy"`` runs the PD part as the numpy reference.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -75,19 +75,20 @@ _BOX_TOL = 1e-12
 
 @dataclass(frozen=True)
 class MPCDesign:
-    """The condensed QP of one axis (module doc): ``H`` (N, N), ``F`` (N, 2), the
-    unconstrained plan s* = -G x0 (``G`` (N, 2)), the terminal weight ``P`` and the first
-    move's gains ``kp`` [1/s^2], ``kd`` [1/s] (v = -kp e - kd e' - d)."""
+    """The QP of one axis (module doc) in the prestabilized plan: the terminal weight ``P``,
+    the plan s = Ls x0 + Ms c (``Ls`` (N, 3), ``Ms`` (N, N), unit lower triangular) of the
+    perturbations c of the LQ law, whose cost is ``weight`` |c|^2 plus a constant, and the
+    first move's gains ``kp`` [1/s^2], ``kd`` [1/s], ``ki`` [1/s^3] (the PID of c = 0)."""
 
     horizon: int
     dt: float
     rho: float
     qv: float
     qz: float
-    H: np.ndarray
-    F: np.ndarray
-    G: np.ndarray
     P: np.ndarray
+    Ls: np.ndarray
+    Ms: np.ndarray
+    weight: float
     kp: float
     kd: float
     ki: float
@@ -123,30 +124,29 @@ def mpc_design(
         A, B, Q = A[1:, 1:], B[1:], Q[1:, 1:]
     n = A.shape[0]
     P = solve_discrete_are(A, B, Q, np.array([[rho]]))
-    # X = Sx x0 + Su s, X = (x_1, ..., x_N) stacked (n N,)
-    Sx = np.zeros((n * N, n))
-    Su = np.zeros((n * N, N))
-    Ak = np.eye(n)
+    # the prestabilized plan: s_i = -K x_i + c_i under the LQ gain K, x_{i+1} = Acl x_i + B c_i;
+    # with the terminal weight P the horizon's cost is then const + (rho + B'PB) |c|^2
+    # (docs/controllers.md, "The MPC"), and s = Ls x0 + Ms c
+    weight = float(rho + (B.T @ P @ B)[0, 0])
+    K = (B.T @ P @ A) / weight
+    Acl = A - B @ K
+    Ls = np.zeros((N, n))
+    Ms = np.eye(N)
+    Ai = np.eye(n)
     for i in range(N):
-        Ak = A @ Ak
-        Sx[n * i : n * i + n] = Ak
-        for j in range(i + 1):
-            Su[n * i : n * i + n, j] = (np.linalg.matrix_power(A, i - j) @ B).ravel()
-    Qbar = np.kron(np.eye(N), Q)
-    Qbar[n * N - n :, n * N - n :] = P
-    H = 2.0 * (Su.T @ Qbar @ Su + rho * np.eye(N))
-    H = 0.5 * (H + H.T)
-    F = 2.0 * Su.T @ Qbar @ Sx
-    G = np.linalg.solve(H, F)
+        Ls[i] = -(K @ Ai).ravel()
+        Ai = Acl @ Ai
+    for i in range(N):
+        for j in range(i):
+            Ms[i, j] = -(K @ np.linalg.matrix_power(Acl, i - 1 - j) @ B)[0, 0]
     if qz == 0:  # the full state's columns (z, e, e' dt), z's zero
-        F = np.concatenate([np.zeros((N, 1)), F], axis=1)
-        G = np.concatenate([np.zeros((N, 1)), G], axis=1)
-    # s0 = -G0 (z, e, e' dt) and v + d = 2 s0 / dt^2, with e = -(q_d - q) and z = -int / dt
+        Ls = np.concatenate([np.zeros((N, 1)), Ls], axis=1)
+    # s0 = Ls0 (z, e, e' dt) and v + d = 2 s0 / dt^2, with e = -(q_d - q) and z = -int / dt
     # (int: the PD's integral of q_d - q): v = ki int + kp (q_d - q) - kd q' - d
-    kp = 2.0 * G[0, 1] / dt**2
-    kd = 2.0 * G[0, 2] / dt
-    ki = 2.0 * G[0, 0] / dt**3
-    return MPCDesign(N, float(dt), float(rho), float(qv), float(qz), H, F, G, P, kp, kd, ki)
+    kp = -2.0 * Ls[0, 1] / dt**2
+    kd = -2.0 * Ls[0, 2] / dt
+    ki = -2.0 * Ls[0, 0] / dt**3
+    return MPCDesign(N, float(dt), float(rho), float(qv), float(qz), P, Ls, Ms, weight, kp, kd, ki)
 
 
 def design_within(
@@ -170,27 +170,19 @@ def design_within(
 
 
 class MPCState(NamedTuple):
-    """The MPC's memory: the PD part's (observer) state and each env's last plan (B, 2, N)
-    of s per axis [rad] (the warm start)."""
+    """The MPC's memory: the PD part's (observer) state, each env's last plan (B, 2, N) of s
+    per axis [rad] and its bounds' multipliers (B, 2, N) (DAQP's warm start)."""
 
     inner: PDState
     plan: np.ndarray
+    duals: np.ndarray
 
 
 class MPC:
     """``mpc`` / ``mpc-observer``: the constrained offset-free MPC (module doc) on the
     measured angles of ``observation_mode`` ("full" or "orientation"). ``horizon``, ``rho``,
     ``qv``, ``qz``: the design (:func:`mpc_design`); ``observer_params``: the Kalman observer's
-    options; ``osqp_settings``: OSQP's (they replace the defaults key by key)."""
-
-    OSQP_DEFAULTS: ClassVar[dict[str, Any]] = {
-        "eps_abs": 1e-10,
-        "eps_rel": 1e-10,
-        "max_iter": 4000,
-        "polishing": False,  # the exact active set is found by _polish
-        "verbose": False,
-        "warm_starting": True,
-    }
+    options."""
 
     def __init__(
         self,
@@ -202,7 +194,6 @@ class MPC:
         qv: float = MPC_QV,
         qz: float = MPC_QZ,
         observer_params: dict | None = None,
-        osqp_settings: dict | None = None,
         backend: str = "compiled",
         num_threads: int | str | None = None,
     ):
@@ -215,12 +206,6 @@ class MPC:
         self.rho = float(rho) * max(1.0, (sigma / KALMAN_MIN_NOISE) ** 2)
         self.w_bound = schedule(ctx).w
         self.design = design_within(ctx.dt, self.w_bound, horizon, self.rho, qv, qz)
-        unknown = set(osqp_settings or {}) - set(self.OSQP_DEFAULTS)
-        if unknown:
-            raise ValueError(
-                f"osqp_settings: unknown key(s) {sorted(unknown)}; known: "
-                f"{sorted(self.OSQP_DEFAULTS)}"
-            )
         self._options: dict[str, Any] = {
             "name": name,
             "observation_mode": observation_mode,
@@ -229,11 +214,9 @@ class MPC:
             "qv": qv,
             "qz": qz,
             "observer_params": observer_params,
-            "osqp_settings": osqp_settings,
             "backend": backend,
             "num_threads": num_threads,
         }
-        self.osqp_settings = {**self.OSQP_DEFAULTS, **(osqp_settings or {})}
         op = {
             "kalman": True,
             "kalman_time": MPC_KALMAN_TIME,
@@ -265,90 +248,54 @@ class MPC:
         self.model_ctx = model_ctx = model_context(ctx, self.backend)
         assert self.inner.observer is not None  # the PD runs the Kalman ESO
         self.observer = self.inner.observer.with_context(model_ctx)
-        self._solver: Any = None
-        self.qp_solves = 0  # how many QPs OSQP solved (the constrained envs' axes)
-        self.bvls_solves = 0  # how many of them needed BVLS (OSQP's active set not exact)
-        self._chol = np.linalg.cholesky(self.design.H).T
+        self.qp_solves = 0  # how many QPs DAQP solved (the constrained envs' axes)
 
     def with_context(self, ctx: ControllerContext) -> MPC:
         return MPC(ctx, **self._options)
 
     def init_state(self, num_envs: int) -> MPCState:
-        return MPCState(
-            self.inner.init_state(num_envs), np.zeros((num_envs, 2, self.design.horizon))
-        )
+        z = np.zeros((num_envs, 2, self.design.horizon))
+        return MPCState(self.inner.init_state(num_envs), z, z.copy())
 
     def restart(self, state: MPCState, idx: np.ndarray) -> MPCState:
-        plan = state.plan.copy()
+        plan, duals = state.plan.copy(), state.duals.copy()
         plan[idx] = 0.0
-        return MPCState(self.inner.restart(state.inner, idx), plan)
+        duals[idx] = 0.0
+        return MPCState(self.inner.restart(state.inner, idx), plan, duals)
 
-    def _qp(self):
-        if self._solver is None:
-            try:
-                import osqp
-                import scipy.sparse as sp
-            except ImportError as exc:  # pragma: no cover - the control extra installs it
-                raise ImportError(
-                    "the MPC solves its constrained steps with OSQP: pip install "
-                    "'swm-gym[control]' (or osqp)"
-                ) from exc
-            N = self.design.horizon
-            solver = osqp.OSQP()
-            solver.setup(
-                P=sp.csc_matrix(np.triu(self.design.H)),
-                q=np.zeros(N),
-                A=sp.identity(N, format="csc"),
-                l=-np.ones(N),
-                u=np.ones(N),
-                **self.osqp_settings,
-            )
-            self._solver = solver
-        return self._solver
-
-    def solve_box(self, x0: np.ndarray, lo: float, hi: float, warm: np.ndarray) -> np.ndarray:
-        """The QP's plan (N,) for one axis from x0 (3,) in the box [lo, hi] (scalars [rad]),
-        OSQP warm-started at ``warm`` (N,)."""
-        solver = self._qp()
-        N = self.design.horizon
-        q = self.design.F @ x0
-        solver.update(q=q, l=np.full(N, lo), u=np.full(N, hi))
-        # the duals start at zero: the workspace's last solve was another env's problem
-        solver.warm_start(x=np.clip(warm, lo, hi), y=np.zeros(N))
-        res = solver.solve(raise_error=False)
+    def solve_box(
+        self, x0: np.ndarray, lo: float, hi: float, duals: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(plan (N,), the bounds' multipliers (N,)) of the QP of one axis from x0 (3,) in the
+        box [lo, hi] [rad], by DAQP's dual active-set method warm-started at ``duals`` (the
+        last period's multipliers, shifted): min |c|^2 subject to lo <= Ls x0 + Ms c <= hi,
+        c in units of the box's width."""
+        try:
+            import daqp
+        except ImportError as exc:  # pragma: no cover - the control extra installs it
+            raise ImportError(
+                "the MPC solves its constrained steps with DAQP: pip install "
+                "'swm-gym[control]' (or daqp)"
+            ) from exc
+        d = self.design
+        N = d.horizon
+        w = hi - lo
+        s_lq = d.Ls @ x0  # the LQ law's plan (c = 0)
+        c, _, flag, info = daqp.solve(
+            np.eye(N),
+            np.zeros(N),
+            d.Ms,
+            (hi - s_lq) / w,
+            (lo - s_lq) / w,
+            np.zeros(N, dtype=np.intc),
+            dual_start=None if duals is None else np.ascontiguousarray(duals),
+            primal_tol=1e-12,
+        )
         self.qp_solves += 1
-        if res.info.status_val in (1, 2):  # solved, solved inaccurate
-            x = self._polish(np.clip(np.asarray(res.x, dtype=float), lo, hi), q, lo, hi)
-            if x is not None:
-                return x
-        # OSQP stopped short of the active set (or of convergence): the exact active-set
-        # solution of the same QP as bounded least squares (scipy's BVLS; H = R'R)
-        self.bvls_solves += 1
-        from scipy.optimize import lsq_linear
-
-        R = self._chol
-        sol = lsq_linear(R, -np.linalg.solve(R.T, q), bounds=(lo, hi), method="bvls", tol=1e-14)
-        return np.clip(sol.x, lo, hi)
-
-    def _polish(self, x: np.ndarray, q: np.ndarray, lo: float, hi: float) -> np.ndarray | None:
-        """The exact solution on the active set of OSQP's x: the bounds it touches held, the
-        free moves solving H_ff x_f = -(q_f + H_fa x_a); kept if the KKT conditions hold
-        (free moves inside the box, multipliers of the right sign), else None."""
-        H = self.design.H
-        tol = 1e-9 * max(hi - lo, 1e-300)
-        at_lo, at_hi = x <= lo + tol, x >= hi - tol
-        act = at_lo | at_hi
-        y = x.copy()
-        y[at_lo], y[at_hi] = lo, hi
-        free = ~act
-        if free.any():
-            rhs = -(q[free] + H[np.ix_(free, act)] @ y[act])
-            y[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
-        grad = H @ y + q  # = -multipliers on the active bounds
-        ok = np.all((y[free] >= lo - tol) & (y[free] <= hi + tol))
-        ok &= bool(np.all(grad[at_lo] >= -1e-9 * np.abs(q).max())) if at_lo.any() else True
-        ok &= bool(np.all(grad[at_hi] <= 1e-9 * np.abs(q).max())) if at_hi.any() else True
-        return np.clip(y, lo, hi) if ok else None
+        if flag not in (1, 2):  # optimal, soft optimal; a box with lo < hi is feasible
+            raise RuntimeError(f"DAQP: exit flag {flag} on a box-constrained QP")
+        plan = s_lq + d.Ms @ (np.asarray(c) * w)
+        return np.clip(plan, lo, hi), np.asarray(info["lam"], dtype=float)
 
     def act(self, obs: np.ndarray, state: MPCState):
         ctx = self.ctx
@@ -360,7 +307,7 @@ class MPC:
         e = ob.x1[:, :2] - o.target
         z = -inner.integral / dt
         X0 = np.stack([z, e, ob.x2[:, :2] * dt], axis=-1)  # (B, 2 axes, 3)
-        plan = -np.einsum("nk,bjk->bjn", self.design.G, X0)  # (B, 2, N)
+        plan = np.einsum("nk,bjk->bjn", self.design.Ls, X0)  # (B, 2, N): the LQ law's
         d = ob.x3[:, :2]
         y = ob.y_prev  # the measurement the PD used (gamma unwrapped)
         r = self.model_ctx.params.rotor
@@ -382,16 +329,17 @@ class MPC:
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
         out = (plan < lo[:, :, None] - _BOX_TOL) | (plan > hi[:, :, None] + _BOX_TOL)
         bad = np.flatnonzero(clipped | np.any(out, axis=(1, 2)))
+        duals = np.zeros_like(plan)
         if bad.size:
-            warm = np.concatenate([state.plan[:, :, 1:], state.plan[:, :, -1:]], axis=2)
+            warm = np.concatenate([state.duals[:, :, 1:], state.duals[:, :, -1:]], axis=2)
             for b in bad:
                 for j in range(2):
-                    plan[b, j] = self.solve_box(
+                    plan[b, j], duals[b, j] = self.solve_box(
                         X0[b, j], float(lo[b, j]), float(hi[b, j]), warm[b, j]
                     )
             a, ob = self._constrained(a, ob, plan, bad, o.theta, d)
             inner = inner._replace(observer=ob)
-        return a, MPCState(inner, plan)
+        return a, MPCState(inner, plan, duals)
 
     def _constrained(self, a, ob, plan, bad, theta, d):
         """The actions of the envs ``bad`` from their constrained plans' first moves, and the

@@ -202,7 +202,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
     "mpc": ControllerSpec(
         lambda ctx, name, **opt: MPC(ctx, name, observation_mode="full", **opt),
         _FULL,
-        "constrained offset-free MPC (Kalman ESO, integral, torque box; OSQP where the box "
+        "constrained offset-free MPC (Kalman ESO, integral, torque box; DAQP where the box "
         "binds) with the period-matched torque",
     ),
     "mpc-observer": ControllerSpec(
