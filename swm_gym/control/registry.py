@@ -210,6 +210,16 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         _ORIENT,
         "mpc on orientation-only observations",
     ),
+    "mpc-predicted": ControllerSpec(
+        lambda ctx, name, **opt: _predicted(ctx, name, **{"inner": "mpc", **opt}),
+        _FULL,
+        "the delay predictor in front of mpc",
+    ),
+    "mpc-predicted-observer": ControllerSpec(
+        lambda ctx, name, **opt: _predicted(ctx, name, **{"inner": "mpc", **opt}),
+        _ORIENT,
+        "mpc-predicted on orientation-only observations",
+    ),
     "spin-drive-voltage": ControllerSpec(
         lambda ctx, name, **opt: SpinDrive(ctx, name, **opt),
         SpinDrive.env_overrides,
