@@ -170,11 +170,10 @@ def design_within(
 
 
 class MPCState(NamedTuple):
-    """The MPC's memory: the PD part's (observer) state, each env's last plan (B, 2, N) of s
-    per axis [rad] and its bounds' multipliers (B, 2, N) (DAQP's warm start)."""
+    """The MPC's memory: the PD part's (observer) state and the multipliers (B, 2, N) of each
+    env's last QP per axis (DAQP's warm start; zero where the box did not bind)."""
 
     inner: PDState
-    plan: np.ndarray
     duals: np.ndarray
 
 
@@ -255,13 +254,12 @@ class MPC:
 
     def init_state(self, num_envs: int) -> MPCState:
         z = np.zeros((num_envs, 2, self.design.horizon))
-        return MPCState(self.inner.init_state(num_envs), z, z.copy())
+        return MPCState(self.inner.init_state(num_envs), z)
 
     def restart(self, state: MPCState, idx: np.ndarray) -> MPCState:
-        plan, duals = state.plan.copy(), state.duals.copy()
-        plan[idx] = 0.0
+        duals = state.duals.copy()
         duals[idx] = 0.0
-        return MPCState(self.inner.restart(state.inner, idx), plan, duals)
+        return MPCState(self.inner.restart(state.inner, idx), duals)
 
     def solve_box(
         self, x0: np.ndarray, lo: float, hi: float, duals: np.ndarray | None = None
@@ -339,7 +337,7 @@ class MPC:
                     )
             a, ob = self._constrained(a, ob, plan, bad, o.theta, d)
             inner = inner._replace(observer=ob)
-        return a, MPCState(inner, plan, duals)
+        return a, MPCState(inner, duals)
 
     def _constrained(self, a, ob, plan, bad, theta, d):
         """The actions of the envs ``bad`` from their constrained plans' first moves, and the
