@@ -148,31 +148,26 @@ def test_noisier_sensor_raises_the_input_weight():
 
 
 @pytest.mark.parametrize("name", ["mpc", "mpc-observer"])
-def test_holds_a_large_step_and_uses_the_qp(name):
-    """A 12 deg step: the box binds (OSQP solves), the action stays in range, and the tilt
-    settles at the target; both backends agree."""
+def test_holds_a_torque_step_at_the_limit_and_uses_the_qp(name):
+    """A step torque above 3 N m: the box binds (DAQP solves), the action stays in range, the
+    tilt settles within 0.1 deg; both backends agree."""
     mode = "full" if name == "mpc" else "orientation"
     out = {}
     for backend in ("compiled", "numpy"):
-        env = gym.make(
-            "SWM-v1",
-            action_mode="torque",
-            observation_mode=mode,
-            init_tilt_deg=0.0,
-            target_max_deg=12.0,
-        )
+        env = gym.make("SWM-v1", action_mode="torque", observation_mode=mode,
+                       disturbance="step", disturbance_max=4.0, horizon_steps=600)  # fmt: skip
         ctrl = make_controller(name, context_from_env(env), backend=backend)
-        obs, _ = env.reset(seed=11)
+        obs, _ = env.reset(seed=12)
         state = ctrl.init_state(1)
         errs = []
-        for _ in range(400):
+        for _ in range(600):
             a, state = ctrl.act(obs[None], state)
             assert np.all(np.abs(a) <= 1.0)
-            obs, _, term, _, _ = env.step(a[0])
+            obs, _, term, _, info = env.step(a[0])
             assert not term
             ts = true_state(env)
             errs.append(np.degrees(np.hypot(*(ts.euler[0, :2] - ts.target[0]))))
-        assert np.degrees(np.max(np.abs(ts.target))) > 6.0
+        assert np.linalg.norm(info["privileged_external_torque"]) > 3.0
         assert ctrl.qp_solves > 0
         assert np.sqrt(np.mean(np.square(errs[-100:]))) < 0.1
         out[backend] = np.array(errs)

@@ -23,7 +23,9 @@ compiled PD kernel with those gains (control.feedback_nb) computes it with the o
 the period-matched torque. Where it leaves the box, DAQP (a dual active-set QP solver: exact
 in finitely many steps) solves the QP, warm-started from the env's last multipliers shifted
 by one period; the first move's torque is then period_torque's and the observer's
-prediction is redone with it. ``backend="numpy"`` runs the PD part as the numpy reference.
+prediction is redone with it. The reference is pid-scheduled's shaped one (scheduled.Shaper,
+its limits from the LQ law's bandwidth). ``backend="numpy"`` runs the PID part as the numpy
+reference.
 """
 
 from __future__ import annotations
@@ -42,9 +44,9 @@ from swm_gym.control.context import (
     to_action,
     unpack_obs,
 )
-from swm_gym.control.feedback import PD, PDState, period_torque
+from swm_gym.control.feedback import period_torque
 from swm_gym.control.observer import KALMAN_MIN_NOISE, measurement_noise
-from swm_gym.control.scheduled import schedule
+from swm_gym.control.scheduled import Gains, ScheduledPID, ShapedState, schedule
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.physics.lagrangian import mass_matrix
 
@@ -170,10 +172,11 @@ def design_within(
 
 
 class MPCState(NamedTuple):
-    """The MPC's memory: the PD part's (observer) state and the multipliers (B, 2, N) of each
-    env's last QP per axis (DAQP's warm start; zero where the box did not bind)."""
+    """The MPC's memory: the shaped PID's state (reference, integral, observer) and the
+    multipliers (B, 2, N) of each env's last QP per axis (DAQP's warm start; zero where the
+    box did not bind)."""
 
-    inner: PDState
+    inner: ShapedState
     duals: np.ndarray
 
 
@@ -223,20 +226,24 @@ class MPC:
             **(observer_params or {}),
         }
         d = self.design
-        self.inner = PD(
+        w = math.sqrt(d.kp)
+        bounds = schedule(ctx)
+        gains = Gains(w, bounds.w_dt, bounds.w_lag, bounds.w_torque, d.kd / (2.0 * w),
+                      d.kp, d.kd, d.ki)  # fmt: skip
+        # the LQ law (c = 0) with pid-scheduled's reference shaper (limits from its bandwidth):
+        # the box is modelled at the current pose, which holds for the moves of one horizon
+        # only if the reference moves at the shaper's rate (a 20 deg step at the torque
+        # limit in one go overshoots into the workspace bound: docs/controllers.md)
+        self.inner = ScheduledPID(
             ctx,
-            kp=d.kp,
-            kd=d.kd,
-            ki=d.ki,
-            anti_windup=True,
+            name,
             observer=True,
-            predictive=True,
-            ripple=True,
-            eso=True,
-            estimated_error=True,
-            observation_mode=observation_mode,
-            name=name,
             observer_params=op,
+            eso=True,
+            ripple=True,
+            observation_mode=observation_mode,
+            estimated_error=True,
+            gains=gains,
             backend=backend,
             num_threads=num_threads,
         )
@@ -245,8 +252,8 @@ class MPC:
         # the compiled PD's model reads the curve from the kernels' table: so does the
         # constrained envs' torque and prediction here (both backends: one model each)
         self.model_ctx = model_ctx = model_context(ctx, self.backend)
-        assert self.inner.observer is not None  # the PD runs the Kalman ESO
-        self.observer = self.inner.observer.with_context(model_ctx)
+        assert self.inner.inner.observer is not None  # the PID runs the Kalman ESO
+        self.observer = self.inner.inner.observer.with_context(model_ctx)
         self.qp_solves = 0  # how many QPs DAQP solved (the constrained envs' axes)
 
     def with_context(self, ctx: ControllerContext) -> MPC:
@@ -298,12 +305,12 @@ class MPC:
     def act(self, obs: np.ndarray, state: MPCState):
         ctx = self.ctx
         dt, ts = ctx.dt, ctx.torque_scale
-        a, inner = self.inner.act(obs, state.inner)
-        ob = inner.observer
+        a, shaped = self.inner.act(obs, state.inner)
+        ob = shaped.inner.observer
         assert ob is not None and ob.x3 is not None
         o = unpack_obs(obs, ctx.observation_mode)
-        e = ob.x1[:, :2] - o.target
-        z = -inner.integral / dt
+        e = ob.x1[:, :2] - shaped.ref  # the error from the shaped reference
+        z = -shaped.inner.integral / dt
         X0 = np.stack([z, e, ob.x2[:, :2] * dt], axis=-1)  # (B, 2 axes, 3)
         plan = np.einsum("nk,bjk->bjn", self.design.Ls, X0)  # (B, 2, N): the LQ law's
         d = ob.x3[:, :2]
@@ -336,8 +343,8 @@ class MPC:
                         X0[b, j], float(lo[b, j]), float(hi[b, j]), warm[b, j]
                     )
             a, ob = self._constrained(a, ob, plan, bad, o.theta, d)
-            inner = inner._replace(observer=ob)
-        return a, MPCState(inner, duals)
+            shaped = shaped._replace(inner=shaped.inner._replace(observer=ob))
+        return a, MPCState(shaped, duals)
 
     def _constrained(self, a, ob, plan, bad, theta, d):
         """The actions of the envs ``bad`` from their constrained plans' first moves, and the

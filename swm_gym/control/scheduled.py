@@ -181,7 +181,8 @@ class ScheduledPID:
     configured by ``observer_params`` (HighGainObserver's options, as for :class:`PD`);
     ``eso``: its disturbance state, cancelled; ``ripple``: the period-matched torque
     (feedback.period_torque); ``w_dt``, ``zeta``: the design's sampling bound and damping
-    (:func:`schedule`)."""
+    (:func:`schedule`); ``gains``: a design of its own instead of the schedule's (the MPC's
+    LQ law: control.mpc), its bandwidth w setting the shaper's limits."""
 
     def __init__(
         self,
@@ -197,10 +198,13 @@ class ScheduledPID:
         estimated_error: bool = False,
         w_dt: float | None = None,
         zeta: float | None = None,
+        gains: Gains | None = None,
     ):
         self.ctx = ctx
         self.name = name
-        self.gains = schedule(ctx, w_dt_bound=w_dt, zeta=zeta)
+        if gains is not None and (w_dt is not None or zeta is not None):
+            raise ValueError("gains: a design of its own replaces the schedule's w_dt and zeta")
+        self.gains = schedule(ctx, w_dt_bound=w_dt, zeta=zeta) if gains is None else gains
         gn = self.gains
         self.inner = PD(
             ctx,
