@@ -27,6 +27,7 @@ from swm_gym.physics.tabulated_curve import TabulatedCurve
 from swm_gym.physics.torque import torque_matrix
 
 TOL = 1e-9
+DUALS_TOL = 1e-6
 NAMES = list(CONTROLLERS)
 TORQUE_NAMES = [n for n in NAMES if CONTROLLERS[n].env_overrides.get("action_mode") == "torque"]
 
@@ -101,6 +102,13 @@ def compare_rollout(name, seed, allocator="exact", steps=200, num_envs=4, episod
         assert [p for p, _ in lc] == [p for p, _ in lr]
         for (path, c), (_, r) in zip(lc, lr, strict=True):
             w = _worst(c, r)
+            if path.endswith(".duals"):
+                # the MPC's QP multipliers (its solver's warm start; the plans they give are
+                # compared through the actions): at an active-set change they move by 4e-9
+                # under the 1e-15 curve perturbation and by 4e-8 between the builds
+                # (mpc-adaptive, seed 0, step 115; the actions by 3e-9), so they are held
+                # to 1e-6
+                w *= TOL / DUALS_TOL
             if w > worst_s:
                 worst_s, where = w, f"{path} at step {k}"
         obs, _, te, tr, _ = env.step(ar)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, NamedTuple
 
+from swm_gym.control.adaptive import Adaptive
 from swm_gym.control.context import ControllerContext
 from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
 from swm_gym.control.lqr import LQR
@@ -86,6 +87,22 @@ def _predicted(ctx: ControllerContext, name: str, inner: str = "pid-scheduled", 
     if spec is None or spec.env_overrides != _FULL:
         raise ValueError(f"inner: {inner!r} is not a full-state torque-mode controller")
     return Predicted(ctx, make_controller, name, inner, **opt)
+
+
+def _adaptive(ctx: ControllerContext, name: str, base: str, inner: str | None = None, **opt: Any):
+    """The adaptive bank on ``inner`` (default ``base``, or its ``-predicted`` form where the
+    context declares latency: the predictor is built on the same scaled model)."""
+    if inner is None:
+        latency = ctx.actuation_delay > 0 or ctx.sensing_delay > 0
+        inner = base.replace("mpc", "mpc-predicted") if latency else base
+    spec = CONTROLLERS.get(inner)
+    if spec is None or spec.env_overrides["action_mode"] != "torque":
+        raise ValueError(f"inner: {inner!r} is not a torque-mode controller of the registry")
+    if spec.env_overrides["observation_mode"] != ctx.observation_mode:
+        raise ValueError(f"inner: {inner!r} needs observation_mode="
+                         f"{spec.env_overrides['observation_mode']!r}, the env has "
+                         f"{ctx.observation_mode!r}")  # fmt: skip
+    return Adaptive(ctx, make_controller, name, inner, **opt)
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -219,6 +236,17 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         lambda ctx, name, **opt: _predicted(ctx, name, **{"inner": "mpc", **opt}),
         _ORIENT,
         "mpc-predicted on orientation-only observations",
+    ),
+    "mpc-adaptive": ControllerSpec(
+        lambda ctx, name, **opt: _adaptive(ctx, name, "mpc", **opt),
+        _FULL,
+        "an online estimate of the plant gain (Kalman, during moves) and a bank of mpc designs "
+        "for it (mpc-predicted where the task declares latency)",
+    ),
+    "mpc-adaptive-observer": ControllerSpec(
+        lambda ctx, name, **opt: _adaptive(ctx, name, "mpc-observer", **opt),
+        _ORIENT,
+        "mpc-adaptive on orientation-only observations",
     ),
     "spin-drive-voltage": ControllerSpec(
         lambda ctx, name, **opt: SpinDrive(ctx, name, **opt),

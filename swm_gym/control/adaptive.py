@@ -1,0 +1,415 @@
+"""Adaptive control against an unknown plant gain: an online estimate of the gain and a bank of
+controllers designed for it (``mpc-adaptive``; docs/controllers.md, "The adaptive MPC").
+
+Why one gain. With the torque curve scaled by s_c and the inertia by s_J (both unknown to the
+controller), the rotor obeys s_J (M q'' + C q') + F q' = s_c Q(q, u): apart from the small
+viscous friction F, q'' = g M^-1 Q(q, u) - M^-1 C q' with the one gain g = s_c / s_J. The
+plant is the nominal model with the curve scaled by g, so a controller designed for that
+curve is designed for the plant. Its context (:func:`scaled_context`) also scales the torque
+per unit action by g: the env allocates an action a with the nominal curve, u = K^-1 (5 a),
+and the scaled model allocates the torque g 5 a with g K, the same currents; so the scaled
+controller's actions pass to the env unchanged, and its torque box is the env's.
+
+The estimate (:class:`GainEstimator`). A Kalman filter per env on the measured tilt angles,
+with the state (alpha, alpha', d_alpha, beta, beta', d_beta, g): d a disturbance acceleration
+drifting as a random walk, g the gain. Over each period the nominal model (the RK4 prediction
+of control.observer, on the currents the env applies: the command acting in the measured
+period, allocated at the measured pose as the env's driver does) is run twice, under the
+currents and under none; the difference is the torque-driven increment r, and the plant
+increments by n + g r. The model is linear in the state given r, so the filter is a linear
+time-varying one, exact in its covariance.
+
+The gate. Under feedback the command answers the disturbance and the sensor noise, and a
+disturbance the random walk does not model (steps, sinusoids) biases g: without a gate the
+estimate drifted from 1 to 0.47-1.2 on the nominal plant and from 2.6 down to 1.3-1.5 at 3x
+within a second. So g is updated only while the command answers the reference: while the
+measured angles are more than ``gate_deg`` from the target (a move; an unstable loop's growing
+oscillation also opens it). Outside, g is a consider parameter (Schmidt's filter: its gain
+row zeroed, the covariance updated in Joseph form).
+
+The bank (:class:`Adaptive`). ``inner`` is built, lazily, for the gains of a logarithmic grid
+(``grid``, 0.25-4 in 25 steps by default); each env runs the member nearest to its estimate,
+switching only when the estimate is more than ``hysteresis`` grid steps (0.75) from the member's
+gain. The
+members share one state (they are one class, on one task): a switch hands the running state
+(observer, integral, reference) to the new member.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from swm_gym.control.context import (
+    ControllerContext,
+    allocate_currents,
+    model_context,
+    spin_row_currents,
+    unpack_obs,
+)
+from swm_gym.control.observer import HighGainObserver, measurement_noise
+from swm_gym.control.predictor import horizon
+from swm_gym.envs.actuation import torque_from_action
+
+__all__ = [
+    "ADAPTIVE_GRID",
+    "Adaptive",
+    "AdaptiveState",
+    "GainEstimator",
+    "GainState",
+    "scaled_context",
+    "select",
+]
+
+# the bank's gains: 0.25-4 (the stress suite's corners span 1/3-3), 25 members (a step of
+# 12 % in the gain)
+ADAPTIVE_GRID = (0.25, 4.0, 25)
+# the estimator's design: the prior SD of the gain, its drift [1/sqrt(s)], the disturbance's
+# scale [N m] and drift time [s], the gate [deg]
+GAIN_PRIOR_SD = 0.5
+GAIN_DRIFT = 0.05
+DISTURBANCE_NM = 0.2
+DISTURBANCE_TIME = 0.1
+GATE_DEG = 1.0
+HYSTERESIS = 0.75
+
+# the state: (angle, rate, disturbance acceleration) of alpha, beta and gamma, then the gain
+# and the damping factor
+_AXES = ((0, 1, 2), (3, 4, 5), (6, 7, 8))
+_MEASURED = [0, 3, 6]
+_G, _H = 9, 10
+_N = 11
+# the spin rate's prior SD at a start [rad/s]: the drive's steps swing it by about +-50
+SPIN_RATE_SD = 50.0
+
+
+def scaled_context(ctx: ControllerContext, gain: float, damping: float = 1.0) -> ControllerContext:
+    """The context of the plant with gain ``gain`` and damping factor ``damping``: the curve
+    and the torque per unit action scaled by the gain (module doc: the same currents for the
+    same action), the viscous friction by the damping factor."""
+    p = ctx.params
+    curve = p.curve.scaled(p.curve.scale * gain)
+    r = p.rotor
+    split = {k: getattr(r, k) * damping for k in ("friction_spin", "friction_tilt")
+             if getattr(r, k) is not None}  # fmt: skip
+    rotor = dataclasses.replace(r, friction=r.friction * damping, **split)
+    return dataclasses.replace(
+        ctx,
+        params=dataclasses.replace(p, curve=curve, rotor=rotor),
+        torque_scale=ctx.torque_scale * gain,
+    )
+
+
+def select(state: Any, rows: np.ndarray, B: int) -> Any:
+    """The rows ``rows`` of a batch state (NamedTuples, tuples and (B, ...) arrays; anything
+    else is shared and kept)."""
+    if isinstance(state, np.ndarray) and state.ndim >= 1 and state.shape[0] == B:
+        return state[rows]
+    if isinstance(state, tuple):
+        parts = [select(v, rows, B) for v in state]
+        return type(state)(*parts) if hasattr(state, "_fields") else tuple(parts)
+    return state
+
+
+def _merge(state: Any, part: Any, rows: np.ndarray, B: int) -> Any:
+    """``state`` with the rows ``rows`` replaced by ``part`` (the inverse of :func:`select`)."""
+    if isinstance(state, np.ndarray) and state.ndim >= 1 and state.shape[0] == B:
+        out = state.copy()
+        out[rows] = part
+        return out
+    if isinstance(state, tuple):
+        parts = [_merge(v, w, rows, B) for v, w in zip(state, part, strict=True)]
+        return type(state)(*parts) if hasattr(state, "_fields") else tuple(parts)
+    return state
+
+
+class GainState(NamedTuple):
+    """The estimator's memory: the prediction for the next measurement (angles, rates (B, 3),
+    gamma unwrapped), the disturbance accelerations (B, 3), the gain and the damping factor
+    (B,), the covariance (B, 11, 11), the last measurement, the commands sent but not yet
+    acting (B, D + s, 2) and ``fresh`` (re-initialise at the next measurement)."""
+
+    x1: np.ndarray
+    x2: np.ndarray
+    d: np.ndarray
+    g: np.ndarray
+    h: np.ndarray
+    P: np.ndarray
+    y_prev: np.ndarray
+    actions: np.ndarray
+    fresh: np.ndarray
+
+
+def _positive(key: str, v: Any) -> float:
+    if not (isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+        raise ValueError(f"{key}: must be a finite number > 0, got {v!r}")
+    return float(v)
+
+
+class GainEstimator:
+    """The Kalman filter of the plant gain (module doc), on the measured angles of the
+    context's observation mode; the nominal model from ``ctx`` (its curve, as tabulated for
+    the compiled kernels where ``backend`` is "compiled")."""
+
+    def __init__(
+        self,
+        ctx: ControllerContext,
+        backend: str = "compiled",
+        prior_sd: float = GAIN_PRIOR_SD,
+        drift: float = GAIN_DRIFT,
+        disturbance_nm: float = DISTURBANCE_NM,
+        disturbance_time: float = DISTURBANCE_TIME,
+        gate_deg: float = GATE_DEG,
+    ):
+        self.ctx = ctx
+        self.prior_sd = _positive("prior_sd", prior_sd)
+        self.drift = _positive("drift", drift)
+        d_nm = _positive("disturbance_nm", disturbance_nm)
+        d_time = _positive("disturbance_time", disturbance_time)
+        self.gate = math.radians(_positive("gate_deg", gate_deg))
+        self.model_ctx = model_context(ctx, backend)
+        # the nominal model's RK4 prediction (2 substeps per 1 ms, as the predictive PIDs)
+        # and the Kalman ESO's gains for the spin angle (the drive's: no gain, no disturbance)
+        self._models: dict[tuple[float, float], tuple[HighGainObserver, HighGainObserver]] = {}
+        self.model = self.models(1.0, 1.0)[0]
+        self.sigma = measurement_noise(ctx)
+        self.d_scale = d_nm / ctx.params.rotor.I_t  # [rad/s^2]
+        self.q_d = self.d_scale**2 / d_time * ctx.dt
+        self.q_g = self.drift**2 * ctx.dt
+        self.n_buf = sum(horizon(ctx))
+
+    def models(self, gain: float, damping: float) -> tuple[HighGainObserver, HighGainObserver]:
+        """The RK4 predictions of the model with ``gain`` and ``damping``, and of the same
+        without friction (cached)."""
+        key = (float(gain), float(damping))
+        if key not in self._models:
+            op = {"disturbance": True, "kalman": True, "substep_scale": 2.0}
+            ctx = scaled_context(self.model_ctx, *key)
+            free = scaled_context(self.model_ctx, key[0], 0.0)
+            self._models[key] = (HighGainObserver(ctx, **op), HighGainObserver(free, **op))
+        return self._models[key]
+
+    def init_state(self, num_envs: int) -> GainState:
+        z = np.zeros((num_envs, 3))
+        one = np.ones(num_envs)
+        return GainState(z, z.copy(), z.copy(), one, one.copy(),
+                         np.zeros((num_envs, _N, _N)), z.copy(),
+                         np.zeros((num_envs, self.n_buf, 2)), np.ones(num_envs, bool))  # fmt: skip
+
+    def restart(self, state: GainState, idx: np.ndarray) -> GainState:
+        fresh = state.fresh.copy()
+        fresh[idx] = True
+        acts = state.actions.copy()
+        acts[idx] = 0.0
+        return state._replace(fresh=fresh, actions=acts)
+
+    def update(self, state: GainState, obs: np.ndarray) -> tuple[GainState, np.ndarray]:
+        """The state corrected by the observation ``obs`` (B, dim); returns it and the
+        measurement (B, 3) (gamma unwrapped), for :meth:`propagate`."""
+        o = unpack_obs(obs, self.ctx.observation_mode)
+        B = o.angles.shape[0]
+        dg = (o.gamma - state.y_prev[:, 2] + math.pi) % (2 * math.pi) - math.pi
+        gamma = np.where(state.fresh, o.gamma, state.y_prev[:, 2] + dg)
+        y = np.concatenate([o.angles, gamma[:, None]], axis=1)
+        cols = [v[:, j] for j in range(3) for v in (state.x1, state.x2, state.d)]
+        s = np.stack([*cols, state.g, state.h], axis=1)  # (B, 11)
+        P = state.P
+        PH = P[:, :, _MEASURED]  # (B, 11, 3)
+        S = PH[:, _MEASURED, :] + self.sigma**2 * np.eye(3)
+        K = np.einsum("bij,bjk->bik", PH, np.linalg.inv(S))
+        # the gate: the tilt's innovations teach the gain only during moves (module doc); the
+        # spin's always (its currents are the drive's, not a response to the disturbance)
+        moving = np.max(np.abs(o.angles - o.target), axis=1) > self.gate
+        K[~moving, _G:, :2] = 0.0
+        s = s + np.einsum("bij,bj->bi", K, y - s[:, _MEASURED])
+        IKH = np.tile(np.eye(_N), (B, 1, 1))
+        IKH[:, :, _MEASURED] -= K
+        P = np.einsum("bij,bjk,blk->bil", IKH, P, IKH) + self.sigma**2 * np.einsum(
+            "bij,bkj->bik", K, K
+        )
+        x1, x2, d = (np.stack([s[:, 3 * j + k] for j in range(3)], axis=1) for k in range(3))
+        g, h = s[:, _G].copy(), s[:, _H].copy()
+        f = state.fresh
+        if f.any():
+            x1[f], x2[f], d[f], g[f], h[f] = y[f], 0.0, 0.0, 1.0, 1.0
+            x2[f, 2] = self.ctx.spin_rate
+            var = [self.sigma**2, 1.0, self.d_scale**2]
+            spin = [self.sigma**2, SPIN_RATE_SD**2, self.d_scale**2]
+            P = P.copy()
+            P[f] = np.diag([*var, *var, *spin, self.prior_sd**2, self.prior_sd**2])
+        state = state._replace(x1=x1, x2=x2, d=d, g=g, h=h, P=P, y_prev=y, fresh=np.zeros_like(f))
+        return state, y
+
+    def propagate(
+        self,
+        state: GainState,
+        y: np.ndarray,
+        theta: np.ndarray,
+        action: np.ndarray,
+        around: np.ndarray | None = None,
+    ) -> GainState:
+        """The prediction for the next measurement, after the command ``action`` (B, 2) was
+        sent (it acts D periods on; the one acting in the measured period is the buffer's
+        oldest) on the switching row theta (B,) of the measured period. The model is
+        linearized in (gain, damping) around ``around`` (B, 2) (the bank member's; default
+        1, 1): the rotor's motion over a period is not linear in the gain."""
+        ctx, dt = self.model_ctx, self.ctx.dt
+        acts = state.actions
+        if self.n_buf:
+            acting = acts[:, 0]
+            acts = np.concatenate([acts[:, 1:], action[:, None]], axis=1)
+        else:
+            acting = action
+        B = action.shape[0]
+        u_spin = spin_row_currents(ctx, theta)
+        # the currents the driver applies: the allocation at the measured pose
+        u = allocate_currents(ctx, y, u_spin, torque_from_action(acting, ctx.torque_scale))
+        if around is None:
+            around = np.ones((B, 2))
+        f1, f2, rT1, rT2, rF1, rF2 = (np.empty((B, 3)) for _ in range(6))
+        pairs, which = np.unique(around, axis=0, return_inverse=True)
+        for k, (g0, h0) in enumerate(pairs):
+            rows = np.flatnonzero(which.ravel() == k)
+            model, free = self.models(g0, h0)
+            x1, x2, d = state.x1[rows], state.x2[rows], state.d[rows]
+            z = np.zeros((rows.size, 3))
+            a1, a2 = model.predict(x1, x2, u[rows], z, d)
+            n1, n2 = model.predict(x1, x2, np.zeros_like(u[rows]), z, d)
+            c1, c2 = free.predict(x1, x2, u[rows], z, d)
+            # the increments' sensitivities to the gain (the torque-driven part, per unit
+            # gain) and to the damping factor (the friction-driven part, per unit factor)
+            f1[rows], f2[rows] = a1, a2
+            rT1[rows], rT2[rows] = (a1 - n1) / g0, (a2 - n2) / g0
+            rF1[rows], rF2[rows] = (a1 - c1) / h0, (a2 - c2) / h0
+        g = state.g[:, None] - around[:, :1]
+        h = state.h[:, None] - around[:, 1:]
+        F = np.tile(np.eye(_N), (B, 1, 1))
+        W = np.zeros((_N, _N))
+        for j, (i, iv, idd) in enumerate(_AXES):
+            F[:, i, iv] = dt
+            F[:, i, idd] = 0.5 * dt * dt
+            F[:, iv, idd] = dt
+            F[:, i, _G], F[:, iv, _G] = rT1[:, j], rT2[:, j]
+            F[:, i, _H], F[:, iv, _H] = rF1[:, j], rF2[:, j]
+            W[idd, idd] = self.q_d
+        W[_G, _G] = W[_H, _H] = self.q_g
+        P = np.einsum("bij,bjk,blk->bil", F, state.P, F) + W
+        x1 = f1 + g * rT1 + h * rF1
+        x2 = f2 + g * rT2 + h * rF2
+        return state._replace(x1=x1, x2=x2, P=P, actions=acts)
+
+
+class AdaptiveState(NamedTuple):
+    estimator: GainState
+    member: np.ndarray  # (B, 2) int: the grid indices (gain, damping) of each env's member
+    inner: Any
+
+
+class Adaptive:
+    """The estimate and the bank of ``inner`` controllers (registry names, built by
+    ``make_inner(name, ctx, backend=, num_threads=, **inner_options)``) for the gains and
+    damping factors of ``grid`` (lo, hi, count: logarithmic, the same for both); module doc.
+    ``estimator_params`` go to :class:`GainEstimator`."""
+
+    def __init__(
+        self,
+        ctx: ControllerContext,
+        make_inner: Callable[..., Any],
+        name: str = "mpc-adaptive",
+        inner: str = "mpc",
+        inner_options: dict | None = None,
+        estimator_params: dict | None = None,
+        grid: tuple = ADAPTIVE_GRID,
+        hysteresis: float = HYSTERESIS,
+        backend: str = "compiled",
+        num_threads: int | str | None = None,
+    ):
+        self.ctx = ctx
+        self.name = name
+        self._options: dict[str, Any] = {
+            "make_inner": make_inner, "name": name, "inner": inner,
+            "inner_options": inner_options, "estimator_params": estimator_params,
+            "grid": grid, "hysteresis": hysteresis, "backend": backend,
+            "num_threads": num_threads,
+        }  # fmt: skip
+        ok = isinstance(grid, tuple | list) and len(grid) == 3
+        lo, hi, n = grid if ok else (0, 0, 0)
+        if not (ok and isinstance(n, numbers.Integral) and n >= 2 and 0 < lo < 1 < hi < math.inf):
+            raise ValueError(
+                f"grid: (lo, hi, count) with 0 < lo < 1 < hi and count >= 2, got {grid!r}"
+            )
+        self.grid = np.exp(np.linspace(math.log(lo), math.log(hi), int(n)))
+        self.log_step = math.log(hi / lo) / (int(n) - 1)
+        self.hysteresis = _positive("hysteresis", hysteresis)
+        if self.hysteresis < 0.5:
+            raise ValueError(f"hysteresis: at least 0.5 (grid steps), got {hysteresis!r}")
+        self.nominal = int(np.argmin(np.abs(np.log(self.grid))))
+        self.grid[self.nominal] = 1.0  # the nominal design itself
+        self._make = lambda g, h: make_inner(
+            inner, scaled_context(ctx, g, h), backend=backend, num_threads=num_threads,
+            **(inner_options or {}),
+        )  # fmt: skip
+        self.members: dict[tuple[int, int], Any] = {}
+        first = self.member(self.nominal, self.nominal)
+        self.backend = first.backend
+        self.env_overrides = first.env_overrides
+        self.estimator = GainEstimator(ctx, self.backend, **(estimator_params or {}))
+
+    def member(self, i: int, j: int) -> Any:
+        """The bank's controller for the gain ``grid[i]`` and the damping factor ``grid[j]``
+        (built on first use)."""
+        key = (int(i), int(j))
+        if key not in self.members:
+            self.members[key] = self._make(float(self.grid[key[0]]), float(self.grid[key[1]]))
+        return self.members[key]
+
+    def with_context(self, ctx: ControllerContext) -> Adaptive:
+        return Adaptive(ctx, **self._options)
+
+    def init_state(self, num_envs: int) -> AdaptiveState:
+        first = self.member(self.nominal, self.nominal)
+        return AdaptiveState(self.estimator.init_state(num_envs),
+                             np.full((num_envs, 2), self.nominal),
+                             first.init_state(num_envs))  # fmt: skip
+
+    def restart(self, state: AdaptiveState, idx: np.ndarray) -> AdaptiveState:
+        member = state.member.copy()
+        member[idx] = self.nominal
+        first = self.member(self.nominal, self.nominal)
+        return AdaptiveState(self.estimator.restart(state.estimator, idx), member,
+                             first.restart(state.inner, idx))  # fmt: skip
+
+    def choose(self, estimate: np.ndarray, member: np.ndarray) -> np.ndarray:
+        """The grid index (B,) for the estimates (B,), from the current indices ``member``: the
+        nearest, once the estimate is more than ``hysteresis`` steps from the current one."""
+        lg = np.log(np.clip(estimate, self.grid[0], self.grid[-1]))
+        far = np.abs(lg - np.log(self.grid[member])) > self.hysteresis * self.log_step
+        nearest = np.rint((lg - math.log(self.grid[0])) / self.log_step).astype(int)
+        return np.where(far, nearest, member)
+
+    def act(self, obs: np.ndarray, state: AdaptiveState):
+        fresh = state.estimator.fresh
+        est, y = self.estimator.update(state.estimator, obs)
+        B = y.shape[0]
+        member = np.where(fresh[:, None], self.nominal, state.member)
+        member = np.stack([self.choose(est.g, member[:, 0]), self.choose(est.h, member[:, 1])], 1)
+        inner = state.inner
+        a = np.zeros((B, 2))
+        keys = member[:, 0] * self.grid.size + member[:, 1]
+        for k in np.unique(keys):
+            ctrl = self.member(*divmod(int(k), self.grid.size))
+            rows = np.flatnonzero(keys == k)
+            if rows.size == B:
+                a, inner = ctrl.act(obs, inner)
+            else:
+                part, sub = ctrl.act(obs[rows], select(inner, rows, B))
+                a[rows] = part
+                inner = _merge(inner, sub, rows, B)
+        theta = unpack_obs(obs, self.ctx.observation_mode).theta
+        est = self.estimator.propagate(est, y, theta, a, self.grid[member])
+        return a, AdaptiveState(est, member, inner)
