@@ -94,12 +94,12 @@ def _run(plant, steps=300, seed=10_000_000, name="mpc-adaptive", **kw):
     ],
 )
 def test_estimator_identifies_gain_and_damping(plant, gain, damping):
-    """With v1's sensors and 0.2 N m of mixed torques, in 0.3 s: the gain within 3 %, the
-    damping factor within 10 % (the spin drive's own motion identifies them)."""
+    """With v1's sensors and 0.2 N m of mixed torques, in 0.3 s: the gain within 2 %, the
+    damping factor within 5 % (the spin drive's own motion identifies them)."""
     _, state, _, term = _run(plant)
     assert not term
-    assert abs(state.estimator.g[0] / gain - 1.0) < 0.03
-    assert abs(state.estimator.h[0] / damping - 1.0) < 0.10
+    assert abs(state.estimator.g[0] / gain - 1.0) < 0.02
+    assert abs(state.estimator.h[0] / damping - 1.0) < 0.05
 
 
 def test_holds_the_3x_corner_where_the_mpc_oscillates():
@@ -157,10 +157,17 @@ def test_select_and_merge_are_inverse():
 
 
 def test_latency_puts_the_predictor_in_each_member():
+    """Declared latency: each member is the predictor, the estimator buffers the commands not
+    yet acting and re-initialises while the env repeats its reset observation (the sensing
+    delay); the estimate stays at the nominal plant's."""
     env = gym.make("SWM-v1", actuation_delay=2.0)
     ctrl = make_controller("mpc-adaptive", context_from_env(env))
     assert isinstance(ctrl.member(ctrl.nominal, ctrl.nominal), Predicted)
     assert ctrl.estimator.n_buf == 2
+    _, state, e, term = _run({}, steps=200, actuation_delay=2.0, sensing_delay=1)
+    assert not term and np.all(np.isfinite(e))
+    assert ctrl.estimator.n_start == 1 and state.estimator.actions.shape == (1, 3, 2)
+    assert abs(state.estimator.g[0] - 1.0) < 0.02 and abs(state.estimator.h[0] - 1.0) < 0.05
 
 
 def test_bad_options_name_the_problem():

@@ -1,38 +1,43 @@
-"""Adaptive control against an unknown plant gain: an online estimate of the gain and a bank of
-controllers designed for it (``mpc-adaptive``; docs/controllers.md, "The adaptive MPC").
+"""Adaptive control against an unknown plant: an online estimate of its gain and damping and
+a bank of controllers designed for them (``mpc-adaptive``; docs/controllers.md, "The adaptive
+MPC").
 
-Why one gain. With the torque curve scaled by s_c and the inertia by s_J (both unknown to the
-controller), the rotor obeys s_J (M q'' + C q') + F q' = s_c Q(q, u): apart from the small
-viscous friction F, q'' = g M^-1 Q(q, u) - M^-1 C q' with the one gain g = s_c / s_J. The
-plant is the nominal model with the curve scaled by g, so a controller designed for that
-curve is designed for the plant. Its context (:func:`scaled_context`) also scales the torque
-per unit action by g: the env allocates an action a with the nominal curve, u = K^-1 (5 a),
-and the scaled model allocates the torque g 5 a with g K, the same currents; so the scaled
-controller's actions pass to the env unchanged, and its torque box is the env's.
+Why two numbers. With the torque curve scaled by s_c, the inertia by s_J and the viscous
+friction by s_F (all unknown to the controller), the rotor obeys
+s_J (M q'' + C q') + s_F F q' = s_c Q(q, u), so q'' = g M^-1 Q - M^-1 C q' - h M^-1 F q' with
+the gain g = s_c / s_J and the damping factor h = s_F / s_J: the plant is the nominal model
+with the curve scaled by g and the friction by h (the friction, 518 /s of the tilt rate at
+the default rotor, is not small). A controller designed for that model is designed for the
+plant. Its context (:func:`scaled_context`) also scales the torque per unit action by g: the
+env allocates an action a with the nominal curve, u = K^-1 (5 a), and the scaled model
+allocates the torque g 5 a with g K, the same currents; so the scaled controller's actions
+pass to the env unchanged, and its torque box is the env's.
 
-The estimate (:class:`GainEstimator`). A Kalman filter per env on the measured tilt angles,
-with the state (alpha, alpha', d_alpha, beta, beta', d_beta, g): d a disturbance acceleration
-drifting as a random walk, g the gain. Over each period the nominal model (the RK4 prediction
-of control.observer, on the currents the env applies: the command acting in the measured
-period, allocated at the measured pose as the env's driver does) is run twice, under the
-currents and under none; the difference is the torque-driven increment r, and the plant
-increments by n + g r. The model is linear in the state given r, so the filter is a linear
-time-varying one, exact in its covariance.
+The estimate (:class:`GainEstimator`). A Kalman filter per env on the measured angles
+(alpha, beta and the spin angle gamma), with the state (angle, rate, disturbance acceleration)
+of each and (g, h); the disturbances drift as random walks. Over each period the model (an
+RK4 of the Lagrangian with the magnetic torque scaled by g and the friction by h, per env, on
+the currents the env applies: the command acting in the measured period, allocated at the
+measured pose as the env's driver does) is run at the estimate and at g, h each 0.1 % up:
+the differences are the increments' sensitivities, the filter's transition (an extended
+Kalman filter, linearized at the estimate).
+The spin's own motion (the drive's steps swing its rate by about +-50 rad/s at the 8 ms
+switching rate, driven by the switching law's currents, not by the disturbance) identifies
+g and h within about 1 % in 0.1 s.
 
-The gate. Under feedback the command answers the disturbance and the sensor noise, and a
-disturbance the random walk does not model (steps, sinusoids) biases g: without a gate the
-estimate drifted from 1 to 0.47-1.2 on the nominal plant and from 2.6 down to 1.3-1.5 at 3x
-within a second. So g is updated only while the command answers the reference: while the
-measured angles are more than ``gate_deg`` from the target (a move; an unstable loop's growing
-oscillation also opens it). Outside, g is a consider parameter (Schmidt's filter: its gain
-row zeroed, the covariance updated in Joseph form).
+The gate. The tilt's innovations also inform g and h, but under feedback the tilt command
+answers the disturbance and the noise, which a random walk does not model (steps,
+sinusoids): a filter on the tilt alone drifted from 1 to 0.47-1.2 on the nominal plant and
+from 2.6 down to 1.3-1.5 at 3x within a second. So the tilt's innovations update (g, h) only
+while the measured angles are more than ``gate_deg`` from the target (a move; a growing
+oscillation also opens it); otherwise their gain rows are zero (Schmidt's consider
+parameters; the covariance in Joseph form). The spin's innovations always do.
 
-The bank (:class:`Adaptive`). ``inner`` is built, lazily, for the gains of a logarithmic grid
-(``grid``, 0.25-4 in 25 steps by default); each env runs the member nearest to its estimate,
-switching only when the estimate is more than ``hysteresis`` grid steps (0.75) from the member's
-gain. The
-members share one state (they are one class, on one task): a switch hands the running state
-(observer, integral, reference) to the new member.
+The bank (:class:`Adaptive`). ``inner`` is built, lazily, for the (g, h) of a logarithmic grid
+(``grid``, 0.25-4 in 25 steps for each by default); each env runs the member nearest to its
+estimate, switching a coordinate only when the estimate is more than ``hysteresis`` grid steps
+(0.75) from the member's. The members share one state (they are one class, on one task): a
+switch hands the running state (observer, integral, reference) to the new member.
 """
 
 from __future__ import annotations
@@ -49,12 +54,19 @@ from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
     model_context,
+    model_torque,
     spin_row_currents,
     unpack_obs,
 )
 from swm_gym.control.observer import HighGainObserver, measurement_noise
 from swm_gym.control.predictor import horizon
 from swm_gym.envs.actuation import torque_from_action
+from swm_gym.physics.lagrangian import (
+    body_rate_jacobian,
+    coriolis,
+    generalized_force,
+    mass_matrix,
+)
 
 __all__ = [
     "ADAPTIVE_GRID",
@@ -84,6 +96,9 @@ _AXES = ((0, 1, 2), (3, 4, 5), (6, 7, 8))
 _MEASURED = [0, 3, 6]
 _G, _H = 9, 10
 _N = 11
+# the range of (g, h) where the model is evaluated, and the forward difference's step
+_RANGE = (0.05, 20.0)
+_EPS = 1e-3
 # the spin rate's prior SD at a start [rad/s]: the drive's steps swing it by about +-50
 SPIN_RATE_SD = 50.0
 
@@ -132,7 +147,9 @@ class GainState(NamedTuple):
     """The estimator's memory: the prediction for the next measurement (angles, rates (B, 3),
     gamma unwrapped), the disturbance accelerations (B, 3), the gain and the damping factor
     (B,), the covariance (B, 11, 11), the last measurement, the commands sent but not yet
-    acting (B, D + s, 2) and ``fresh`` (re-initialise at the next measurement)."""
+    acting (B, D + s, 2) and ``fresh`` (B,) int: how many of the next measurements
+    re-initialise it (1 + the sensing delay after a start: the env repeats the reset
+    observation until its delay has passed)."""
 
     x1: np.ndarray
     x2: np.ndarray
@@ -175,35 +192,53 @@ class GainEstimator:
         self.model_ctx = model_context(ctx, backend)
         # the nominal model's RK4 prediction (2 substeps per 1 ms, as the predictive PIDs)
         # and the Kalman ESO's gains for the spin angle (the drive's: no gain, no disturbance)
-        self._models: dict[tuple[float, float], tuple[HighGainObserver, HighGainObserver]] = {}
-        self.model = self.models(1.0, 1.0)[0]
+        # the RK4 substeps of the predictive observers (2 per 1 ms)
+        self.n_sub = HighGainObserver(self.model_ctx, substep_scale=2.0).n_sub
         self.sigma = measurement_noise(ctx)
         self.d_scale = d_nm / ctx.params.rotor.I_t  # [rad/s^2]
         self.q_d = self.d_scale**2 / d_time * ctx.dt
         self.q_g = self.drift**2 * ctx.dt
         self.n_buf = sum(horizon(ctx))
+        self.n_start = 1 + horizon(ctx)[1]
 
-    def models(self, gain: float, damping: float) -> tuple[HighGainObserver, HighGainObserver]:
-        """The RK4 predictions of the model with ``gain`` and ``damping``, and of the same
-        without friction (cached)."""
-        key = (float(gain), float(damping))
-        if key not in self._models:
-            op = {"disturbance": True, "kalman": True, "substep_scale": 2.0}
-            ctx = scaled_context(self.model_ctx, *key)
-            free = scaled_context(self.model_ctx, key[0], 0.0)
-            self._models[key] = (HighGainObserver(ctx, **op), HighGainObserver(free, **op))
-        return self._models[key]
+    def accel(self, q1, q2, u, g, h, d):
+        """The model's accelerations (B, 3) at (q1, q2) under the currents u with the gain
+        and damping factor g, h (B, 1) and the held disturbance accelerations d (B, 3):
+        M^-1 (g Q - C - h C_f) + d (physics.lagrangian, the terms scaled per env)."""
+        r = self.model_ctx.params.rotor
+        J = body_rate_jacobian(q1)
+        Cf = np.einsum("bji,j,bjk,bk->bi", J, r.friction_axes, J, q2)
+        Q = generalized_force(q1, model_torque(self.model_ctx, q1, u))
+        rhs = g * Q - coriolis(q1, q2, r.I_a, r.I_t) - h * Cf
+        return np.linalg.solve(mass_matrix(q1, r.I_a, r.I_t), rhs[..., None])[..., 0] + d
+
+    def predict(self, x1, x2, u, g, h, d):
+        """The model over one period (RK4, the predictive observers' substeps) from (x1, x2)."""
+        n = self.n_sub
+        step = self.ctx.dt / n
+        for _ in range(n):
+            k1v = self.accel(x1, x2, u, g, h, d)
+            k2x = x2 + 0.5 * step * k1v
+            k2v = self.accel(x1 + 0.5 * step * x2, k2x, u, g, h, d)
+            k3x = x2 + 0.5 * step * k2v
+            k3v = self.accel(x1 + 0.5 * step * k2x, k3x, u, g, h, d)
+            k4x = x2 + step * k3v
+            k4v = self.accel(x1 + step * k3x, k4x, u, g, h, d)
+            x1 = x1 + step / 6 * (x2 + 2 * k2x + 2 * k3x + k4x)
+            x2 = x2 + step / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        return x1, x2
 
     def init_state(self, num_envs: int) -> GainState:
         z = np.zeros((num_envs, 3))
         one = np.ones(num_envs)
         return GainState(z, z.copy(), z.copy(), one, one.copy(),
                          np.zeros((num_envs, _N, _N)), z.copy(),
-                         np.zeros((num_envs, self.n_buf, 2)), np.ones(num_envs, bool))  # fmt: skip
+                         np.zeros((num_envs, self.n_buf, 2)),
+                         np.full(num_envs, self.n_start))  # fmt: skip
 
     def restart(self, state: GainState, idx: np.ndarray) -> GainState:
         fresh = state.fresh.copy()
-        fresh[idx] = True
+        fresh[idx] = self.n_start
         acts = state.actions.copy()
         acts[idx] = 0.0
         return state._replace(fresh=fresh, actions=acts)
@@ -214,7 +249,7 @@ class GainEstimator:
         o = unpack_obs(obs, self.ctx.observation_mode)
         B = o.angles.shape[0]
         dg = (o.gamma - state.y_prev[:, 2] + math.pi) % (2 * math.pi) - math.pi
-        gamma = np.where(state.fresh, o.gamma, state.y_prev[:, 2] + dg)
+        gamma = np.where(state.fresh > 0, o.gamma, state.y_prev[:, 2] + dg)
         y = np.concatenate([o.angles, gamma[:, None]], axis=1)
         cols = [v[:, j] for j in range(3) for v in (state.x1, state.x2, state.d)]
         s = np.stack([*cols, state.g, state.h], axis=1)  # (B, 11)
@@ -234,7 +269,7 @@ class GainEstimator:
         )
         x1, x2, d = (np.stack([s[:, 3 * j + k] for j in range(3)], axis=1) for k in range(3))
         g, h = s[:, _G].copy(), s[:, _H].copy()
-        f = state.fresh
+        f = state.fresh > 0
         if f.any():
             x1[f], x2[f], d[f], g[f], h[f] = y[f], 0.0, 0.0, 1.0, 1.0
             x2[f, 2] = self.ctx.spin_rate
@@ -242,22 +277,19 @@ class GainEstimator:
             spin = [self.sigma**2, SPIN_RATE_SD**2, self.d_scale**2]
             P = P.copy()
             P[f] = np.diag([*var, *var, *spin, self.prior_sd**2, self.prior_sd**2])
-        state = state._replace(x1=x1, x2=x2, d=d, g=g, h=h, P=P, y_prev=y, fresh=np.zeros_like(f))
+        g, h = np.clip(g, *_RANGE), np.clip(h, *_RANGE)
+        fresh = np.maximum(state.fresh - 1, 0)
+        state = state._replace(x1=x1, x2=x2, d=d, g=g, h=h, P=P, y_prev=y, fresh=fresh)
         return state, y
 
     def propagate(
-        self,
-        state: GainState,
-        y: np.ndarray,
-        theta: np.ndarray,
-        action: np.ndarray,
-        around: np.ndarray | None = None,
+        self, state: GainState, y: np.ndarray, theta: np.ndarray, action: np.ndarray
     ) -> GainState:
         """The prediction for the next measurement, after the command ``action`` (B, 2) was
         sent (it acts D periods on; the one acting in the measured period is the buffer's
-        oldest) on the switching row theta (B,) of the measured period. The model is
-        linearized in (gain, damping) around ``around`` (B, 2) (the bank member's; default
-        1, 1): the rotor's motion over a period is not linear in the gain."""
+        oldest) on the switching row theta (B,) of the measured period. The period's model
+        is linearized in (g, h) at the estimate (the rotor's motion over a period is not
+        linear in the gain: linearized at 1, the estimate of a 2x gain settled 5-11 % low)."""
         ctx, dt = self.model_ctx, self.ctx.dt
         acts = state.actions
         if self.n_buf:
@@ -269,38 +301,29 @@ class GainEstimator:
         u_spin = spin_row_currents(ctx, theta)
         # the currents the driver applies: the allocation at the measured pose
         u = allocate_currents(ctx, y, u_spin, torque_from_action(acting, ctx.torque_scale))
-        if around is None:
-            around = np.ones((B, 2))
-        f1, f2, rT1, rT2, rF1, rF2 = (np.empty((B, 3)) for _ in range(6))
-        pairs, which = np.unique(around, axis=0, return_inverse=True)
-        for k, (g0, h0) in enumerate(pairs):
-            rows = np.flatnonzero(which.ravel() == k)
-            model, free = self.models(g0, h0)
-            x1, x2, d = state.x1[rows], state.x2[rows], state.d[rows]
-            z = np.zeros((rows.size, 3))
-            a1, a2 = model.predict(x1, x2, u[rows], z, d)
-            n1, n2 = model.predict(x1, x2, np.zeros_like(u[rows]), z, d)
-            c1, c2 = free.predict(x1, x2, u[rows], z, d)
-            # the increments' sensitivities to the gain (the torque-driven part, per unit
-            # gain) and to the damping factor (the friction-driven part, per unit factor)
-            f1[rows], f2[rows] = a1, a2
-            rT1[rows], rT2[rows] = (a1 - n1) / g0, (a2 - n2) / g0
-            rF1[rows], rF2[rows] = (a1 - c1) / h0, (a2 - c2) / h0
-        g = state.g[:, None] - around[:, :1]
-        h = state.h[:, None] - around[:, 1:]
+        g = np.clip(state.g, *_RANGE)[:, None]
+        h = np.clip(state.h, *_RANGE)[:, None]
+        x1, x2, d = state.x1, state.x2, state.d
+        f1, f2 = self.predict(x1, x2, u, g, h, d)
+        # the sensitivities to g and h (forward differences of _EPS of each)
+        a1, a2 = self.predict(x1, x2, u, g * (1 + _EPS), h, d)
+        b1, b2 = self.predict(x1, x2, u, g, h * (1 + _EPS), d)
+        sg1, sg2 = (a1 - f1) / (_EPS * g), (a2 - f2) / (_EPS * g)
+        sh1, sh2 = (b1 - f1) / (_EPS * h), (b2 - f2) / (_EPS * h)
         F = np.tile(np.eye(_N), (B, 1, 1))
         W = np.zeros((_N, _N))
         for j, (i, iv, idd) in enumerate(_AXES):
             F[:, i, iv] = dt
             F[:, i, idd] = 0.5 * dt * dt
             F[:, iv, idd] = dt
-            F[:, i, _G], F[:, iv, _G] = rT1[:, j], rT2[:, j]
-            F[:, i, _H], F[:, iv, _H] = rF1[:, j], rF2[:, j]
+            F[:, i, _G], F[:, iv, _G] = sg1[:, j], sg2[:, j]
+            F[:, i, _H], F[:, iv, _H] = sh1[:, j], sh2[:, j]
             W[idd, idd] = self.q_d
         W[_G, _G] = W[_H, _H] = self.q_g
         P = np.einsum("bij,bjk,blk->bil", F, state.P, F) + W
-        x1 = f1 + g * rT1 + h * rF1
-        x2 = f2 + g * rT2 + h * rF2
+        # (the estimate outside _RANGE: the model at the range's end, extrapolated)
+        dg, dh = state.g[:, None] - g, state.h[:, None] - h
+        x1, x2 = f1 + dg * sg1 + dh * sh1, f2 + dg * sg2 + dh * sh2
         return state._replace(x1=x1, x2=x2, P=P, actions=acts)
 
 
@@ -393,7 +416,7 @@ class Adaptive:
         return np.where(far, nearest, member)
 
     def act(self, obs: np.ndarray, state: AdaptiveState):
-        fresh = state.estimator.fresh
+        fresh = state.estimator.fresh > 0
         est, y = self.estimator.update(state.estimator, obs)
         B = y.shape[0]
         member = np.where(fresh[:, None], self.nominal, state.member)
@@ -411,5 +434,5 @@ class Adaptive:
                 a[rows] = part
                 inner = _merge(inner, sub, rows, B)
         theta = unpack_obs(obs, self.ctx.observation_mode).theta
-        est = self.estimator.propagate(est, y, theta, a, self.grid[member])
+        est = self.estimator.propagate(est, y, theta, a)
         return a, AdaptiveState(est, member, inner)
