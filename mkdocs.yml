@@ -25,6 +25,7 @@ nav:
       - Speed: speed.md
       - "Leaderboard: stress (SWM-v1)": bench_stress_leaderboard.md
       - "Leaderboard: stress, the MPC (SWM-v1)": bench_stress_mpc_leaderboard.md
+      - "Leaderboard: stress, the adaptive MPC (SWM-v1)": bench_stress_adaptive_leaderboard.md
       - "Leaderboard: standard (SWM-v1)": bench_standard_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v1)": bench_quick_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v0)": bench_quick_leaderboard.md

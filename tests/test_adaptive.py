@@ -186,3 +186,21 @@ def test_bad_options_name_the_problem():
     with pytest.raises(ValueError, match="observation_mode"):
         make_controller("mpc-adaptive", ctx, inner="mpc-observer")
     assert isinstance(make_controller("mpc-adaptive", ctx), Adaptive)
+
+
+def test_a_lost_filter_starts_again():
+    """Absurd or non-finite estimates (a plant far from the model) restart the filter at the
+    measurement, as after a reset, instead of propagating overflow."""
+    env = gym.make("SWM-v1", **CLEAN)
+    est = GainEstimator(context_from_env(env))
+    obs, _ = env.reset(seed=0)
+    state, y = est.update(est.init_state(2), np.stack([obs, obs]))
+    theta = unpack_obs(np.stack([obs, obs]), "full").theta
+    state = est.propagate(state, y, theta, np.zeros((2, 2)))
+    x2 = state.x2.copy()
+    x2[0, 0] = 1e6
+    state = state._replace(x2=x2, g=np.array([7.0, 1.0]))
+    new, _ = est.update(state, np.stack([obs, obs]))
+    assert new.g[0] == 1.0 and new.x2[0, 0] == 0.0
+    np.testing.assert_allclose(new.x1[0, :2], unpack_obs(obs[None], "full").angles[0])
+    assert np.all(np.isfinite(new.P))

@@ -99,6 +99,8 @@ _N = 11
 # the range of (g, h) where the model is evaluated, and the forward difference's step
 _RANGE = (0.05, 20.0)
 _EPS = 1e-3
+# the rate [rad/s] beyond which the filter is lost (restarted)
+MAX_RATE = 1e3
 # the spin rate's prior SD at a start [rad/s]: the drive's steps swing it by about +-50
 SPIN_RATE_SD = 50.0
 
@@ -269,7 +271,10 @@ class GainEstimator:
         )
         x1, x2, d = (np.stack([s[:, 3 * j + k] for j in range(3)], axis=1) for k in range(3))
         g, h = s[:, _G].copy(), s[:, _H].copy()
-        f = state.fresh > 0
+        # a lost filter (a plant far from its model, e.g. an unmodelled delay: non-finite or
+        # absurd rates) starts again at this measurement, as after a reset
+        lost = ~np.all(np.isfinite(s), axis=1) | np.any(np.abs(x2) > MAX_RATE, axis=1)
+        f = (state.fresh > 0) | lost
         if f.any():
             x1[f], x2[f], d[f], g[f], h[f] = y[f], 0.0, 0.0, 1.0, 1.0
             x2[f, 2] = self.ctx.spin_rate
