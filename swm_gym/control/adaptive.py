@@ -171,9 +171,9 @@ def _positive(key: str, v: Any) -> float:
 
 
 class GainEstimator:
-    """The Kalman filter of the plant gain (module doc), on the measured angles of the
-    context's observation mode; the nominal model from ``ctx`` (its curve, as tabulated for
-    the compiled kernels where ``backend`` is "compiled")."""
+    """The extended Kalman filter of the plant's gain and damping factor (module doc), on the
+    measured angles of the context's observation mode; the nominal model from ``ctx`` (its
+    curve, as tabulated for the compiled kernels where ``backend`` is "compiled")."""
 
     def __init__(
         self,
@@ -192,8 +192,6 @@ class GainEstimator:
         d_time = _positive("disturbance_time", disturbance_time)
         self.gate = math.radians(_positive("gate_deg", gate_deg))
         self.model_ctx = model_context(ctx, backend)
-        # the nominal model's RK4 prediction (2 substeps per 1 ms, as the predictive PIDs)
-        # and the Kalman ESO's gains for the spin angle (the drive's: no gain, no disturbance)
         # the RK4 substeps of the predictive observers (2 per 1 ms)
         self.n_sub = HighGainObserver(self.model_ctx, substep_scale=2.0).n_sub
         self.sigma = measurement_noise(ctx)
@@ -259,7 +257,7 @@ class GainEstimator:
         PH = P[:, :, _MEASURED]  # (B, 11, 3)
         S = PH[:, _MEASURED, :] + self.sigma**2 * np.eye(3)
         K = np.einsum("bij,bjk->bik", PH, np.linalg.inv(S))
-        # the gate: the tilt's innovations teach the gain only during moves (module doc); the
+        # the gate: the tilt's innovations teach (g, h) only during moves (module doc); the
         # spin's always (its currents are the drive's, not a response to the disturbance)
         moving = np.max(np.abs(o.angles - o.target), axis=1) > self.gate
         K[~moving, _G:, :2] = 0.0
