@@ -165,9 +165,10 @@ class GainState(NamedTuple):
 
 
 def _positive(key: str, v: Any) -> float:
-    if not (isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0):
+    x = float(v) if isinstance(v, numbers.Real) and not isinstance(v, bool) else math.nan
+    if not (math.isfinite(x) and x > 0):
         raise ValueError(f"{key}: must be a finite number > 0, got {v!r}")
-    return float(v)
+    return x
 
 
 class GainEstimator:
@@ -364,13 +365,15 @@ class Adaptive:
             "num_threads": num_threads,
         }  # fmt: skip
         ok = isinstance(grid, tuple | list) and len(grid) == 3
-        lo, hi, n = grid if ok else (0, 0, 0)
-        if not (ok and isinstance(n, numbers.Integral) and n >= 2 and 0 < lo < 1 < hi < math.inf):
+        ok = ok and all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in grid)
+        ok = ok and isinstance(grid[2], numbers.Integral)
+        lo, hi, n = (float(grid[0]), float(grid[1]), int(grid[2])) if ok else (0.0, 0.0, 0)
+        if not (n >= 2 and 0 < lo < 1 < hi < math.inf):
             raise ValueError(
                 f"grid: (lo, hi, count) with 0 < lo < 1 < hi and count >= 2, got {grid!r}"
             )
-        self.grid = np.exp(np.linspace(math.log(lo), math.log(hi), int(n)))
-        self.log_step = math.log(hi / lo) / (int(n) - 1)
+        self.grid = np.exp(np.linspace(math.log(lo), math.log(hi), n))
+        self.log_step = math.log(hi / lo) / (n - 1)
         self.hysteresis = _positive("hysteresis", hysteresis)
         if self.hysteresis < 0.5:
             raise ValueError(f"hysteresis: at least 0.5 (grid steps), got {hysteresis!r}")
