@@ -21,16 +21,19 @@ evaluated exactly as it was trained. Needs the ``train`` extra (torch, stable-ba
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnvWrapper
 
+from swm_baselines.features import Features, MemoryState, check_features, features_dim
 from swm_baselines.registry import PRETRAINED, pretrained_names
 from swm_baselines.safe_format import load_policy
 from swm_baselines.train_config import AGENT_KINDS
+from swm_baselines.vec_envs import ConcatVecEnv, TimedVecEnv
 from swm_gym.control.context import context_from_env
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.layout import layout
@@ -51,22 +54,25 @@ __all__ = [
 ]
 
 KINDS = AGENT_KINDS
+FEATURE_BOUND = 1e3  # the observation space's bound on a learner feature (they are O(1))
 
 
 class PreprocessState(NamedTuple):
     """The preprocessing's memory for a batch: the frame stack, the raw observation of the
-    step, and the residual base controller's state."""
+    step, the residual base controller's state and the learner features' memory."""
 
     stack: np.ndarray  # (B, frame_stack, obs_dim) scaled observations, oldest first
     raw: np.ndarray  # (B, obs_dim) the env's observation of this step
     base: Any  # the base controller's state (None without one)
+    memory: MemoryState  # the features' (swm_baselines.features): previous action, integral
 
 
 class Preprocess:
-    """Frame stacking and the residual base controller, batched; identical in training and
-    evaluation. Immutable, with its state passed in and returned: ``reset(raw, state, idx)``
-    and ``step(raw, state)`` map env observations to the agent's, ``action(a, state)`` maps
-    the agent's action to the env's (uses the raw observation of the same step)."""
+    """Frame stacking, the learner features (swm_baselines.features; after the stack) and the
+    residual base controller, batched; identical in training and evaluation. Immutable, with
+    its state passed in and returned: ``reset(raw, state, idx)`` and ``step(raw, state)`` map
+    env observations to the agent's, ``action(a, state)`` maps the agent's action to the
+    env's (uses the raw observation of the same step)."""
 
     def __init__(
         self,
@@ -76,6 +82,8 @@ class Preprocess:
         residual_base: str | None = None,
         residual_scale: float = 0.0,
         normalize_obs: bool = False,
+        features: tuple[str, ...] | list[str] = (),
+        integral_tau: float = 0.05,
     ):
         if kind not in KINDS:
             raise ValueError(f"kind: unknown {kind!r}; use one of {KINDS}")
@@ -93,6 +101,17 @@ class Preprocess:
             self.base = CONTROLLERS[residual_base].factory(ctx, residual_base)
         # fixed observation scaling: the typical magnitudes declared in swm_gym.envs.layout
         self.scale = layout(ctx.observation_mode).scale if normalize_obs else None
+        if ctx.action_mode != "torque":
+            raise ValueError(f"Preprocess: agents act in torque mode, not {ctx.action_mode!r}")
+        self.features = Features(
+            check_features(list(features), kind), ctx, 2, integral_tau, self.base
+        )
+
+    def _out(self, stack: np.ndarray, raw: np.ndarray, memory, base) -> np.ndarray:
+        x = stack.reshape(raw.shape[0], -1)
+        if self.features.dim:
+            x = np.concatenate([x, self.features.compute(raw, memory, base)], axis=1)
+        return x.astype(np.float32)
 
     def scaled(self, raw: np.ndarray) -> np.ndarray:
         return raw / self.scale if self.scale is not None else raw
@@ -104,48 +123,70 @@ class Preprocess:
         raw = np.asarray(raw, dtype=np.float64)
         B = raw.shape[0]
         x = self.scaled(raw)
+        feat = self.features
         if state is None or idx is None or state.stack.shape[0] != B:
             stack = np.repeat(x[:, None, :], self.frame_stack, axis=1)
             base = self.base.init_state(B) if self.base is not None else None
+            memory = feat.observe(raw, feat.init_state(B))
         else:
             stack = state.stack.copy()
             stack[idx] = x[idx, None, :]
             base = state.base
             if self.base is not None:
                 base = self.base.restart(base, idx)
-        return stack.reshape(B, -1).astype(np.float32), PreprocessState(stack, raw, base)
+            memory = feat.restart(state.memory, idx)  # (copies) rows idx from zero
+            memory.integral[idx] = feat.observe(raw, memory).integral[idx]
+        return self._out(stack, raw, memory, base), PreprocessState(stack, raw, base, memory)
 
     def step(self, raw: np.ndarray, state: PreprocessState) -> tuple[np.ndarray, PreprocessState]:
         raw = np.asarray(raw, dtype=np.float64)
         stack = np.concatenate([state.stack[:, 1:], self.scaled(raw)[:, None, :]], axis=1)
-        out = stack.reshape(raw.shape[0], -1).astype(np.float32)
-        return out, PreprocessState(stack, raw, state.base)
+        memory = self.features.observe(raw, state.memory)
+        out = self._out(stack, raw, memory, state.base)
+        return out, PreprocessState(stack, raw, state.base, memory)
 
     def action(self, a: np.ndarray, state: PreprocessState) -> tuple[np.ndarray, PreprocessState]:
         a = np.asarray(a, dtype=np.float64)
         if self.base is None:
-            return np.clip(a, -1.0, 1.0), state
-        base_a, base_state = self.base.act(state.raw, state.base)
-        out = np.clip(base_a + self.residual_scale * np.clip(a, -1, 1), -1, 1)
-        return out, state._replace(base=base_state)
+            out = np.clip(a, -1.0, 1.0)
+        else:
+            base_a, base_state = self.base.act(state.raw, state.base)
+            out = np.clip(base_a + self.residual_scale * np.clip(a, -1, 1), -1, 1)
+            state = state._replace(base=base_state)
+        return out, state._replace(memory=self.features.acted(out, state.memory))
+
+    def terminal(
+        self, raw: np.ndarray, term: np.ndarray, idx: np.ndarray, before: PreprocessState
+    ) -> np.ndarray:
+        """The agent's observations (len(idx), dim) of the envs ``idx`` at their terminal
+        observations ``term`` (rows of idx), as :meth:`step` from ``before`` would give
+        them had the env not reset (``raw``: the step's observations of the whole batch)."""
+        full = np.array(raw, dtype=np.float64)
+        full[idx] = term
+        return self.step(full, before)[0][idx]
 
 
 class PreprocessVecEnv(VecEnvWrapper):
     """:class:`Preprocess` as an SB3 VecEnv wrapper (training)."""
 
-    def __init__(self, venv, pre: Preprocess):
+    def __init__(self, venv, pre: Preprocess, rate_weight: float = 0.0):
         import gymnasium as gym
 
-        d = venv.observation_space.shape[0] * pre.frame_stack
+        d = venv.observation_space.shape[0] * pre.frame_stack + pre.features.dim
         h = venv.observation_space.high.astype(np.float64)
         if pre.scale is not None:
             h = h / pre.scale
-        high = np.tile(h, pre.frame_stack).astype(np.float32)
+        high = np.tile(h, pre.frame_stack)
+        high = np.concatenate([high, np.full(pre.features.dim, FEATURE_BOUND)]).astype(np.float32)
         obs_space = gym.spaces.Box(-high, high, (d,), np.float32)
         super().__init__(venv, observation_space=obs_space)
         self.pre = pre
         self.state: PreprocessState | None = None  # the wrapper holds the preprocessing state
         self.base_time = 0.0  # wall time in the residual base controller [s]
+        if not (isinstance(rate_weight, int | float) and 0 <= rate_weight < math.inf):
+            raise ValueError(f"rate_weight: must be a number >= 0, got {rate_weight!r}")
+        self.rate_weight = float(rate_weight)
+        self._rate = np.zeros(self.num_envs)  # this step's action rate term mean((a - a')^2)
 
     def reset(self):
         out, self.state = self.pre.reset(self.venv.reset())
@@ -153,134 +194,33 @@ class PreprocessVecEnv(VecEnvWrapper):
 
     def step_async(self, actions):
         t = time.perf_counter()
+        assert self.state is not None, "reset() before step()"
+        mem = self.state.memory
         a, self.state = self.pre.action(actions, self.state)
         self.base_time += time.perf_counter() - t
+        if self.rate_weight:  # no rate on an episode's first action: it has no previous one
+            self._rate = np.where(mem.started, ((a - mem.prev_action) ** 2).mean(axis=1), 0.0)
         self.venv.step_async(a)
 
     def step_wait(self):
         obs, rew, dones, infos = self.venv.step_wait()
+        if self.rate_weight:  # the training reward's torque-rate penalty (not on a failure)
+            failed = np.array([info.get("termination", 0) > 0 for info in infos])
+            rew = (rew - np.where(failed, 0.0, self.rate_weight * self._rate)).astype(rew.dtype)
         # SB3 resets finished envs inside step_wait: obs[i] is already the new episode's first
         # observation; restart the stack (and the base controller) there
+        before = self.state
         out, self.state = self.pre.step(obs, self.state)
         done_idx = np.flatnonzero(dones)
         if len(done_idx):
-            for i in done_idx:
-                term = infos[i].get("terminal_observation")
-                if term is not None:
-                    stack = self.state.stack[i].copy()
-                    stack[-1] = self.pre.scaled(np.asarray(term, dtype=np.float64))
-                    infos[i]["terminal_observation"] = stack.reshape(-1).astype(np.float32)
+            have = [i for i in done_idx if infos[i].get("terminal_observation") is not None]
+            if have:
+                term = np.array([infos[i]["terminal_observation"] for i in have], np.float64)
+                rows = self.pre.terminal(obs, term, np.array(have), before)
+                for i, row in zip(have, rows, strict=True):
+                    infos[i]["terminal_observation"] = row
             out, self.state = self.pre.reset(obs, self.state, done_idx)
         return out, rew, dones, infos
-
-
-class TimedVecEnv(VecEnvWrapper):
-    """Measures the wall time spent in the env (step and reset) for the env's share of PPO."""
-
-    def __init__(self, venv):
-        super().__init__(venv)
-        self.env_time = 0.0
-        self.steps = 0
-
-    def reset(self):
-        t = time.perf_counter()
-        out = self.venv.reset()
-        self.env_time += time.perf_counter() - t
-        return out
-
-    def step_async(self, actions):
-        t = time.perf_counter()
-        self.venv.step_async(actions)
-        self.env_time += time.perf_counter() - t
-
-    def step_wait(self):
-        t = time.perf_counter()
-        out = self.venv.step_wait()
-        self.env_time += time.perf_counter() - t
-        self.steps += self.num_envs
-        return out
-
-
-class ConcatVecEnv(VecEnv):
-    """Several SB3 VecEnvs side by side as one: envs ``[lo_k, hi_k)`` are ``venvs[k]``'s.
-    The training mixture (``env_mixture``): each part runs its own env options (spin rate,
-    disturbance, plant randomization...) and its own preprocessing (a residual base
-    controller scheduled for that part's spin rate and control period). The parts must
-    agree on the observation and action shapes; the observation bounds are their union."""
-
-    def __init__(self, venvs: list):
-        import gymnasium as gym
-
-        if not venvs:
-            raise ValueError("ConcatVecEnv: no envs")
-        shapes = {(v.observation_space.shape, v.action_space.shape) for v in venvs}
-        if len(shapes) != 1:
-            raise ValueError(
-                f"env_mixture: the parts have different observation / action shapes {shapes}"
-            )
-        high = np.max([v.observation_space.high for v in venvs], axis=0)
-        obs_space = gym.spaces.Box(-high, high, high.shape, np.float32)
-        self.venvs = list(venvs)
-        self.bounds = np.cumsum([0, *(v.num_envs for v in venvs)])
-        super().__init__(sum(v.num_envs for v in venvs), obs_space, venvs[0].action_space)
-
-    def _parts(self):
-        return zip(self.venvs, self.bounds[:-1], self.bounds[1:], strict=True)
-
-    def reset(self):
-        return np.concatenate([v.reset() for v in self.venvs])
-
-    def step_async(self, actions):
-        for v, lo, hi in self._parts():
-            v.step_async(actions[lo:hi])
-
-    def step_wait(self):
-        outs = [v.step_wait() for v in self.venvs]
-        obs = np.concatenate([o[0] for o in outs])
-        rew = np.concatenate([o[1] for o in outs])
-        dones = np.concatenate([o[2] for o in outs])
-        infos = [i for o in outs for i in o[3]]
-        return obs, rew, dones, infos
-
-    def close(self):
-        for v in self.venvs:
-            v.close()
-
-    def _where(self, indices) -> list[tuple[Any, int]]:
-        if indices is None:
-            idx = list(range(self.num_envs))
-        elif isinstance(indices, int):
-            idx = [indices]
-        else:
-            idx = list(indices)
-        out = []
-        for i in idx:
-            k = int(np.searchsorted(self.bounds, i, side="right")) - 1
-            if not 0 <= k < len(self.venvs):
-                raise IndexError(f"env index {i} out of range [0, {self.num_envs})")
-            out.append((self.venvs[k], int(i - self.bounds[k])))
-        return out
-
-    def get_attr(self, attr_name, indices=None):
-        return [v.get_attr(attr_name, j)[0] for v, j in self._where(indices)]
-
-    def set_attr(self, attr_name, value, indices=None):
-        for v, j in self._where(indices):
-            v.set_attr(attr_name, value, j)
-
-    def env_method(self, method_name, *args, indices=None, **kwargs):
-        return [v.env_method(method_name, *args, indices=j, **kwargs)[0]
-                for v, j in self._where(indices)]  # fmt: skip
-
-    def env_is_wrapped(self, wrapper_class, indices=None):
-        return [v.env_is_wrapped(wrapper_class, j)[0] for v, j in self._where(indices)]
-
-    def seed(self, seed=None):
-        """Env i of the whole is seeded ``seed + i`` (SB3's convention; PPO calls this)."""
-        out = []
-        for v, lo, _ in self._parts():
-            out += v.seed(None if seed is None else seed + int(lo))
-        return out
 
 
 class RecurrentState(NamedTuple):
@@ -315,6 +255,8 @@ class RLPolicy:
             meta.get("residual_base"),
             meta.get("residual_scale", 0.0),
             bool(meta.get("normalize_obs", False)),
+            tuple(meta.get("features") or ()),
+            float(meta.get("integral_tau", 0.05)),
         )
 
     def init_state(self, num_envs: int) -> PreprocessState | RecurrentState | None:
@@ -340,6 +282,13 @@ def _check_meta(meta: Any, where: str) -> dict:
         raise ValueError(f"{where}: unknown agent kind {meta['kind']!r}")
     if meta.get("algorithm", "ppo") not in ("ppo", "recurrent_ppo"):
         raise ValueError(f"{where}: unknown algorithm {meta['algorithm']!r}")
+    try:
+        check_features(meta.get("features"), meta["kind"])
+    except ValueError as e:
+        raise ValueError(f"{where}: {e}") from None
+    tau = meta.get("integral_tau", 0.05)
+    if isinstance(tau, bool) or not isinstance(tau, int | float) or not 0 < tau < math.inf:
+        raise ValueError(f"{where}: integral_tau must be a number > 0, got {tau!r}")
     for key, hi in (("observation_dim", 1 << 16), ("frame_stack", 64)):
         v = meta.get(key, 1)
         if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= hi:
@@ -418,7 +367,7 @@ def load_agent(name_or_path: str, scenario=None, trust_pickle: bool = False):
             f"metadata says ({want},): mismatched files"
         )
     ctx, env_obs = scenario_context(scenario, meta["kind"])
-    obs_dim = env_obs * int(meta.get("frame_stack", 1))
+    obs_dim = env_obs * int(meta.get("frame_stack", 1)) + features_dim(meta.get("features"))
     if obs_dim != want:
         raise ValueError(
             f"agent {name_or_path!r}: trained on {want} observation entries, the scenario's "

@@ -150,6 +150,9 @@ def get_train_state(model, venv, extra: dict[str, Any]) -> tuple[dict, dict[str,
         arrays[pf + "pre.stack"] = st.stack.copy()
         arrays[pf + "pre.raw"] = st.raw.copy()
         _flatten_state(st.base, pf + "pre.base", arrays)
+        arrays[pf + "pre.memory.prev_action"] = st.memory.prev_action.copy()
+        arrays[pf + "pre.memory.integral"] = st.memory.integral.copy()
+        arrays[pf + "pre.memory.started"] = st.memory.started.copy()
     if len(chains) == 1:
         values.update(part_values[0])
     else:
@@ -249,13 +252,20 @@ def set_train_state(model, venv, arrays: dict, values: dict, where: str) -> None
         ctrl = ch.pre.pre.base  # the residual base controller (None for the other kinds)
         template = ctrl.init_state(ch.base.num_envs) if ctrl is not None else None
         base_state = _unflatten_state(template, "pre.base", mine, where)
+        # the learner features' memory (checkpoints before it had none: zeros, the
+        # features they trained without)
+        memory = ch.pre.pre.features.init_state(ch.base.num_envs)
+        memory = type(memory)(*(
+            _take(mine, f"pre.memory.{f}", like, where) if f"pre.memory.{f}" in mine else like
+            for f, like in zip(memory._fields, memory, strict=True)
+        ))  # fmt: skip
         try:
             ch.base.set_state(mine, part_values[k])
         except (KeyError, TypeError) as e:
             raise ValueError(f"{where}: env state is malformed: {type(e).__name__}: {e}") from None
         except ValueError as e:
             raise ValueError(f"{where}: {e}") from None
-        ch.pre.state = PreprocessState(stack, raw, base_state)
+        ch.pre.state = PreprocessState(stack, raw, base_state, memory)
     model.ep_info_buffer = deque(
         _ep_info(values.get("ep_info_buffer", []), where), maxlen=model._stats_window_size
     )

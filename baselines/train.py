@@ -49,7 +49,8 @@ def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
     import gymnasium as gym
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from swm_baselines.agents import ConcatVecEnv, Preprocess, PreprocessVecEnv, TimedVecEnv
+    from swm_baselines.agents import Preprocess, PreprocessVecEnv
+    from swm_baselines.vec_envs import ConcatVecEnv, TimedVecEnv
     from swm_gym.control.context import context_from_env
     from swm_gym.envs.sb3 import SWMSB3VecEnv
 
@@ -71,8 +72,10 @@ def make_env(env_id: str, cfg: dict, n_envs: int, seed: int):
             cfg["residual_base"],
             cfg["residual_scale"],
             bool(cfg["normalize_obs"]),
+            tuple(cfg["features"]),
+            cfg["integral_tau"],
         )
-        chains.append(Chain(PreprocessVecEnv(timed, pre), timed, base))
+        chains.append(Chain(PreprocessVecEnv(timed, pre, cfg["rate_weight"]), timed, base))
     return VecMonitor(ConcatVecEnv([c.pre for c in chains])), chains
 
 
@@ -84,6 +87,8 @@ def _meta(cfg: dict, obs_dim: int, extra: dict) -> dict:
         "residual_base": cfg["residual_base"] if cfg["agent"] == "residual" else None,
         "residual_scale": cfg["residual_scale"] if cfg["agent"] == "residual" else 0.0,
         "normalize_obs": bool(cfg["normalize_obs"]),
+        "features": list(cfg["features"]),
+        "integral_tau": cfg["integral_tau"],
         "observation_dim": obs_dim,
         **extra,
     }

@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from swm_baselines.features import check_features
 from swm_gym.control.registry import CONTROLLERS
 from swm_gym.envs.config import task_config
 from swm_gym.envs.options import check_options, option, option_specs
@@ -162,6 +163,23 @@ class TrainConfig:
         doc="the residual's share of the action range (> 0 for a residual agent)",
         low=0.0,
     )
+    features: list = option(
+        unit="-",
+        doc="learner observation options after the observation (swm_baselines.features)",
+        free=True,
+        default_doc="`[]` (the env's observation only)",
+        default_factory=list,
+    )
+    integral_tau: float = option(
+        0.05, unit="s", doc="the error_integral feature's leak time", low=0.0, low_open=True
+    )
+    rate_weight: float = option(
+        0.0,
+        unit="-",
+        doc="the training reward's torque-rate penalty -w mean((a - a_prev)^2) (envs' actions; "
+        "from an episode's second step, not on a failure)",
+        low=0.0,
+    )
     eval_freq: int = option(
         100_000, unit="env steps", doc="steps between periodic evaluations", low=1
     )
@@ -253,6 +271,9 @@ class TrainConfig:
             clash = {"action_mode", "observation_mode"} & set(m)
             if clash:
                 raise ValueError(f"env_mixture[{i}]: {sorted(clash)} are set by the agent kind")
+        if self.features is None:
+            object.__setattr__(self, "features", [])
+        object.__setattr__(self, "features", list(check_features(self.features, self.agent)))
         if self.eval_suite is None and self.eval_suite_only is not None:
             raise bad("eval_suite_only", "null without an eval_suite")
 
