@@ -45,6 +45,7 @@ __all__ = [
     "MemoryState",
     "check_features",
     "features_dim",
+    "features_table",
     "find_integral",
 ]
 
@@ -89,6 +90,15 @@ def check_features(names: Any, kind: str) -> tuple[str, ...]:
 def features_dim(names: Any, n_act: int = 2) -> int:
     """The number of entries the features ``names`` add (``n_act`` actions)."""
     return sum(n_act if FEATURES[n][0] == "n_act" else 2 for n in (names or ()))
+
+
+def features_table() -> str:
+    """The Markdown table of the features (docs/rl.md, "Learner observation options")."""
+    rows = ["| feature | entries | agents | what |", "|---|---|---|---|"]
+    for name, (n, residual, what) in FEATURES.items():
+        entries = "2 (one per action)" if n == "n_act" else n
+        rows.append(f"| `{name}` | {entries} | {'residual' if residual else 'all'} | {what} |")
+    return "\n".join(rows)
 
 
 def find_integral(state: Any) -> np.ndarray | None:

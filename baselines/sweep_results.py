@@ -28,7 +28,7 @@ import numpy as np
 from swm_baselines.checkpoint import latest_checkpoint
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
 from swm_gym.experiments.stats import scenario_score, validation_key
-from swm_gym.files.atomic import save_figure, write_text
+from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 
 __all__ = ["config_key", "done_timesteps", "gather", "run_key", "select", "write_table"]
 
@@ -231,7 +231,7 @@ def _plot_curves(table: dict, out: Path) -> Path | None:
     try:
         import matplotlib
 
-        matplotlib.use("Agg")
+        use_file_backend(matplotlib)
         import matplotlib.pyplot as plt
     except ImportError:
         return None

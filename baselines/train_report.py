@@ -13,7 +13,7 @@ import numpy as np
 
 from swm_baselines.logs import read_rows
 from swm_gym.envs.seeding import spawn_seeds
-from swm_gym.files.atomic import save_figure
+from swm_gym.files.atomic import save_figure, use_file_backend
 
 __all__ = ["Validation", "hardware", "plot_learning_curves", "versions"]
 
@@ -104,7 +104,7 @@ def plot_learning_curves(out: Path) -> None:
     try:
         import matplotlib
 
-        matplotlib.use("Agg")
+        use_file_backend(matplotlib)
         import matplotlib.pyplot as plt
     except ImportError:
         return

@@ -3,7 +3,8 @@
 
 - docs/envs.md: ``options`` (swm_gym.envs.config.TaskConfig), ``reward`` (the stages of
   swm_gym.envs.reward), ``obs-full``, ``obs-orientation`` and ``info`` (swm_gym.envs.layout);
-- docs/rl.md: ``train-config`` (swm_baselines.train_config.TrainConfig).
+- docs/rl.md: ``train-config`` (swm_baselines.train_config.TrainConfig) and ``features``
+  (swm_baselines.features.FEATURES).
 
 ``--check`` changes nothing and exits 1 if a table is stale (tests/test_options.py and
 tests/test_layout.py check the same). Run from the repository root:
@@ -22,6 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def tables() -> dict[str, dict[str, str]]:
+    from swm_baselines.features import features_table
     from swm_baselines.train_config import TrainConfig
     from swm_gym.envs.config import TaskConfig
     from swm_gym.envs.layout import info_markdown_table, markdown_table
@@ -36,7 +38,7 @@ def tables() -> dict[str, dict[str, str]]:
             "obs-orientation": markdown_table("orientation"),
             "info": info_markdown_table(),
         },
-        "docs/rl.md": {"train-config": options_table(TrainConfig)},
+        "docs/rl.md": {"train-config": options_table(TrainConfig), "features": features_table()},
     }
 
 

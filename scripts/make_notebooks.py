@@ -130,35 +130,75 @@ print(paths[1].read_text()[:1500])"""),
 
 PPO = [
     md("""
-# 3. Train a small PPO agent
+# 3. Train a PPO agent that beats the open loop
 
-Stable-Baselines3 PPO on `SWM-v0` through the native batched env (`SWMSB3VecEnv`: N motors
-in one kernel call), then the agent evaluated through the same harness as the controllers.
-A short run: it shows the workflow, not a good agent (the shipped ones train for millions
-of steps: baselines/README.md).
+Stable-Baselines3 PPO on `SWM-v1` (every observation measured: noisy, quantized angles and
+filtered-difference rates) against random external torques, trained by `swm-gym train` on
+the shipped tutorial config, then evaluated through the same harness as the controllers, on
+test episodes (seeds from 2,000,000) that training and validation never touch.
+
+From scratch a policy must learn the model's feed-forward (holding 5 deg takes about 1 N m,
+varying with the spin angle) before it can reject anything. The config adds it to the
+observation, with the previous action (`features: [feedforward, prev_action]`; docs/rl.md,
+"Learner observation options", has the ablation that chose them). 300,000 steps take about
+a minute on one core.
 """),
     code("""
-from stable_baselines3 import PPO
-from stable_baselines3.common.vec_env import VecMonitor
+import time
+from pathlib import Path
+import tempfile
 
-from swm_gym.envs.sb3 import SWMSB3VecEnv
-from swm_gym.experiments.harness import evaluate, make_policies
-from swm_gym.experiments.policies import SB3Policy
-from swm_gym.experiments.scenarios import Scenario
+from swm_baselines.train import train
 
-venv = VecMonitor(SWMSB3VecEnv(num_envs=8, max_episode_steps=500))
-model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=4, seed=0,
-            device="cpu", verbose=0)
-model.learn(total_timesteps=8_192)
-print("episodes finished:", len(model.ep_info_buffer))"""),
+# the checkout's config (this notebook runs in docs/notebooks/)
+here = Path.cwd()
+config = next(p / "configs" / "ppo_tutorial.yaml" for p in (here, *here.parents)
+              if (p / "configs" / "ppo_tutorial.yaml").is_file())
+print(config.read_text())
+out = Path(tempfile.mkdtemp()) / "tutorial"
+t0, c0 = time.perf_counter(), time.process_time()
+info = train(config, out, quiet=True)
+print(f"trained {info['timesteps']:,} steps in {time.perf_counter() - t0:.0f} s "
+      f"({time.process_time() - c0:.0f} CPU-s)")"""),
+    md("""
+The agent (`out/model.pt` with its metadata `model.json`, the safe format) is a policy like
+any controller: `agent:PATH` in `make_policies`. The comparison is paired: every policy runs
+the same 16 episodes, and the ratio of the agent's steady RMS error to the open loop's, with
+its 95 % interval, says whether it is better (an interval wholly below 1).
+"""),
     code("""
-scenario = Scenario(name="short", env_kwargs={"disturbance": "mixed"}, episode_steps=300,
-                    steady_window_s=0.1)
-agent = SB3Policy(model, name="my-ppo")
-res = evaluate([agent, *make_policies("spin-only,pid", scenario)], scenario, episodes=4,
-               seed=2_000_000)
+from swm_gym.experiments.harness import evaluate, load_scenario, make_policies
+from swm_gym.experiments.stats import entry_scores, paired_ratio
+
+scenario = load_scenario("random_torques_v1")
+policies = make_policies(f"agent:{out / 'model.pt'},ol,spin-only", scenario)
+policies[0].name = "ppo-tutorial"  # (an agent is named after its file: model)
+res = evaluate(policies, scenario, episodes=16, seed=2_000_000)
 for name, m in res["policies"].items():
-    print(f"{name:10s} penalized RMS error {m['rms_error_penalized_deg']:.3f} deg")"""),
+    print(f"{name:10s} steady RMS error {m['rms_error_penalized_deg_gmean']:.3f} deg, "
+          f"failures {m['failure_rate']:.0%}")
+pols = res["policies"]
+r = paired_ratio(entry_scores(pols["ppo-tutorial"]), entry_scores(pols["ol"]))
+print(f"agent / ol: {r['ratio']:.2f} [{r['ci95'][0]:.2f}, {r['ci95'][1]:.2f}]")
+assert r["ci95"][1] < 1, "the tutorial agent does not beat the open loop"
+"""),
+    code("""
+import matplotlib.pyplot as plt
+import numpy as np
+
+fig, axes = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+for name, rec in res["_traces"].items():
+    t = np.arange(rec.ang.shape[0]) * rec.dt
+    for k, ax in enumerate(axes):
+        ax.plot(t, np.degrees(rec.ang[:, 0, k]), lw=0.9, label=name)
+for k, (ax, angle) in enumerate(zip(axes, ("alpha", "beta"))):
+    ax.plot(t, np.degrees(rec.tgt[:, 0, k]), "k--", lw=0.8, label="target")
+    ax.set_ylabel(f"{angle} [deg]")
+axes[0].legend(ncol=4, fontsize=8)
+axes[1].set_xlabel("time [s]")
+fig.suptitle("random_torques_v1, episode 0 (seed 2,000,000)")
+fig.tight_layout()
+plt.show()"""),
 ]
 
 

@@ -53,6 +53,9 @@ def test_the_docs_and_docstrings_carry_the_generated_tables():
     assert options_table(TaskConfig, indent="    ") in (SWMEnv.__doc__ or "")
     rl_md = (ROOT / "docs" / "rl.md").read_text(encoding="utf-8")
     assert options_table(_train_config()) in rl_md, "python scripts/docs_tables.py"
+    from swm_baselines.features import features_table
+
+    assert features_table() in rl_md, "python scripts/docs_tables.py"
     from swm_gym.envs.reward import stages_table
 
     assert stages_table() in envs_md, "python scripts/docs_tables.py"
