@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from swm_gym.experiments.stats import entry_scores
+from swm_gym.files.atomic import use_file_backend
 
 __all__ = ["LOWER", "aggregates", "normalized_scores", "profile_figure", "reference"]
 
@@ -185,7 +186,7 @@ def profile_figure(board: dict, agg: dict, out: Path) -> str | None:
     exceeds tau, over tau (rliable ``create_performance_profile``); the file name, or None."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    use_file_backend(matplotlib)
     import matplotlib.pyplot as plt
     from rliable import library as rly
 

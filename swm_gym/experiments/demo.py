@@ -13,7 +13,7 @@ import numpy as np
 
 import swm_gym.physics.params as P
 from swm_gym.files import claim_out_dir
-from swm_gym.files.atomic import save_figure, write_text
+from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 from swm_gym.physics.spin import run_open_loop_spin
 from swm_gym.physics.switching import symmetry
 
@@ -88,7 +88,7 @@ def demo(args: argparse.Namespace) -> int:
     try:
         import matplotlib
 
-        matplotlib.use("Agg")
+        use_file_backend(matplotlib)
         import matplotlib.pyplot as plt
     except ImportError:
         print(f"wrote {out / 'demo.json'} (install matplotlib for the plot)")

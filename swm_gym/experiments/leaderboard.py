@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from swm_gym.experiments.stats import RANK_METRIC, entry_scores, paired_ratio
-from swm_gym.files.atomic import save_figure, write_text
+from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 
 __all__ = ["write_leaderboard"]
 
@@ -241,7 +241,7 @@ def _plots(board: dict, out: Path) -> list[Path]:
     try:
         import matplotlib
 
-        matplotlib.use("Agg")
+        use_file_backend(matplotlib)
         import matplotlib.pyplot as plt
     except ImportError:
         return []

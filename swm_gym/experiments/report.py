@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swm_gym.files.atomic import save_figure, write_text
+from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 
 __all__ = ["write_results"]
 
@@ -64,7 +64,7 @@ def write_results(res: dict, out: Path) -> list[Path]:
     try:
         import matplotlib
 
-        matplotlib.use("Agg")
+        use_file_backend(matplotlib)
         import matplotlib.pyplot as plt
     except ImportError:
         return written

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from swm_gym.experiments.paper_data import PAPER_TABLE8, TABLE8_TIE_DEG
-from swm_gym.files.atomic import save_figure
+from swm_gym.files.atomic import save_figure, use_file_backend
 
 __all__ = ["paper_figures", "paper_markdown", "readings_figure", "readings_markdown"]
 
@@ -186,7 +186,7 @@ def readings_figure(out: Path, readings: dict[str, Any]) -> str:
     scale: they span decades); returns the file name."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    use_file_backend(matplotlib)
     import matplotlib.pyplot as plt
 
     fig, axs = plt.subplots(1, 2, figsize=(11, 3.6), sharey=True)
@@ -218,7 +218,7 @@ def paper_figures(out: Path, res: dict[str, Any], traces, traces_f) -> list[str]
     try:
         import matplotlib
 
-        matplotlib.use("Agg")
+        use_file_backend(matplotlib)
         import matplotlib.pyplot as plt
     except ImportError:
         _log("matplotlib not installed: no figures")

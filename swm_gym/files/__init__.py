@@ -3,7 +3,14 @@
 (:mod:`.outdir`), and bounded readers of YAML, JSON and ``.npz`` that refuse what a crafted
 or torn file holds (:mod:`.readers`). docs/reliability.md lists the guarantees."""
 
-from swm_gym.files.atomic import DiskFullError, atomic_write, save_figure, write_json, write_text
+from swm_gym.files.atomic import (
+    DiskFullError,
+    atomic_write,
+    save_figure,
+    use_file_backend,
+    write_json,
+    write_text,
+)
 from swm_gym.files.outdir import OutDir, claim_out_dir
 from swm_gym.files.readers import load_json, load_npz, load_yaml, parse_yaml
 
@@ -17,6 +24,7 @@ __all__ = [
     "load_yaml",
     "parse_yaml",
     "save_figure",
+    "use_file_backend",
     "write_json",
     "write_text",
 ]

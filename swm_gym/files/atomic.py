@@ -95,3 +95,11 @@ def save_figure(fig: Any, path: str | Path, dpi: int = 110) -> Path:
     """:func:`atomic_write` of a matplotlib figure (the format from the suffix)."""
     fmt = Path(path).suffix.lstrip(".") or "png"
     return atomic_write(path, lambda f: fig.savefig(f, format=fmt, dpi=dpi))
+
+
+def use_file_backend(matplotlib: Any) -> None:
+    """Draw figures for files: matplotlib's Agg backend (no window on a desktop), unless a
+    notebook's inline backend is active: switching that would stop the notebook's own
+    figures from showing after a job (a training run, a benchmark) drew its plots."""
+    if "inline" not in str(matplotlib.get_backend()).lower():
+        matplotlib.use("Agg")
