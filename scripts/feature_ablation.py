@@ -103,6 +103,35 @@ VARIANTS: dict[str, tuple[dict, str | None]] = {
         },
         "res-pid+base std/3",
     ),
+    "res-pid+base std/8 scale 0.05": (
+        {
+            "agent": "residual",
+            "residual_base": "pid-kalman",
+            "features": ["base_action", "base_integrator"],
+            "log_std_init": -3.0,
+            "env_kwargs": {"error_scale_deg": 0.05},
+        },
+        "res-pid+base std/8",
+    ),
+    "res-pid+base std/8 scale 0.02": (
+        {
+            "agent": "residual",
+            "residual_base": "pid-kalman",
+            "features": ["base_action", "base_integrator"],
+            "log_std_init": -3.0,
+            "env_kwargs": {"error_scale_deg": 0.02},
+        },
+        "res-pid+base std/8 scale 0.05",
+    ),
+    "res-ol+prev+int scale 0.1": (
+        {
+            "agent": "residual",
+            "residual_base": "ol",
+            "features": ["prev_action", "error_integral"],
+            "env_kwargs": {"error_scale_deg": 0.1},
+        },
+        "res-ol+prev+int",
+    ),
 }
 # exploration on the residual's scale: a from-scratch agent's std 0.135 x 5 N m; a residual's
 # std 0.37 x its 0.5 N m range
@@ -228,7 +257,8 @@ def main() -> None:
             name, wall = f.result()
             el = time.perf_counter() - t0
             eta = el / k * (len(todo) - k)
-            print(f"[{k}/{len(todo)}] {name}: {wall:.0f} s; elapsed {el:.0f} s, ETA {eta:.0f} s",
+            took = f"{wall:.0f} s" if wall else "trained before"
+            print(f"[{k}/{len(todo)}] {name}: {took}; elapsed {el:.0f} s, ETA {eta:.0f} s",
                   flush=True)  # fmt: skip
     if args.only is not None:
         return

@@ -144,9 +144,9 @@ observation, with the previous action (`features: [feedforward, prev_action]`; d
 a minute on one core.
 """),
     code("""
+import tempfile
 import time
 from pathlib import Path
-import tempfile
 
 from swm_baselines.train import train
 
@@ -191,7 +191,7 @@ for name, rec in res["_traces"].items():
     t = np.arange(rec.ang.shape[0]) * rec.dt
     for k, ax in enumerate(axes):
         ax.plot(t, np.degrees(rec.ang[:, 0, k]), lw=0.9, label=name)
-for k, (ax, angle) in enumerate(zip(axes, ("alpha", "beta"))):
+for k, (ax, angle) in enumerate(zip(axes, ("alpha", "beta"), strict=True)):
     ax.plot(t, np.degrees(rec.tgt[:, 0, k]), "k--", lw=0.8, label="target")
     ax.set_ylabel(f"{angle} [deg]")
 axes[0].legend(ncol=4, fontsize=8)

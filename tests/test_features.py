@@ -238,3 +238,21 @@ def test_a_run_with_features_resumes_exactly_and_its_agent_loads(tmp_path):
     assert meta["features"][0] == "feedforward" and meta["observation_dim"] == OBS + 12
     agent = load_agent(str(a / "model.pt"))
     assert agent.pre.features.dim == 12
+
+
+def test_every_shipped_training_config_loads_and_its_features_fit_its_kind():
+    from pathlib import Path
+
+    import yaml
+
+    from swm_baselines.train_config import TRAIN_ENV_IDS, load_config
+
+    root = Path(__file__).resolve().parent.parent / "configs"
+    n = 0
+    for path in sorted(root.glob("*.yaml")):
+        if not set(yaml.safe_load(path.read_text())) <= set(TRAIN_ENV_IDS):
+            continue  # a sweep's config
+        _, cfg = load_config(path)
+        assert check_features(cfg["features"], cfg["agent"]) == tuple(cfg["features"])
+        n += 1
+    assert n >= 10
