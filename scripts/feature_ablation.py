@@ -47,6 +47,14 @@ BASE = {
     "seed": 1,
 }
 _FF_MEM = ["feedforward", "prev_action", "error_integral"]
+
+
+def _res_pid(**extra) -> dict:
+    """A residual on pid-kalman that sees its base's action and integrator, with ``extra``."""
+    base = {"agent": "residual", "residual_base": "pid-kalman"}
+    return {**base, "features": ["base_action", "base_integrator"], **extra}
+
+
 # name: (agent options, the variant it is compared with)
 VARIANTS: dict[str, tuple[dict, str | None]] = {
     "ppo": ({"agent": "ppo"}, None),
@@ -68,59 +76,16 @@ VARIANTS: dict[str, tuple[dict, str | None]] = {
         "res-ol",
     ),
     "res-pid": ({"agent": "residual", "residual_base": "pid-kalman"}, None),
-    "res-pid+base": (
-        {
-            "agent": "residual",
-            "residual_base": "pid-kalman",
-            "features": ["base_action", "base_integrator"],
-        },
-        "res-pid",
-    ),
-    "res-pid+base std/3": (
-        {
-            "agent": "residual",
-            "residual_base": "pid-kalman",
-            "features": ["base_action", "base_integrator"],
-            "log_std_init": -2.0,
-        },
-        "res-pid+base",
-    ),
-    "res-pid+base std/8": (
-        {
-            "agent": "residual",
-            "residual_base": "pid-kalman",
-            "features": ["base_action", "base_integrator"],
-            "log_std_init": -3.0,
-        },
-        "res-pid+base std/3",
-    ),
-    "res-pid+base range/3": (
-        {
-            "agent": "residual",
-            "residual_base": "pid-kalman",
-            "features": ["base_action", "base_integrator"],
-            "residual_scale": 0.03,
-        },
-        "res-pid+base std/3",
-    ),
+    "res-pid+base": (_res_pid(), "res-pid"),
+    "res-pid+base std/3": (_res_pid(log_std_init=-2.0), "res-pid+base"),
+    "res-pid+base std/8": (_res_pid(log_std_init=-3.0), "res-pid+base std/3"),
+    "res-pid+base range/3": (_res_pid(residual_scale=0.03), "res-pid+base std/3"),
     "res-pid+base std/8 scale 0.05": (
-        {
-            "agent": "residual",
-            "residual_base": "pid-kalman",
-            "features": ["base_action", "base_integrator"],
-            "log_std_init": -3.0,
-            "env_kwargs": {"error_scale_deg": 0.05},
-        },
+        _res_pid(log_std_init=-3.0, env_kwargs={"error_scale_deg": 0.05}),
         "res-pid+base std/8",
     ),
     "res-pid+base std/8 scale 0.02": (
-        {
-            "agent": "residual",
-            "residual_base": "pid-kalman",
-            "features": ["base_action", "base_integrator"],
-            "log_std_init": -3.0,
-            "env_kwargs": {"error_scale_deg": 0.02},
-        },
+        _res_pid(log_std_init=-3.0, env_kwargs={"error_scale_deg": 0.02}),
         "res-pid+base std/8 scale 0.05",
     ),
     "res-ol+prev+int scale 0.1": (
