@@ -65,6 +65,9 @@ class PreprocessState(NamedTuple):
     raw: np.ndarray  # (B, obs_dim) the env's observation of this step
     base: Any  # the base controller's state (None without one)
     memory: MemoryState  # the features' (swm_baselines.features): previous action, integral
+    # the base's (action, next state) at raw where the base_action feature needed it first
+    # (the action uses it instead of acting twice); None otherwise
+    acted: Any = None
 
 
 class Preprocess:
@@ -107,11 +110,17 @@ class Preprocess:
             check_features(list(features), kind), ctx, 2, integral_tau, self.base
         )
 
-    def _out(self, stack: np.ndarray, raw: np.ndarray, memory, base) -> np.ndarray:
+    def _out(self, stack, raw, memory, base) -> tuple[np.ndarray, PreprocessState]:
+        """The agent's observation and the state at raw (the base acts here if a feature
+        shows its action)."""
         x = stack.reshape(raw.shape[0], -1)
+        acted = None
+        if "base_action" in self.features.names:
+            acted = self.base.act(raw, base)
         if self.features.dim:
-            x = np.concatenate([x, self.features.compute(raw, memory, base)], axis=1)
-        return x.astype(np.float32)
+            feats = self.features.compute(raw, memory, base, None if acted is None else acted[0])
+            x = np.concatenate([x, feats], axis=1)
+        return x.astype(np.float32), PreprocessState(stack, raw, base, memory, acted)
 
     def scaled(self, raw: np.ndarray) -> np.ndarray:
         return raw / self.scale if self.scale is not None else raw
@@ -136,23 +145,25 @@ class Preprocess:
                 base = self.base.restart(base, idx)
             memory = feat.restart(state.memory, idx)  # (copies) rows idx from zero
             memory.integral[idx] = feat.observe(raw, memory).integral[idx]
-        return self._out(stack, raw, memory, base), PreprocessState(stack, raw, base, memory)
+        return self._out(stack, raw, memory, base)
 
     def step(self, raw: np.ndarray, state: PreprocessState) -> tuple[np.ndarray, PreprocessState]:
         raw = np.asarray(raw, dtype=np.float64)
         stack = np.concatenate([state.stack[:, 1:], self.scaled(raw)[:, None, :]], axis=1)
         memory = self.features.observe(raw, state.memory)
-        out = self._out(stack, raw, memory, state.base)
-        return out, PreprocessState(stack, raw, state.base, memory)
+        return self._out(stack, raw, memory, state.base)
 
     def action(self, a: np.ndarray, state: PreprocessState) -> tuple[np.ndarray, PreprocessState]:
         a = np.asarray(a, dtype=np.float64)
         if self.base is None:
             out = np.clip(a, -1.0, 1.0)
         else:
-            base_a, base_state = self.base.act(state.raw, state.base)
+            acted = state.acted
+            base_a, base_state = (
+                acted if acted is not None else self.base.act(state.raw, state.base)
+            )
             out = np.clip(base_a + self.residual_scale * np.clip(a, -1, 1), -1, 1)
-            state = state._replace(base=base_state)
+            state = state._replace(base=base_state, acted=None)
         return out, state._replace(memory=self.features.acted(out, state.memory))
 
     def terminal(

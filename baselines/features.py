@@ -195,12 +195,14 @@ class Features:
         a = np.asarray(action, dtype=np.float64).copy()
         return mem._replace(prev_action=a, started=np.ones(a.shape[0], dtype=bool))
 
-    def compute(self, raw: np.ndarray, mem: MemoryState, base_state: Any = None) -> np.ndarray:
+    def compute(
+        self, raw: np.ndarray, mem: MemoryState, base_state: Any = None, base_a: Any = None
+    ) -> np.ndarray:
         """The features (B, dim) at observation raw (B, d) with memory ``mem`` (after
-        :meth:`observe`) and the residual base's state before it acts on raw."""
+        :meth:`observe`), the residual base's state before it acts on raw and, for
+        ``base_action``, the action it gives there (``base_a``)."""
         B = raw.shape[0]
         cols: list[np.ndarray] = []
-        base_a = None
         for n in self.names:
             if n == "feedforward":
                 assert self.ff is not None
@@ -212,8 +214,7 @@ class Features:
             elif n == "operating_point":
                 cols.append(np.broadcast_to(self.op, (B, 2)))
             elif n == "base_action":
-                if base_a is None:  # a pure function of (raw, state): the action it will give
-                    base_a = self.base.act(raw, base_state)[0]
+                assert base_a is not None, "base_action: pass the base's action"
                 cols.append(np.asarray(base_a, dtype=np.float64))
             elif n == "base_integrator":
                 integral = find_integral(base_state)

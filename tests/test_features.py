@@ -256,3 +256,19 @@ def test_every_shipped_training_config_loads_and_its_features_fit_its_kind():
         assert check_features(cfg["features"], cfg["agent"]) == tuple(cfg["features"])
         n += 1
     assert n >= 10
+
+
+def test_the_base_acts_once_per_step_when_its_action_is_a_feature():
+    base = _venv()
+    pre = _pre(base, ("base_action",))
+    calls = []
+    act = pre.base.act
+    object.__setattr__(pre.base, "act", lambda o, s: (calls.append(1), act(o, s))[1])
+    raw = base.reset().astype(np.float64)
+    x, st = pre.reset(raw)
+    for _ in range(5):
+        a, st = pre.action(np.zeros((3, 2)), st)
+        np.testing.assert_allclose(a, np.clip(x[:, OBS:], -1, 1), atol=1e-6)  # the feature's
+        base.step_async(a)
+        x, st = pre.step(base.step_wait()[0].astype(np.float64), st)
+    assert len(calls) == 6  # the reset's and one per step
