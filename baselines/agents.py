@@ -1,6 +1,6 @@
-"""RL agents on SWM-v0: the wrappers they train with and the policies they are evaluated as.
+"""RL agents on SWM: the wrappers they train with and the policies they are evaluated as.
 
-Three kinds (``kind`` in the config and in a model's metadata):
+Four kinds (``kind`` in the config and in a model's metadata):
 
 - ``ppo``: SB3 PPO on the full observation, torque actions: the agent is the whole
   inclination controller.
@@ -10,6 +10,10 @@ Three kinds (``kind`` in the config and in a model's metadata):
 - ``orientation``: the observation the high-gain observer gets (``observation_mode=
   "orientation"``: measured angles with noise, no rates), the last ``frame_stack``
   observations stacked (oldest first), so that the MLP can difference them.
+- ``residual_orientation``: a residual on the orientation-only observation, on a base
+  controller of that group (``pid-kalman-observer`` ...).
+
+Any kind may add learner features to its observation (``features``: swm_baselines.features).
 
 Any kind may be trained with sb3-contrib's RecurrentPPO (``algorithm: recurrent_ppo``): the
 policy then carries an LSTM state through the episode (:class:`RLPolicy` keeps it per env).
@@ -32,7 +36,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 from swm_baselines.features import Features, MemoryState, check_features, features_dim
 from swm_baselines.registry import PRETRAINED, pretrained_names
 from swm_baselines.safe_format import load_policy
-from swm_baselines.train_config import AGENT_KINDS
+from swm_baselines.train_config import AGENT_KINDS, ORIENTATION_KINDS, RESIDUAL_KINDS
 from swm_baselines.vec_envs import ConcatVecEnv, TimedVecEnv
 from swm_gym.control.context import context_from_env
 from swm_gym.control.registry import CONTROLLERS
@@ -96,7 +100,7 @@ class Preprocess:
         self.frame_stack = int(frame_stack)
         self.base = None
         self.residual_scale = float(residual_scale)
-        if kind == "residual":
+        if kind in RESIDUAL_KINDS:
             if residual_base not in CONTROLLERS:
                 raise ValueError(f"residual_base: unknown controller {residual_base!r}")
             if not self.residual_scale > 0:
@@ -257,7 +261,7 @@ class RLPolicy:
         self.trained_on = meta.get("env_id")
         self.env_overrides = {
             "action_mode": "torque",
-            "observation_mode": "orientation" if meta["kind"] == "orientation" else "full",
+            "observation_mode": "orientation" if meta["kind"] in ORIENTATION_KINDS else "full",
         }
         self.pre = Preprocess(
             meta["kind"],
@@ -319,7 +323,7 @@ def scenario_context(scenario, kind: str):
         if env_kwargs.get(k) is not None:
             env_kwargs[k] = tuple(env_kwargs[k])
     env_id = "SWM-v0" if scenario is None else scenario.env_id
-    mode = "orientation" if kind == "orientation" else "full"
+    mode = "orientation" if kind in ORIENTATION_KINDS else "full"
     env = gym.make(env_id, **{**env_kwargs, "action_mode": "torque", "observation_mode": mode})
     try:
         return context_from_env(env), int(env.observation_space.shape[0])

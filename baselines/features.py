@@ -81,7 +81,7 @@ def check_features(names: Any, kind: str) -> tuple[str, ...]:
         raise ValueError(f"features: unknown {unknown}; use some of {list(FEATURES)}")
     if len(set(names)) != len(names):
         raise ValueError(f"features: {list(names)} names one twice")
-    residual_only = [n for n in names if FEATURES[n][1] and kind != "residual"]
+    residual_only = [n for n in names if FEATURES[n][1] and not kind.startswith("residual")]
     if residual_only:
         raise ValueError(f"features: {residual_only} need a residual agent (agent: {kind})")
     return tuple(names)

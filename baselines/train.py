@@ -32,7 +32,13 @@ from typing import Any
 from swm_baselines.checkpoint import Chain, latest_checkpoint, load_checkpoint, save_checkpoint
 from swm_baselines.logs import append_row, count_rows, cut_to, progress_csv
 from swm_baselines.safe_format import save_policy
-from swm_baselines.train_config import DEFAULTS, flags_text, load_config, part_kwargs
+from swm_baselines.train_config import (
+    DEFAULTS,
+    RESIDUAL_KINDS,
+    flags_text,
+    load_config,
+    part_kwargs,
+)
 from swm_baselines.train_report import Validation, hardware, plot_learning_curves, versions
 from swm_gym.envs.seeding import spawn_seeds
 from swm_gym.files.atomic import atomic_write
@@ -84,8 +90,8 @@ def _meta(cfg: dict, obs_dim: int, extra: dict) -> dict:
         "kind": cfg["agent"],
         "algorithm": cfg["algorithm"],
         "frame_stack": cfg["frame_stack"],
-        "residual_base": cfg["residual_base"] if cfg["agent"] == "residual" else None,
-        "residual_scale": cfg["residual_scale"] if cfg["agent"] == "residual" else 0.0,
+        "residual_base": cfg["residual_base"] if cfg["agent"] in RESIDUAL_KINDS else None,
+        "residual_scale": cfg["residual_scale"] if cfg["agent"] in RESIDUAL_KINDS else 0.0,
         "normalize_obs": bool(cfg["normalize_obs"]),
         "features": list(cfg["features"]),
         "integral_tau": cfg["integral_tau"],

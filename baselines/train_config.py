@@ -30,6 +30,8 @@ from swm_gym.files.readers import load_yaml, parse_yaml
 __all__ = [
     "AGENT_KINDS",
     "DEFAULTS",
+    "ORIENTATION_KINDS",
+    "RESIDUAL_KINDS",
     "TRAIN_ENV_IDS",
     "TrainConfig",
     "add_flags",
@@ -40,7 +42,10 @@ __all__ = [
     "part_kwargs",
 ]
 
-AGENT_KINDS = ("ppo", "residual", "orientation")  # swm_baselines.agents
+# swm_baselines.agents; "residual_orientation": a residual on the orientation-only observation
+AGENT_KINDS = ("ppo", "residual", "orientation", "residual_orientation")
+RESIDUAL_KINDS = ("residual", "residual_orientation")
+ORIENTATION_KINDS = ("orientation", "residual_orientation")
 ALGORITHMS = {"ppo": "MlpPolicy", "recurrent_ppo": "MlpLstmPolicy"}  # algorithm: its policy
 POLICY_KWARGS = {"net_arch", "log_std_init", "activation_fn", "ortho_init"}
 # RecurrentPPO's LSTM (sb3-contrib's RecurrentActorCriticPolicy): allowed with it only
@@ -238,7 +243,7 @@ class TrainConfig:
             raise bad(
                 "policy", f"one of {[ALGORITHMS[self.algorithm]]} with algorithm {self.algorithm}"
             )
-        if self.agent == "residual" and not self.residual_scale > 0:
+        if self.agent in RESIDUAL_KINDS and not self.residual_scale > 0:
             raise bad("residual_scale", "> 0 for a residual agent")
         kinds = (
             ("env_kwargs", dict, "a mapping of env options"),
@@ -372,7 +377,7 @@ def env_kwargs(cfg: dict, part: dict | None = None) -> dict:
     """The env options of a config (and a part of its mixture), with the agent's modes."""
     kw = {**cfg["env_kwargs"], **(part or {})}
     kw["action_mode"] = "torque"
-    kw["observation_mode"] = "orientation" if cfg["agent"] == "orientation" else "full"
+    kw["observation_mode"] = "orientation" if cfg["agent"] in ORIENTATION_KINDS else "full"
     for k in ("target_deg", "disturbance_freq_hz"):
         if kw.get(k) is not None:
             try:

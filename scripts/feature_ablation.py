@@ -1,7 +1,8 @@
 """The learner observation and reward options' ablation (issue 31; docs/rl.md, "Learner
 observation options"): short PPO runs on SWM-v1, one per variant, evaluated on validation
-episodes (seeds 100000 + i: never the test suites' 2000000 / 3000000) beside `ol` and
-`pid-kalman`, with each variant's paired ratio to its kind's variant without options.
+episodes (seeds 100000 + i: never the test suites' 2000000 / 3000000) beside `ol`,
+`pid-kalman` and `pid-kalman-observer`, with each variant's paired ratio to the variant it
+is compared with.
 
     python scripts/feature_ablation.py --out out/ablation [--steps 300000] [--jobs 2]
 
@@ -97,10 +98,22 @@ VARIANTS: dict[str, tuple[dict, str | None]] = {
         },
         "res-ol+prev+int",
     ),
+    # the orientation-only group (measured angles only), against pid-kalman-observer
+    "orient x4": ({"agent": "orientation", "frame_stack": 4}, None),
+    "orient+ff+prev+int": ({"agent": "orientation", "features": _FF_MEM}, "orient x4"),
+    "res-obs": ({"agent": "residual_orientation", "residual_base": "pid-kalman-observer"}, None),
+    "res-obs+base std/8 scale 0.05": (
+        {
+            **_res_pid(log_std_init=-3.0, env_kwargs={"error_scale_deg": 0.05}),
+            "agent": "residual_orientation",
+            "residual_base": "pid-kalman-observer",
+        },
+        "res-obs",
+    ),
 }
 # exploration on the residual's scale: a from-scratch agent's std 0.135 x 5 N m; a residual's
 # std 0.37 x its 0.5 N m range
-LOG_STD = {"ppo": -2.0, "residual": -1.0}
+LOG_STD = {"ppo": -2.0, "orientation": -2.0, "residual": -1.0, "residual_orientation": -1.0}
 VALIDATION = {
     "name": "ablation_validation",
     "defaults": {"env_id": "SWM-v1", "episode_steps": 1000, "steady_window_s": 0.5},
@@ -115,7 +128,7 @@ VALIDATION = {
 }
 # the open loop and v1's best non-optimizing full-state controller (pid-scheduled is at 4.4 deg
 # on v1's measured rates: docs/benchmark.md)
-CLASSICAL = ("ol", "pid-kalman")
+CLASSICAL = ("ol", "pid-kalman", "pid-kalman-observer")
 
 
 def slug(name: str) -> str:
@@ -126,7 +139,7 @@ def config(name: str, steps: int) -> dict:
     opts, _ = VARIANTS[name]
     cfg = {**BASE, **{k: v for k, v in opts.items() if k not in ("env_kwargs", "log_std_init")}}
     cfg["env_kwargs"] = {**BASE["env_kwargs"], **opts.get("env_kwargs", {})}
-    if cfg["agent"] == "residual":
+    if cfg["agent"].startswith("residual"):
         cfg["residual_scale"] = opts.get("residual_scale", 0.1)
     cfg["policy_kwargs"] = {
         "net_arch": [128, 128],

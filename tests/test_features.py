@@ -272,3 +272,22 @@ def test_the_base_acts_once_per_step_when_its_action_is_a_feature():
         base.step_async(a)
         x, st = pre.step(base.step_wait()[0].astype(np.float64), st)
     assert len(calls) == 6  # the reset's and one per step
+
+
+def test_a_residual_on_the_orientation_only_observation():
+    from swm_baselines.train_config import env_kwargs, load_config
+
+    base = _venv(observation_mode="orientation")
+    ctx = context_from_env(base.venv)
+    feats = ("base_action", "base_integrator")
+    pre = Preprocess("residual_orientation", ctx, 1, "pid-kalman-observer", 0.1, False, feats)
+    assert pre.base is not None and pre.features.dim == 4
+    x, _ = pre.reset(base.reset().astype(np.float64))
+    assert x.shape == (3, layout("orientation").dim + 4)
+    with pytest.raises(ValueError, match="observation_mode"):  # a full-state base on it
+        Preprocess("residual_orientation", ctx, 1, "pid-kalman", 0.1, False)
+    _, cfg = load_config(
+        "configs/ppo_v1_residual.yaml",
+        {"agent": "residual_orientation", "residual_base": "pid-kalman-observer"},
+    )
+    assert env_kwargs(cfg)["observation_mode"] == "orientation"
