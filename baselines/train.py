@@ -366,7 +366,7 @@ def _train(env_id, cfg, config, out, ckpt, quiet, on_eval, libs, resume, flags) 
     _save(model, out / "model", cfg, obs_dim, extra)
     model.logger.close()
     venv.close()
-    plot_learning_curves(out)
+    plot_learning_curves(out, cfg["eval_suite"] or cfg["eval_scenario"])
     return extra
 
 

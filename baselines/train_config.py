@@ -42,8 +42,7 @@ __all__ = [
     "part_kwargs",
 ]
 
-# swm_baselines.agents; "residual_orientation": a residual on the orientation-only observation
-AGENT_KINDS = ("ppo", "residual", "orientation", "residual_orientation")
+AGENT_KINDS = ("ppo", "residual", "orientation", "residual_orientation")  # swm_baselines.agents
 RESIDUAL_KINDS = ("residual", "residual_orientation")
 ORIENTATION_KINDS = ("orientation", "residual_orientation")
 ALGORITHMS = {"ppo": "MlpPolicy", "recurrent_ppo": "MlpLstmPolicy"}  # algorithm: its policy
@@ -152,7 +151,7 @@ class TrainConfig:
     normalize_obs: bool = option(
         False,
         unit="-",
-        doc="divide observations by the typical magnitudes of envs.layout",
+        doc="divide observations by envs.layout's typical magnitudes",
         choices=_BOOL,
     )
     residual_base: str = option(
@@ -169,12 +168,9 @@ class TrainConfig:
         low=0.0,
     )
     features: list = option(
-        unit="-",
-        doc="learner observation options after the observation (swm_baselines.features)",
-        free=True,
-        default_doc="`[]` (the env's observation only)",
-        default_factory=list,
-    )
+        unit="-", doc="learner observation options after the observation (swm_baselines.features)",
+        free=True, default_doc="`[]` (the env's observation only)", default_factory=list,
+    )  # fmt: skip
     integral_tau: float = option(
         0.05, unit="s", doc="the error_integral feature's leak time", low=0.0, low_open=True
     )

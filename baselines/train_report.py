@@ -100,7 +100,9 @@ class Validation:
         return {"mean": mean, "scenarios": per}
 
 
-def plot_learning_curves(out: Path) -> None:
+def plot_learning_curves(out: Path, validation: str = "validation") -> None:
+    """The run's learning curves (``out/learning_curve.png``): the training return, and the
+    periodic evaluation's errors on ``validation`` (its scenario or suite, named on the axis)."""
     try:
         import matplotlib
 
@@ -126,7 +128,7 @@ def plot_learning_curves(out: Path) -> None:
         ax[1].set_yscale("log")
         ax[1].legend()
     ax[1].set_xlabel("timesteps")
-    ax[1].set_ylabel("eval error [deg] (random_torques)")
+    ax[1].set_ylabel(f"eval error [deg] ({validation})")
     fig.tight_layout()
     save_figure(fig, out / "learning_curve.png")
     plt.close(fig)

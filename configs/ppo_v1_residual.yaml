@@ -3,8 +3,9 @@
 # them"): the base's action and integrator in the observation, exploration an eighth of the
 # default (std 0.05 x its 0.5 N m range) and the reward's error scale at 0.05 deg, near the
 # error the agent reaches (at 0.5 deg the reward is flat there). At 1.5 M steps it is 1.027x
-# its base's error, at 5 M steps 0.994x [0.989, 0.999]; this config trains 20 M steps
-# (about 38 min on one core, the issue's per-seed budget).
+# its base's error, at 5 M steps 0.994x [0.989, 0.999]; at this config's 20 M steps (40 min on
+# one core beside the test suite: the issue's per-seed budget) 0.999x [0.992, 1.007], a tie:
+# the return and the validation error are flat from 2.5 M steps (docs/rl.md).
 # swm-gym train --config configs/ppo_v1_residual.yaml --out out/ppo_v1_residual
 SWM-v1:
   agent: residual
