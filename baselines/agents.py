@@ -111,7 +111,11 @@ class Preprocess:
         if ctx.action_mode != "torque":
             raise ValueError(f"Preprocess: agents act in torque mode, not {ctx.action_mode!r}")
         self.features = Features(
-            check_features(list(features), kind), ctx, 2, integral_tau, self.base
+            check_features(list(features), kind, kind in RESIDUAL_KINDS),
+            ctx,
+            2,
+            integral_tau,
+            self.base,
         )
 
     def _out(self, stack, raw, memory, base) -> tuple[np.ndarray, PreprocessState]:
@@ -298,7 +302,7 @@ def _check_meta(meta: Any, where: str) -> dict:
     if meta.get("algorithm", "ppo") not in ("ppo", "recurrent_ppo"):
         raise ValueError(f"{where}: unknown algorithm {meta['algorithm']!r}")
     try:
-        check_features(meta.get("features"), meta["kind"])
+        check_features(meta.get("features"), meta["kind"], meta["kind"] in RESIDUAL_KINDS)
     except ValueError as e:
         raise ValueError(f"{where}: {e}") from None
     tau = meta.get("integral_tau", 0.05)

@@ -69,9 +69,9 @@ FEATURES: dict[str, tuple[str, bool, str]] = {
 }
 
 
-def check_features(names: Any, kind: str) -> tuple[str, ...]:
+def check_features(names: Any, kind: str, residual: bool) -> tuple[str, ...]:
     """The feature names as a tuple, checked: known, unique, the residual ones only for a
-    residual agent. Clear ValueErrors otherwise."""
+    residual agent (``residual``: agent ``kind`` is one). Clear ValueErrors otherwise."""
     if names is None:
         return ()
     if not isinstance(names, list | tuple) or not all(isinstance(n, str) for n in names):
@@ -81,7 +81,7 @@ def check_features(names: Any, kind: str) -> tuple[str, ...]:
         raise ValueError(f"features: unknown {unknown}; use some of {list(FEATURES)}")
     if len(set(names)) != len(names):
         raise ValueError(f"features: {list(names)} names one twice")
-    residual_only = [n for n in names if FEATURES[n][1] and not kind.startswith("residual")]
+    residual_only = [n for n in names if FEATURES[n][1] and not residual]
     if residual_only:
         raise ValueError(f"features: {residual_only} need a residual agent (agent: {kind})")
     return tuple(names)
@@ -103,18 +103,15 @@ def features_table() -> str:
 
 def find_integral(state: Any) -> np.ndarray | None:
     """The (B, 2) ``integral`` field of a controller state (a NamedTuple tree), or None."""
-    if isinstance(state, tuple) and hasattr(state, "_fields"):
-        for name, value in zip(state._fields, state, strict=True):
-            if name == "integral" and isinstance(value, np.ndarray) and value.ndim == 2:
-                return value
-            found = find_integral(value)
-            if found is not None:
-                return found
-    elif isinstance(state, tuple):
-        for value in state:
-            found = find_integral(value)
-            if found is not None:
-                return found
+    if not isinstance(state, tuple):
+        return None
+    names = getattr(state, "_fields", (None,) * len(state))  # a plain tuple has no names
+    for name, value in zip(names, state, strict=True):
+        if name == "integral" and isinstance(value, np.ndarray) and value.ndim == 2:
+            return value
+        found = find_integral(value)
+        if found is not None:
+            return found
     return None
 
 

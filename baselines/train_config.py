@@ -272,9 +272,8 @@ class TrainConfig:
             clash = {"action_mode", "observation_mode"} & set(m)
             if clash:
                 raise ValueError(f"env_mixture[{i}]: {sorted(clash)} are set by the agent kind")
-        if self.features is None:
-            object.__setattr__(self, "features", [])
-        object.__setattr__(self, "features", list(check_features(self.features, self.agent)))
+        feats = check_features(self.features, self.agent, self.agent in RESIDUAL_KINDS)
+        object.__setattr__(self, "features", list(feats))
         if self.eval_suite is None and self.eval_suite_only is not None:
             raise bad("eval_suite_only", "null without an eval_suite")
 

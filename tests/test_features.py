@@ -42,16 +42,16 @@ def _pre(base, features=ALL, kind="residual", tau=0.05):
 
 
 def test_check_features_names_the_problem():
-    assert check_features(None, "ppo") == ()
-    assert check_features(["feedforward"], "ppo") == ("feedforward",)
+    assert check_features(None, "ppo", False) == ()
+    assert check_features(["feedforward"], "ppo", False) == ("feedforward",)
     with pytest.raises(ValueError, match="unknown \\['ff'\\]"):
-        check_features(["ff"], "ppo")
+        check_features(["ff"], "ppo", False)
     with pytest.raises(ValueError, match="names one twice"):
-        check_features(["prev_action", "prev_action"], "ppo")
+        check_features(["prev_action", "prev_action"], "ppo", False)
     with pytest.raises(ValueError, match="need a residual agent"):
-        check_features(["base_action"], "ppo")
+        check_features(["base_action"], "ppo", False)
     with pytest.raises(ValueError, match="list of feature names"):
-        check_features("feedforward", "ppo")
+        check_features("feedforward", "ppo", False)
     assert features_dim(ALL) == 12
 
 
@@ -245,7 +245,7 @@ def test_every_shipped_training_config_loads_and_its_features_fit_its_kind():
 
     import yaml
 
-    from swm_baselines.train_config import TRAIN_ENV_IDS, load_config
+    from swm_baselines.train_config import RESIDUAL_KINDS, TRAIN_ENV_IDS, load_config
 
     root = Path(__file__).resolve().parent.parent / "configs"
     n = 0
@@ -253,7 +253,8 @@ def test_every_shipped_training_config_loads_and_its_features_fit_its_kind():
         if not set(yaml.safe_load(path.read_text())) <= set(TRAIN_ENV_IDS):
             continue  # a sweep's config
         _, cfg = load_config(path)
-        assert check_features(cfg["features"], cfg["agent"]) == tuple(cfg["features"])
+        residual = cfg["agent"] in RESIDUAL_KINDS
+        assert check_features(cfg["features"], cfg["agent"], residual) == tuple(cfg["features"])
         n += 1
     assert n >= 10
 
