@@ -396,3 +396,12 @@ def test_fuzz_preset_values(preset):
 
 def test_single_env_is_an_swmenv():
     assert isinstance(gym.make("SWM-v0").unwrapped, SWMEnv)
+
+
+def test_a_negative_zero_target_bound_resets():
+    """hypothesis found target_max_deg=-0.0 (it passes ">= 0"): uniform(0, -0) refused it."""
+    import gymnasium as gym
+
+    env = gym.make("SWM-v1", target_max_deg=-0.0)
+    obs, _ = env.reset(seed=0)
+    assert np.isfinite(obs).all()

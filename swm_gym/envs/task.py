@@ -180,7 +180,7 @@ class SWMBatch:
         p = c.params
         opts = check_reset_options(options, self.horizon)
         q_w, w_w, row_w = self.warm.quat, self.warm.omega, self.warm.row0
-        tmax = math.radians(c.target_max_deg)
+        tmax = abs(math.radians(c.target_max_deg))  # -0.0 (allowed: >= 0) draws as 0
         tilt0 = math.radians(c.init_tilt_deg)
         st, pl, tg = self.state, self.plant, self.target
         rest = "spin_start_s" in opts
