@@ -292,3 +292,42 @@ def test_a_residual_on_the_orientation_only_observation():
         {"agent": "residual_orientation", "residual_base": "pid-kalman-observer"},
     )
     assert env_kwargs(cfg)["observation_mode"] == "orientation"
+
+
+@pytest.mark.parametrize(
+    "name", ["", "_residual", "_orientation", "_residual_orientation"], ids=lambda s: s or "full"
+)
+def test_the_v1_generalist_mixture_covers_the_suite_one_native_batch_per_part(name):
+    """Issue 31: targets to +-18 deg and 18 deg steps from 0, both other spin levels, the
+    0.25 ms period; each part one native batch of n_envs / parts, whose preprocessing
+    observes that part's own operating point (spin command, control period)."""
+    from pathlib import Path
+
+    from swm_baselines.features import PERIOD_SCALE, SPIN_SCALE
+    from swm_baselines.train import make_env
+    from swm_baselines.train_config import load_config
+
+    path = Path(__file__).resolve().parent.parent / "configs" / f"ppo_v1_generalist{name}.yaml"
+    env_id, cfg = load_config(path)
+    assert env_id == "SWM-v1" and "operating_point" in cfg["features"]
+    mix = cfg["env_mixture"]
+    assert max(m.get("target_max_deg", 0.0) for m in mix) >= 18.0
+    assert any(m.get("init_tilt_deg") == 0.0 and m.get("target_max_deg", 0) >= 18 for m in mix)
+    assert {m.get("spin_level") for m in mix} >= {None, 1, 2}
+    assert any(m.get("control_period") == 0.00025 for m in mix)
+    cfg = {**cfg, "n_envs": 2 * len(mix)}  # two envs per part keep the test short
+    venv, chains = make_env(env_id, cfg, cfg["n_envs"], seed=3)
+    try:
+        assert len(chains) == len(mix) and all(c.base.num_envs == 2 for c in chains)
+        obs = venv.reset()
+        rates = set()
+        for k, (m, c) in enumerate(zip(mix, chains, strict=True)):
+            ctx = context_from_env(c.base.venv)
+            assert ctx.dt == pytest.approx(m.get("control_period", 1e-3))
+            want = [ctx.spin_rate / SPIN_SCALE, ctx.dt / PERIOD_SCALE]
+            # operating_point is the last feature in these configs
+            np.testing.assert_allclose(obs[2 * k : 2 * k + 2, -2:], [want, want], rtol=1e-6)
+            rates.add(round(ctx.spin_rate, 3))
+        assert len(rates) == 3  # 93.75, 187.5 and 375 rpm
+    finally:
+        venv.close()
