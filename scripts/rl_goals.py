@@ -32,9 +32,20 @@ M = "rms_error_penalized_deg"
 
 
 def _per_episode(entry: dict, key: str) -> list:
-    if key == M and "episode_scores" in entry:  # a seed group: over its seeds
+    """Per episode: a seed group's (``seeds:NAME=DIR``: its runs' episodes one run after the
+    other) as the geometric mean over its seeds of each episode, as its ``episode_scores``
+    are, so that it pairs with a single policy's episodes."""
+    if "episode_scores" not in entry:
+        return [e.get(key) for e in entry["episodes"]]
+    if key == M:
         return entry["episode_scores"]
-    return [e.get(key) for e in entry["episodes"]]
+    k, eps = int(entry["seeds"]), entry["episodes"]
+    n = len(eps) // k
+    out: list = []
+    for i in range(n):
+        vals = [v for v in (eps[s * n + i].get(key) for s in range(k)) if v is not None]
+        out.append(gmean_ci(vals)["gmean"] if vals else None)
+    return out
 
 
 def goals(board: dict, agent: str, classical: str, base: str | None, held_out: tuple = ()) -> dict:

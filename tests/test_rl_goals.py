@@ -97,3 +97,26 @@ def test_leaderboards_of_other_episodes_are_refused():
     g = _mod()
     with pytest.raises(SystemExit, match="seed"):
         g.merge([_board({"a": {}}), _board({"a": {}}, seed=1)])
+
+
+def test_a_seed_groups_effort_pairs_per_episode_with_a_single_policy():
+    """A seed group lists its runs' episodes one run after the other (k x n); its effort per
+    episode is the geometric mean over its seeds, n values that pair with the reference's n
+    (the first v1 generalist group: 'paired_ratio: 80 and 16 episodes')."""
+    g = _mod()
+    runs = [_entry(0.05, fb=0.2 * f, rate=0.4 * f) for f in (1.0, 4.0)]  # two seeds
+    group = {
+        M: 0.05,
+        "failure_rate": 0.0,
+        "seeds": 2,
+        "episodes": [e for r in runs for e in r["episodes"]],
+        "episode_scores": [
+            float(np.sqrt(a[M] * b[M]))
+            for a, b in zip(runs[0]["episodes"], runs[1]["episodes"], strict=True)
+        ],
+    }
+    board = _board({"a": {"agent": group, "ref": _entry(0.1, fb=0.2, rate=0.4)}})
+    row = g.goals(board, "agent", "ref", None)["per_scenario"]["a"]
+    assert row["feedback_torque_ratio"] == pytest.approx(2.0)  # sqrt(1 x 4)
+    assert row["torque_rate_ratio"] == pytest.approx(2.0)
+    assert row["error_ratio"] == pytest.approx(0.5, rel=0.05)

@@ -84,3 +84,18 @@ def test_suite_scenario_selection():
     assert [s.name for s in two] == ["amp_0.05", "physical_latency"]
     with pytest.raises(ValueError, match="matches no scenario"):
         load_suite("standard", "bogus*")
+
+
+def test_a_seed_groups_error_bar_is_its_geometric_means_interval():
+    """A seed group has no ``_gmean_ci95``; its ``_ci95`` is the arithmetic mean's, which need
+    not contain the geometric mean it is drawn around (matplotlib refused the negative bar:
+    'xerr' must not contain negative values, on the first v1 generalist's leaderboard)."""
+    from swm_gym.experiments.leaderboard import _gm_ci
+    from swm_gym.experiments.stats import RANK_METRIC, gmean_ci
+
+    scores = [0.02, 0.021, 0.019, 0.5, 0.02, 0.022]
+    g = gmean_ci(scores)
+    entry = {f"{RANK_METRIC}_ci95": [0.05, 0.2], "episode_scores": scores}  # the mean's
+    lo, hi = _gm_ci(entry, g["gmean"])
+    assert lo <= g["gmean"] <= hi and [lo, hi] == pytest.approx(g["ci95"])
+    assert _gm_ci({}, 0.3) == (0.3, 0.3)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swm_gym.experiments.stats import RANK_METRIC, entry_scores, paired_ratio
+from swm_gym.experiments.stats import RANK_METRIC, entry_scores, gmean_ci, paired_ratio
 from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 
 __all__ = ["write_leaderboard"]
@@ -219,6 +219,17 @@ def _ci(m: dict, key: str) -> str:
     return f"{v:.4g}" if ci is None else f"{v:.4g} [{ci[0]:.3g}, {ci[1]:.3g}]"
 
 
+def _gm_ci(m: dict, v: float) -> tuple[float, float]:
+    """The interval of the geometric mean ``v`` drawn around it: a seed group's is that of its
+    per-episode scores (the geometric means over its seeds, whose geometric mean is ``v``);
+    its ``_ci95`` is the arithmetic mean's, which need not contain ``v``."""
+    ci = m.get(f"{RANK_METRIC}_gmean_ci95")
+    if ci is None and "episode_scores" in m:
+        ci = gmean_ci(entry_scores(m))["ci95"]
+    lo, hi = ci or (v, v)
+    return min(lo, v), max(hi, v)
+
+
 def _log_ticks(axis) -> None:
     """A log axis (after its data is drawn) labelled in plain numbers: at the decades when it
     spans two or more, at 1 and 3 x 10^k over one or two, else at three round values inside
@@ -267,7 +278,7 @@ def _plots(board: dict, out: Path) -> list[Path]:
             v = _gm(m, RANK_METRIC)
             if v is None:
                 continue
-            lo, hi = m.get(f"{RANK_METRIC}_gmean_ci95") or m.get(f"{RANK_METRIC}_ci95") or (v, v)
+            lo, hi = _gm_ci(m, v)
             ax.errorbar(v, y, xerr=[[v - lo], [hi - v]], fmt="o", color=colors[n], capsize=3)
             if m["failure_rate"] > 0:
                 ax.annotate(f"{m['failure_rate']:.0%} fail", (v, y), fontsize=7,
