@@ -1,9 +1,12 @@
 """Rank and aggregate a leaderboard again from its leaderboard.json with the current
 statistics (experiments.suite.rerank), and write leaderboard.{json,md} and the plots that need
-no traces into --out.
+no traces into --out. Several leaderboards of the same suite, episodes and seed (the same
+episodes: e.g. agents and controllers run apart) are merged by scenario first, so the
+policies of all of them are ranked as one board.
 
     python scripts/rerank_leaderboard.py out/standard_v1/leaderboard.json \
         --out docs/leaderboards/standard_v1
+    python scripts/rerank_leaderboard.py out/a/leaderboard.json out/b/leaderboard.json --out OUT
 """
 
 from __future__ import annotations
@@ -15,12 +18,39 @@ from swm_gym.experiments.suite import rerank, write_leaderboard
 from swm_gym.files.readers import load_json
 
 
+def merge(boards: list[dict]) -> dict:
+    """One board of several of the same suite, episodes and seed; ValueError otherwise (or
+    where they name one policy twice, or differ in their scenarios)."""
+    first = boards[0]
+    out = {**first, "scenarios": {}, "groups": dict(first["groups"])}
+    for b in boards[1:]:
+        for k in ("suite", "episodes", "seed"):
+            if b.get(k) != first.get(k):
+                raise ValueError(f"leaderboards differ in {k}: {b.get(k)!r} vs {first.get(k)!r}")
+        if set(b["scenarios"]) != set(first["scenarios"]):
+            raise ValueError("leaderboards differ in their scenarios")
+        twice = set(out["groups"]) & set(b["groups"])
+        if twice:
+            raise ValueError(f"policies in more than one leaderboard: {sorted(twice)}")
+        out["groups"].update(b["groups"])
+    for name, sc in first["scenarios"].items():
+        pol: dict = {}
+        for b in boards:
+            pol.update(b["scenarios"][name]["policies"])
+        out["scenarios"][name] = {**sc, "policies": pol, "paired": {}}
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("leaderboard", help="a leaderboard.json")
+    ap.add_argument("leaderboard", nargs="+", help="one or more leaderboard.json")
     ap.add_argument("--out", required=True, help="folder for the re-ranked files")
     a = ap.parse_args(argv)
-    board = load_json(Path(a.leaderboard), max_bytes=512 * 2**20)
+    boards = [load_json(Path(p), max_bytes=512 * 2**20) for p in a.leaderboard]
+    try:
+        board = boards[0] if len(boards) == 1 else merge(boards)
+    except ValueError as e:
+        ap.error(str(e))
     for path in write_leaderboard(rerank(board), Path(a.out)):
         print(path)
     return 0

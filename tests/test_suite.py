@@ -2,6 +2,7 @@
 groups, the leaderboard files (issue 11)."""
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -99,3 +100,29 @@ def test_a_seed_groups_error_bar_is_its_geometric_means_interval():
     lo, hi = _gm_ci(entry, g["gmean"])
     assert lo <= g["gmean"] <= hi and [lo, hi] == pytest.approx(g["ci95"])
     assert _gm_ci({}, 0.3) == (0.3, 0.3)
+
+
+def test_leaderboards_of_the_same_episodes_merge_into_one_ranking(tmp_path):
+    """scripts/rerank_leaderboard.py with several boards: agents and controllers run apart
+    on the same episodes rank as one board; other episodes are refused."""
+    import importlib.util
+
+    from swm_gym.experiments.suite import rerank
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "rerank_leaderboard.py"
+    spec = importlib.util.spec_from_file_location("rerank_leaderboard", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(TINY)
+    a = run_benchmark("spin-only", str(suite), episodes=2, seed=5)
+    b = run_benchmark("pid", str(suite), episodes=2, seed=5)
+    board = rerank(mod.merge([json.loads(json.dumps(x, default=str)) for x in (a, b)]))
+    for sc in board["scenarios"].values():
+        p = sc["policies"]
+        assert p["pid"]["rank"] == 1 and p["spin-only"]["rank"] == 2
+    c = run_benchmark("pd", str(suite), episodes=2, seed=6)
+    with pytest.raises(ValueError, match="seed"):
+        mod.merge([a, c])
+    with pytest.raises(ValueError, match="more than one"):
+        mod.merge([a, a])
