@@ -32,20 +32,11 @@ nav:
       - "Leaderboard: standard (SWM-v0)": bench_standard_leaderboard.md
       - "Leaderboard: standard, paper + pid (SWM-v0)": bench_standard_paper_pid_leaderboard.md
       - "Leaderboard: standard, physical (SWM-v0)": bench_standard_physical_leaderboard.md
-      - "Leaderboard: standard, full-state generalist (SWM-v0)": bench_standard_generalist_full_leaderboard.md
-      - "Leaderboard: standard, residual generalist (SWM-v0)": bench_standard_generalist_residual_leaderboard.md
-      - "Leaderboard: standard, residual generalist, 2.5 M steps (SWM-v0)": bench_standard_generalist_residual_2p5M_leaderboard.md
-      - "Leaderboard: standard, orientation generalist (SWM-v0)": bench_standard_generalist_orientation_leaderboard.md
-      - "Leaderboard: standard, orientation generalist (LSTM, SWM-v0)": bench_standard_generalist_orientation_lstm_leaderboard.md
-      - "Leaderboard: standard, full-state references (SWM-v0)": bench_standard_controllers_leaderboard.md
-      - "Leaderboard: standard, orientation references (SWM-v0)": bench_standard_controllers_orientation_leaderboard.md
-      - "Leaderboard: standard, more references (SWM-v0)": bench_standard_controllers_more_leaderboard.md
-      - "RL goals on SWM-v1": rl_goals_v1.md
-      - "RL goals: full state (SWM-v0)": rl_goals_full.md
-      - "RL goals: residual": rl_goals_residual.md
-      - "RL goals: residual, 2.5 M steps": rl_goals_residual_2p5M.md
-      - "RL goals: orientation only": rl_goals_orientation.md
-      - "RL goals: orientation only (LSTM)": rl_goals_orientation_lstm.md
+      - "Leaderboard: standard, v1 generalists and controllers": bench_standard_v1_generalists_leaderboard.md
+      - "RL goals on SWM-v1: full state": rl_goals_v1_full.md
+      - "RL goals on SWM-v1: residual": rl_goals_v1_residual.md
+      - "RL goals on SWM-v1: orientation only": rl_goals_v1_orientation.md
+      - "RL goals on SWM-v1: orientation-only residual": rl_goals_v1_residual_orientation.md
 markdown_extensions:
   - tables
   - admonition

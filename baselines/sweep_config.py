@@ -6,7 +6,7 @@ The sweep file (YAML, one top-level key ``sweep``; unknown keys are errors, see
 
 
     sweep:
-      train: configs/ppo_generalist.yaml    # the training config every trial starts from
+      train: configs/ppo_v1_generalist.yaml  # the training config every trial starts from
       overrides: {n_timesteps: 2.0e+6}      # training-config keys set for every trial
       search_space:                         # training-config keys (policy_kwargs.KEY too)
         learning_rate: {loguniform: [1.0e-4, 1.0e-3]}

@@ -4,7 +4,7 @@ swm-gym demo [--level 1] [--switch-interval-ms 8] [--duration 2.5] [--out out/de
 swm-gym evaluate --policies ol,pd,pd-observer,pid[,sb3:MODEL.zip] --scenario NAME|PATH --episodes N
                  --seed S --out DIR [--env vector|single]
 swm-gym train --config configs/ppo_swm.yaml --out DIR [--resume CHECKPOINT] [--OPTION VALUE ...]
-swm-gym sweep --config configs/sweep_generalist.yaml --seeds K --out DIR [--address ADDR]
+swm-gym sweep --config configs/sweep_v1_generalist.yaml --seeds K --out DIR [--address ADDR]
 swm-gym reproduce --out DIR [--fast]
 swm-gym bench --out DIR
 swm-gym paper-numbers
@@ -371,7 +371,7 @@ def build_parser() -> argparse.ArgumentParser:
         "sweep",
         help="training trials x seeds on Ray Tune, validated through the harness (sweep extra)",
     )
-    sw.add_argument("--config", required=True, help="sweep YAML (configs/sweep_generalist.yaml)")
+    sw.add_argument("--config", required=True, help="sweep YAML (configs/sweep_v1_generalist.yaml)")
     sw.add_argument("--seeds", type=int, required=True, help="training seeds per configuration")
     sw.add_argument("--out", required=True, help="folder of the runs and the table (resumable)")
     sw.add_argument(

@@ -1,5 +1,5 @@
 """The docs name only what exists: every repository path in backticks (`swm_gym/envs/task.py`,
-`configs/ppo_generalist{,_residual}.yaml` with its braces expanded) and every dotted name of
+`configs/ppo_v1_generalist{,_residual}.yaml` with its braces expanded) and every dotted name of
 the packages (`swm_gym.physics.spin.max_spin_torque`) in the docs and READMEs resolves today.
 Upper-case segments are placeholders (`baselines/pretrained/NAME.pt`); generated leaderboards
 and run tables are left out (they quote the runs they record)."""
