@@ -162,25 +162,39 @@ def torch_equal(x, y) -> bool:
     return bool(torch.equal(x, y))
 
 
+def _in_float64(pol):
+    """The policy's deterministic action computed in float64 (the mean of its Gaussian, clipped
+    to the box as SB3's predict does): float32 matmul results depend on the batch size, and a
+    high-gain closed loop carries that difference on (ppo-v1-generalist: 1.2e-4 of its steady
+    offset between 1 and 2 envs in float32, 1e-14 in float64)."""
+    import torch
+
+    net = pol.model.double()
+    low, high = net.action_space.low, net.action_space.high
+
+    def predict(x, deterministic=True, **_):
+        with torch.no_grad():
+            obs = torch.as_tensor(np.asarray(x, dtype=np.float64))
+            act = net.action_net(net.mlp_extractor.forward_actor(obs)).numpy()
+        return np.clip(act, low, high), None
+
+    pol.model = type("Float64Policy", (), {"predict": staticmethod(predict)})()
+    return pol
+
+
 @pytest.mark.parametrize("name", pretrained_names())
 def test_pretrained_agents_load_and_evaluate_deterministically(name):
     pol = make_policies([name], SHORT)[0]
     a = evaluate([pol], SHORT, episodes=2, seed=5)["policies"][pol.name]
     b = evaluate([pol], SHORT, episodes=2, seed=5)["policies"][pol.name]
-    c = evaluate([pol], SHORT, episodes=2, seed=5, vector=False)["policies"][pol.name]
     assert a == b
-
-    # single env = vector env up to float32 batch-size effects in torch's matmul (B=1 vs B=2),
-    # which a closed loop carries on: ppo-v1-generalist's steady offset differs by 1.2e-4 of
-    # itself (its torque rate is 4.7x mpc's); the intervals of 2 episodes (t quantile 12.7 on
-    # the log spread) amplify them 10x
-    def split(m):
-        return ({k: v for k, v in m.items() if not k.endswith("_gmean_ci95")},
-                {k: v for k, v in m.items() if k.endswith("_gmean_ci95")})  # fmt: skip
-
-    (a1, a2), (c1, c2) = split(a), split(c)
-    assert_metrics_close(a1, c1, rel=1e-3, abs_=1e-6)
-    assert_metrics_close(a2, c2, rel=1e-2, abs_=1e-6)
+    # single env = vector env: the same preprocessing, features and harness per env. In
+    # float64 the batch size no longer changes the policy's arithmetic, so they agree to
+    # rounding (tighter than the float32 path's 1e-4 could be held to)
+    pol = _in_float64(pol)
+    v = evaluate([pol], SHORT, episodes=2, seed=5)["policies"][pol.name]
+    c = evaluate([pol], SHORT, episodes=2, seed=5, vector=False)["policies"][pol.name]
+    assert_metrics_close(v, c, rel=1e-8, abs_=1e-12)
 
 
 class _Payload:
