@@ -87,19 +87,28 @@ def test_suite_scenario_selection():
         load_suite("standard", "bogus*")
 
 
-def test_a_seed_groups_error_bar_is_its_geometric_means_interval():
-    """A seed group has no ``_gmean_ci95``; its ``_ci95`` is the arithmetic mean's, which need
-    not contain the geometric mean it is drawn around (matplotlib refused the negative bar:
-    'xerr' must not contain negative values, on the first v1 generalist's leaderboard)."""
-    from swm_gym.experiments.leaderboard import _gm_ci
+def test_a_seed_groups_interval_is_its_geometric_means():
+    """A seed group's geometric mean gets its own two-level interval; the arithmetic mean's
+    need not contain it (the first v1 generalist's board showed 0.02605 [0.0257, 0.0305],
+    and matplotlib refused the negative error bar)."""
+    from swm_gym.experiments.leaderboard import _ci, _gm_ci
+    from swm_gym.experiments.metrics import iqm_ci_over_runs
     from swm_gym.experiments.stats import RANK_METRIC, gmean_ci
+    from swm_gym.experiments.suite import _gmean_ci_over_runs
 
-    scores = [0.02, 0.021, 0.019, 0.5, 0.02, 0.022]
-    g = gmean_ci(scores)
-    entry = {f"{RANK_METRIC}_ci95": [0.05, 0.2], "episode_scores": scores}  # the mean's
-    lo, hi = _gm_ci(entry, g["gmean"])
-    assert lo <= g["gmean"] <= hi and [lo, hi] == pytest.approx(g["ci95"])
-    assert _gm_ci({}, 0.3) == (0.3, 0.3)
+    # three seeds, each with two bad episodes in 16: the mean sits well above the geometric mean
+    runs = [[0.02] * 14 + [0.5, 0.4], [0.021] * 14 + [0.45, 0.3], [0.019] * 14 + [0.6, 0.35]]
+    g = gmean_ci([v for r in runs for v in r])["gmean"]
+    mean_ci = iqm_ci_over_runs(runs, trim=0.0)
+    assert not mean_ci[0] <= g <= mean_ci[1]  # the case that was drawn wrong
+    lo, hi = _gmean_ci_over_runs(runs)
+    assert lo <= g <= hi
+    entry = {RANK_METRIC: 0.1, f"{RANK_METRIC}_ci95": mean_ci, f"{RANK_METRIC}_gmean": g,
+             f"{RANK_METRIC}_gmean_ci95": [lo, hi]}  # fmt: skip
+    assert _gm_ci(entry, g) == (lo, hi)
+    assert _ci(entry, RANK_METRIC) == f"{g:.4g} [{lo:.3g}, {hi:.3g}]"
+    old = {k: v for k, v in entry.items() if not k.endswith("_gmean_ci95")}  # an older board
+    assert _gm_ci(old, g) == (g, g) and _ci(old, RANK_METRIC) == f"{g:.4g}"
 
 
 def test_leaderboards_of_the_same_episodes_merge_into_one_ranking(tmp_path):

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from swm_gym.experiments.stats import RANK_METRIC, entry_scores, gmean_ci, paired_ratio
+from swm_gym.experiments.stats import RANK_METRIC, entry_scores, paired_ratio
 from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 
 __all__ = ["write_leaderboard"]
@@ -209,24 +209,22 @@ def _gm(m: dict, key: str) -> float | None:
 
 
 def _ci(m: dict, key: str) -> str:
-    """'gmean [lo, hi]', 'gmean (det.)' or, for a seed group, its two-level interval."""
+    """'gmean [lo, hi]' (a seed group's: its two-level interval), 'gmean (det.)', or the mean
+    with its interval where there is no geometric mean."""
     v = _gm(m, key)
     if v is None:
         return "–"
     if m.get(f"{key}_deterministic"):
         return f"{v:.4g} (det.)"
-    ci = m.get(f"{key}_gmean_ci95") or m.get(f"{key}_ci95")
+    # the interval of the value shown: the geometric mean's where there is one
+    ci = m.get(f"{key}_gmean_ci95") if m.get(f"{key}_gmean") is not None else m.get(f"{key}_ci95")
     return f"{v:.4g}" if ci is None else f"{v:.4g} [{ci[0]:.3g}, {ci[1]:.3g}]"
 
 
 def _gm_ci(m: dict, v: float) -> tuple[float, float]:
-    """The interval of the geometric mean ``v`` drawn around it: a seed group's is that of its
-    per-episode scores (the geometric means over its seeds, whose geometric mean is ``v``);
-    its ``_ci95`` is the arithmetic mean's, which need not contain ``v``."""
-    ci = m.get(f"{RANK_METRIC}_gmean_ci95")
-    if ci is None and "episode_scores" in m:
-        ci = gmean_ci(entry_scores(m))["ci95"]
-    lo, hi = ci or (v, v)
+    """The error bar around the geometric mean ``v``: its own interval (never the arithmetic
+    mean's, which need not contain ``v``), none where it has none."""
+    lo, hi = m.get(f"{RANK_METRIC}_gmean_ci95") or (v, v)
     return min(lo, v), max(hi, v)
 
 

@@ -15,6 +15,7 @@ failure rate beside its survivors' error, and the effort it took (docs/benchmark
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 import time
 from typing import Any
@@ -201,10 +202,19 @@ def _aggregate(board: dict) -> None:
         board["aggregates_note"] = "install the stats extra (rliable) for the aggregates"
 
 
+def _gmean_ci_over_runs(per_run: list[list]) -> list[float] | None:
+    """The two-level bootstrap interval (seeds, then episodes) of the geometric mean over
+    seeds x episodes: the mean's on the logs, back on the scale."""
+    logs = [[math.log(max(v, 1e-12)) for v in r if v is not None] for r in per_run]
+    ci = iqm_ci_over_runs(logs, trim=0.0)
+    return None if ci is None else [math.exp(ci[0]), math.exp(ci[1])]
+
+
 def _merge_seed_groups(board: dict, scenario: str, pols: list) -> None:
     """Replace the runs of each seed group (``seeds:NAME=DIR``) by one entry NAME over seeds
     x episodes: every column's mean with a two-level bootstrap interval (seeds, then
-    episodes: ``*_ci95``), the geometric mean over seeds x episodes, and the IQM of the score
+    episodes: ``*_ci95``), the geometric mean over seeds x episodes with its own two-level
+    interval (``*_gmean_ci95``), and the IQM of the score
     with its interval. Its per-episode scores (for the paired ranks) are the geometric means
     over the seeds of each episode. The runs' own summaries stay under ``seed_runs``."""
     groups: dict[str, list[str]] = {}
@@ -224,6 +234,7 @@ def _merge_seed_groups(board: dict, scenario: str, pols: list) -> None:
             pooled = gmean_ci(vals) if vals and c != "failure_rate" else None
             if pooled is not None:
                 entry[f"{c}_gmean"] = pooled["gmean"]
+                entry[f"{c}_gmean_ci95"] = _gmean_ci_over_runs(per_run)
         pen = [[e.get(RANK_METRIC) for e in r["episodes"]] for r in runs.values()]
         entry[f"{RANK_METRIC}_iqm"] = iqm(pen)
         entry[f"{RANK_METRIC}_iqm_ci95"] = iqm_ci_over_runs(pen)
