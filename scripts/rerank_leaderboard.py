@@ -1,8 +1,8 @@
 """Rank and aggregate a leaderboard again from its leaderboard.json with the current
 statistics (experiments.suite.rerank), and write leaderboard.{json,md} and the plots that need
 no traces into --out. Several leaderboards of the same suite, episodes and seed (the same
-episodes: e.g. agents and controllers run apart) are merged by scenario first, so the
-policies of all of them are ranked as one board.
+episodes: e.g. agents and controllers run apart) are merged by scenario first
+(experiments.suite.merge_boards), so the policies of all of them are ranked as one board.
 
     python scripts/rerank_leaderboard.py out/standard_v1/leaderboard.json \
         --out docs/leaderboards/standard_v1
@@ -14,31 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from swm_gym.experiments.suite import rerank, write_leaderboard
+from swm_gym.experiments.suite import merge_boards, rerank, write_leaderboard
 from swm_gym.files.readers import load_json
-
-
-def merge(boards: list[dict]) -> dict:
-    """One board of several of the same suite, episodes and seed; ValueError otherwise (or
-    where they name one policy twice, or differ in their scenarios)."""
-    first = boards[0]
-    out = {**first, "scenarios": {}, "groups": dict(first["groups"])}
-    for b in boards[1:]:
-        for k in ("suite", "episodes", "seed"):
-            if b.get(k) != first.get(k):
-                raise ValueError(f"leaderboards differ in {k}: {b.get(k)!r} vs {first.get(k)!r}")
-        if set(b["scenarios"]) != set(first["scenarios"]):
-            raise ValueError("leaderboards differ in their scenarios")
-        twice = set(out["groups"]) & set(b["groups"])
-        if twice:
-            raise ValueError(f"policies in more than one leaderboard: {sorted(twice)}")
-        out["groups"].update(b["groups"])
-    for name, sc in first["scenarios"].items():
-        pol: dict = {}
-        for b in boards:
-            pol.update(b["scenarios"][name]["policies"])
-        out["scenarios"][name] = {**sc, "policies": pol, "paired": {}}
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -48,7 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     boards = [load_json(Path(p), max_bytes=512 * 2**20) for p in a.leaderboard]
     try:
-        board = boards[0] if len(boards) == 1 else merge(boards)
+        board = boards[0] if len(boards) == 1 else merge_boards(boards)
     except ValueError as e:
         ap.error(str(e))
     for path in write_leaderboard(rerank(board), Path(a.out)):

@@ -27,6 +27,7 @@ import json
 from pathlib import Path
 
 from swm_gym.experiments.stats import gmean_ci, paired_ratio, stratified_ratio
+from swm_gym.experiments.suite import merge_boards
 
 M = "rms_error_penalized_deg"
 
@@ -175,18 +176,12 @@ def markdown(res: dict) -> str:
 
 
 def merge(boards: list[dict]) -> dict:
-    first = boards[0]
-    for b in boards[1:]:
-        for k in ("suite", "episodes", "seed"):
-            if b[k] != first[k]:
-                raise SystemExit(f"leaderboards differ in {k}: {b[k]!r} vs {first[k]!r}")
-    out = {**first, "scenarios": {}}
-    for sc in first["scenarios"]:
-        pol: dict = {}
-        for b in boards:
-            pol.update(b["scenarios"][sc]["policies"])
-        out["scenarios"][sc] = {"scenario": first["scenarios"][sc].get("scenario"), "policies": pol}
-    return out
+    """The leaderboards as one board (swm_gym.experiments.suite.merge_boards); SystemExit
+    naming the difference where they are not of the same episodes."""
+    try:
+        return merge_boards(boards)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
 
 
 def main() -> None:

@@ -2,7 +2,6 @@
 groups, the leaderboard files (issue 11)."""
 
 import json
-from pathlib import Path
 
 import pytest
 
@@ -112,26 +111,21 @@ def test_a_seed_groups_interval_is_its_geometric_means():
 
 
 def test_leaderboards_of_the_same_episodes_merge_into_one_ranking(tmp_path):
-    """scripts/rerank_leaderboard.py with several boards: agents and controllers run apart
-    on the same episodes rank as one board; other episodes are refused."""
-    import importlib.util
+    """experiments.suite.merge_boards (scripts/rerank_leaderboard.py and rl_goals.py with
+    several boards): agents and controllers run apart on the same episodes rank as one
+    board; other episodes or a policy twice are refused."""
+    from swm_gym.experiments.suite import merge_boards, rerank
 
-    from swm_gym.experiments.suite import rerank
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "rerank_leaderboard.py"
-    spec = importlib.util.spec_from_file_location("rerank_leaderboard", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
     suite = tmp_path / "tiny.yaml"
     suite.write_text(TINY)
     a = run_benchmark("spin-only", str(suite), episodes=2, seed=5)
     b = run_benchmark("pid", str(suite), episodes=2, seed=5)
-    board = rerank(mod.merge([json.loads(json.dumps(x, default=str)) for x in (a, b)]))
+    board = rerank(merge_boards([json.loads(json.dumps(x, default=str)) for x in (a, b)]))
     for sc in board["scenarios"].values():
         p = sc["policies"]
         assert p["pid"]["rank"] == 1 and p["spin-only"]["rank"] == 2
     c = run_benchmark("pd", str(suite), episodes=2, seed=6)
     with pytest.raises(ValueError, match="seed"):
-        mod.merge([a, c])
+        merge_boards([a, c])
     with pytest.raises(ValueError, match="more than one"):
-        mod.merge([a, a])
+        merge_boards([a, a])

@@ -28,7 +28,7 @@ from swm_gym.experiments.holds import holds_verdicts
 from swm_gym.experiments.leaderboard import write_leaderboard
 from swm_gym.experiments.margins import margins as measure_margins
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
-from swm_gym.experiments.stats import RANK_METRIC, entry_scores, gmean_ci, rank_with_ties
+from swm_gym.experiments.stats import FLOOR, RANK_METRIC, entry_scores, gmean_ci, rank_with_ties
 from swm_gym.experiments.suite_file import load_suite, suite_names, suite_run
 
 __all__ = ["load_suite", "rerank", "run_benchmark", "suite_names", "write_leaderboard"]
@@ -186,6 +186,33 @@ def rerank(board: dict) -> dict:
     return board
 
 
+def merge_boards(boards: list[dict]) -> dict:
+    """One board of several of the same suite, episodes and seed (the same episodes: agents
+    and controllers run apart), merged by scenario, to be ranked as one (:func:`rerank`).
+    ValueError where they differ in those, in their scenarios, or name a policy twice."""
+    first = boards[0]
+    out = {**first, "scenarios": {}, "groups": dict(first.get("groups") or {})}
+    for b in boards[1:]:
+        for k in ("suite", "episodes", "seed"):
+            if b.get(k) != first.get(k):
+                raise ValueError(f"leaderboards differ in {k}: {b.get(k)!r} vs {first.get(k)!r}")
+        if set(b["scenarios"]) != set(first["scenarios"]):
+            raise ValueError("leaderboards differ in their scenarios")
+        twice = set(out["groups"]) & set(b.get("groups") or {})
+        if twice:
+            raise ValueError(f"policies in more than one leaderboard: {sorted(twice)}")
+        out["groups"].update(b.get("groups") or {})
+    for name, sc in first["scenarios"].items():
+        merged: dict = {**sc, "policies": {}, "paired": {}, "seed_runs": {}}
+        for b in boards:
+            merged["policies"].update(b["scenarios"][name]["policies"])
+            merged["seed_runs"].update(b["scenarios"][name].get("seed_runs") or {})
+        if not merged["seed_runs"]:
+            del merged["seed_runs"]
+        out["scenarios"][name] = merged
+    return out
+
+
 def _holds(board: dict) -> None:
     bound = board.get("holds_rms_deg")
     if bound is not None:
@@ -205,7 +232,7 @@ def _aggregate(board: dict) -> None:
 def _gmean_ci_over_runs(per_run: list[list]) -> list[float] | None:
     """The two-level bootstrap interval (seeds, then episodes) of the geometric mean over
     seeds x episodes: the mean's on the logs, back on the scale."""
-    logs = [[math.log(max(v, 1e-12)) for v in r if v is not None] for r in per_run]
+    logs = [[math.log(max(v, FLOOR)) for v in r if v is not None] for r in per_run]
     ci = iqm_ci_over_runs(logs, trim=0.0)
     return None if ci is None else [math.exp(ci[0]), math.exp(ci[1])]
 
