@@ -13,7 +13,7 @@ __version__ = "0.1.0"
 
 from gymnasium.envs.registration import register as _register
 
-ENV_IDS = ("SWM-v0", "SWMTrack-v0", "SWMPhysical-v0", "SWM-v1", "SWMTrack-v1")
+ENV_IDS = ("SWM-v0", "SWMTrack-v0", "SWMPhysical-v0", "SWM-v1", "SWMTrack-v1", "SWMPhysical-v1")
 
 # What v1 changes from v0 (docs/envs.md, "Versions"): every observation through the sensor
 # model (the full state too), one random stream per purpose, and an actuation delay that
@@ -45,6 +45,16 @@ _register(
     max_episode_steps=2000,
     kwargs={**V1_KWARGS, "target_mode": "moving"},
 )
+# the physical plant's second pass (docs/model.md, "Iron cores"): params.physical_v1() (the
+# cores in the coils' bores: their torque curve, inductance, PM-iron cogging and iron-loss
+# drag) with the coil model and v1's rules
+PHYSICAL_V1_KWARGS = {
+    **V1_KWARGS,
+    "params": "physical_v1",
+    "coil_dynamics": True,
+    "spin_up": "tilt_locked",
+}
+_register(id="SWMPhysical-v1", **_ENTRY, max_episode_steps=2000, kwargs=dict(PHYSICAL_V1_KWARGS))
 
 
 def variant_id(scenario: str, version: int = 0) -> str:

@@ -85,6 +85,12 @@ class TaskConfig(TaskOptions):
             "action_mode",
             "'voltage' needs coil_dynamics=True (the currents follow from the coil model)",
         )
+        req(
+            not self.params.iron.active or self.coil_dynamics,
+            "coil_dynamics",
+            f"the iron terms of params {self.params.name!r} (cogging, iron losses) are part "
+            "of the coil model: they need coil_dynamics=True",
+        )
         if self.observe_currents is None:
             object.__setattr__(self, "observe_currents", self.action_mode == "voltage")
         sym = switching.symmetry(self.params.geometry)

@@ -101,8 +101,9 @@ class SWMEnv(gym.Env):
     when the rotor loses synchronism (|spin angle - commanded angle| > pi/p = 45 deg, half an
     electrical period), or when the state is not finite (``info["termination"]``, an int in
     the single env and an int array in the vector env: 0 none, 1 left_workspace, 2 lost_sync,
-    3 non_finite; names in ``swm_gym.envs.layout.TERMINATION_NAMES``). Truncated after 2000
-    steps (2 s) by the registration's ``max_episode_steps``.
+    3 non_finite, 4 over_temperature: a coil pair past its insulation limit, with the thermal
+    model of SWMPhysical-v1; names in ``swm_gym.envs.layout.TERMINATION_NAMES``). Truncated
+    after 2000 steps (2 s) by the registration's ``max_episode_steps``.
 
     ## Disturbances
     ``disturbance`` in step (the paper's case), multistep, sinusoid, ou, impulse, mixed
@@ -140,6 +141,9 @@ class SWMEnv(gym.Env):
       purpose (``rng_streams="independent"``), so the clean twin of an episode is exact; the
       actuation delay delays the inclination command only (``latency_rule=
       "inclination_only"``). docs/envs.md, "Versions".
+    - ``SWMPhysical-v1``: the physical plant's second pass (docs/model.md §12): the stator's
+      iron cores (their torque curve, inductance, PM-iron cogging, iron-loss drag), the coils'
+      heating (R(T), over-temperature), v1's rules.
     - v0: initial release. After 0.1.0 (issue 12): the exact allocator by default (0.1's with
       ``allocator="redistribute"``, bit for bit), coil dynamics, latency and encoder options,
       the voltage mode, SWMPhysical-v0. Kept as it is (its rollouts match the ones recorded

@@ -309,6 +309,11 @@ INFO_FIELDS: tuple[InfoField, ...] = (
         privileged=True,
     ),
     InfoField("termination", "-", "termination code (TERMINATION_NAMES)", dtype="int"),
+    InfoField(
+        "coil_temperature_rise_k",
+        "K",
+        "the hottest coil pair above the ambient (the thermal model of SWMPhysical-v1; 0 without)",
+    ),
 )
 
 

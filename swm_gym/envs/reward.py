@@ -39,7 +39,11 @@ STAGES: tuple[tuple[str, str], ...] = (
     ("tilt_error_deg", "e = \\|(alpha, beta) - (alpha_d, beta_d)\\| [deg]"),
     ("tracking", "r_t = 1 / (1 + (e / error_scale_deg)^2), in (0, 1]"),
     ("effort", "r_e = -effort_weight mean(a^2) over the clipped action entries"),
-    ("termination", "the first cause that holds (non_finite, left_workspace, lost_sync), else 0"),
+    (
+        "termination",
+        "the first cause that holds (non_finite, left_workspace, lost_sync; then "
+        "over_temperature with the thermal model), else 0",
+    ),
     ("step_reward", "r = FAILURE_REWARD (-1) on a termination, else r_t + r_e"),
 )
 
@@ -51,6 +55,7 @@ class Termination(enum.IntEnum):
     LEFT_WORKSPACE = 1  # |alpha| or |beta| > workspace_deg
     LOST_SYNC = 2  # |spin angle - commanded angle| > pi / p
     NON_FINITE = 3  # the attitude or the body rates are not finite
+    OVER_TEMPERATURE = 4  # a coil pair passed the insulation limit (physics.thermal)
 
 
 def tilt_error_deg(angles: np.ndarray, target: np.ndarray) -> np.ndarray:

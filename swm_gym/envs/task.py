@@ -229,6 +229,12 @@ class SWMBatch:
                 st.cmd_prev[i] = st.coil_z[i]
             st.act_hist[i] = 0.0
             st.inc_prev[i] = 0.0
+            # the coils start at the ambient (physics.thermal; R_20 without the model)
+            th = p.thermal
+            st.coil_temp[i] = th.ambient_c
+            st.coil_r[i] = p.electrical.resistance * (
+                1.0 + th.alpha * (th.ambient_c - 20.0) if th.enabled else 1.0
+            )
             r = c.randomized
             if r is not None:
 

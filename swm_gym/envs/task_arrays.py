@@ -71,7 +71,11 @@ class TaskConsts(NamedTuple):
     rate_alpha: float  # the rate filter's gain per period (TaskConfig.rate_alpha)
     delay_spin: bool  # the fractional actuation delay also delays the spin currents (v0)
     obs_currents: bool  # the observation ends with the coil currents
-    el: np.ndarray  # (5,) electrical parameters (physics.electrical_nb.electrical_params_array)
+    el: (
+        np.ndarray
+    )  # electrical (and iron) parameters (physics.electrical_nb.electrical_params_array)
+    thermal: bool  # integrate the coil temperatures (physics.thermal)
+    th: np.ndarray  # (6,) capacity, resistance, ambient, limit, alpha, R_20 (thermal_array)
     obs_src: np.ndarray  # (nobs,) int64 signal index of each observation entry (layout)
     obs_high: np.ndarray  # (nobs,) clip bounds (layout)
     expand: np.ndarray  # (n_act, m_s) current-mode expansion (push-pull)
@@ -104,6 +108,8 @@ class TaskState(NamedTuple):
     sens_prev: np.ndarray  # (B, 3) the measured angles of the last tick [rad]
     sens_rate: np.ndarray  # (B, 3) the rate filter's output [rad/s]
     inc_prev: np.ndarray  # (B, m_s) last period's inclination part (latency_rule inclination_only)
+    coil_temp: np.ndarray  # (B, m_s) coil-pair temperatures [C] (thermal model)
+    coil_r: np.ndarray  # (B, m_s) the pairs' resistances [ohm] (R(T); R_20 without the model)
 
 
 class Plant(NamedTuple):
@@ -148,12 +154,13 @@ class StepOut(NamedTuple):
     external_torque: np.ndarray  # (B, 3) [N m]
     termination: np.ndarray  # (B,) int64 code (layout.TERMINATION_NAMES)
     action_clipped: np.ndarray  # (B,) int64
+    coil_temperature_rise_k: np.ndarray  # (B,) the hottest pair above the ambient [K]
     refused: np.ndarray  # (1,) int64: 1 + the env whose action was not finite (step refused)
 
 
 class TaskScratch(NamedTuple):
     """The task step's scratch arrays, one set per serial batch or per thread range (built by
-    envs.task_nb.task_scratch; the float ones are views into ``floats``). m_s coils, m_r
+    envs.scratch_nb.task_scratch; the float ones are views into ``floats``). m_s coils, m_r
     rotor magnets, n_act action entries, nobs observation entries."""
 
     floats: np.ndarray  # the one float allocation, zeroed before each call's envs
@@ -179,8 +186,17 @@ class TaskScratch(NamedTuple):
     asmall: np.ndarray  # (6, 8) the exact allocator's small work array
     meas: np.ndarray  # (6,) the sensor model's angles and rates
     u0: np.ndarray  # (m_s,) the latency rule's command before the new one takes effect
+    i2: np.ndarray  # (m_s,) the squared coil currents at the period's start (thermal model)
     free: np.ndarray  # (m_s,) bool: the redistributed inverse's free currents
     iwork: np.ndarray  # (2, m_s) int64: the exact allocator's index arrays
+
+
+def thermal_array(p) -> np.ndarray:
+    """(capacity, resistance, ambient, limit, alpha, R_20) of p.thermal, the kernel's ``th``."""
+    t = p.thermal
+    return np.array(
+        [t.capacity, t.resistance, t.ambient_c, t.limit_c, t.alpha, p.electrical.resistance]
+    )
 
 
 def task_consts(c: TaskConfig, ramp: np.ndarray) -> TaskConsts:
@@ -233,6 +249,8 @@ def task_consts(c: TaskConfig, ramp: np.ndarray) -> TaskConsts:
         delay_spin=c.latency_rule == "whole_command",
         obs_currents=bool(c.observe_currents),
         el=electrical_params_array(p, c.action_mode == "voltage"),
+        thermal=bool(p.thermal.enabled),
+        th=thermal_array(p),
         obs_src=lay.sources,
         obs_high=lay.high,
         expand=expand,
@@ -275,6 +293,8 @@ def batch_arrays(
         sens_prev=np.zeros((B, 3)),
         sens_rate=np.zeros((B, 3)),
         inc_prev=np.zeros((B, g.m_s)),
+        coil_temp=np.full((B, g.m_s), p.thermal.ambient_c),
+        coil_r=np.full((B, g.m_s), p.electrical.resistance),
     )
     plant = Plant(
         inertia=np.tile(p.rotor.inertia * c.plant_factor("inertia"), (B, 1)),
@@ -303,6 +323,7 @@ def batch_arrays(
         external_torque=np.zeros((B, 3)),
         termination=np.zeros(B, dtype=i64),
         action_clipped=np.zeros(B, dtype=i64),
+        coil_temperature_rise_k=np.zeros(B),
         refused=np.zeros(1, dtype=i64),
     )
     return state, plant, target, drive, out

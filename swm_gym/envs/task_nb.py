@@ -21,7 +21,6 @@ from numba.experimental import structref
 
 from swm_gym.envs import reward_nb
 from swm_gym.envs.layout_nb import (
-    N_SIGNALS,
     emit_delayed_obs,
     measure_one,
     observe_currents,
@@ -29,6 +28,8 @@ from swm_gym.envs.layout_nb import (
     quantize,
     target_at,
 )
+from swm_gym.envs.reward import Termination
+from swm_gym.envs.scratch_nb import task_scratch
 from swm_gym.envs.spin_schedule_nb import commanded_at, row_at
 from swm_gym.envs.task_arrays import (
     Drive,
@@ -36,7 +37,6 @@ from swm_gym.envs.task_arrays import (
     StepOut,
     Target,
     TaskConsts,
-    TaskScratch,
     TaskState,
 )
 from swm_gym.physics.allocation_nb import bvls_one, redistribute_one
@@ -50,9 +50,12 @@ from swm_gym.physics.binding import (
 from swm_gym.physics.dynamics_nb import rk4_one
 from swm_gym.physics.electrical_nb import rk4_one_el
 from swm_gym.physics.geometry_nb import euler6, euler_xyz_matrix, quat_matrix
+from swm_gym.physics.thermal_nb import heat_pairs
 from swm_gym.physics.torque_nb import torque_matrix_one, torque_matrix_pair
 
 __all__ = ["kernel_entry", "task_scratch"]
+
+OVER_TEMPERATURE = int(Termination.OVER_TEMPERATURE)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -60,7 +63,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
     """The task step of env b (its scratch ``sc``: a TaskScratch)."""
     R, r, K, K0, buf, a, target, noise = sc.R, sc.r, sc.K, sc.K0, sc.buf, sc.a, sc.target, sc.noise
     cmd, du_acc, sig, fresh, meas, u0 = sc.cmd, sc.du_acc, sc.sig, sc.fresh, sc.meas, sc.u0
-    lo_a, hi_a, Td = sc.lo, sc.hi, sc.Td
+    lo_a, hi_a, Td, i2 = sc.lo, sc.hi, sc.Td, sc.i2
     m_s = c.stator_cols.shape[1]
     rows = c.rows
     h = c.dt / c.n_sub
@@ -157,6 +160,9 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
     for i in range(3):
         t_ext[i] = drive.external[b, i] if use_external else drive.dist_block[b, jb, i]
     if active[b]:
+        if c.thermal:
+            for j in range(m_s):
+                i2[j] = st.coil_i[b, j] * st.coil_i[b, j]
         # the command takes effect act_frac_sub substeps into the period (fractional latency)
         n1 = c.act_frac_sub
         prev = st.cmd_prev[b]
@@ -175,7 +181,7 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
             if c.coil_dynamics:
                 rk4_one_el(
                     st.quat[b], st.omega[b], st.coil_i[b], st.coil_z[b], u, t_ext,
-                    plant.inertia[b], plant.friction[b], c.el,
+                    plant.inertia[b], plant.friction[b], c.el, st.coil_r[b],
                     c.stator_cols, c.rotor_axes, c.table, plant.curve_scale[b],
                     ns, h, R, r, K, buf, K0, reuse_k0,
                 )  # fmt: skip
@@ -186,6 +192,8 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
                     ns, h, R, r, K, buf, K0, reuse_k0,
                 )  # fmt: skip
             reuse_k0 = False  # (the second segment starts elsewhere)
+        if c.thermal:
+            heat_pairs(st.coil_temp[b], st.coil_r[b], st.coil_i[b], i2, c.th, c.dt)
         for j in range(m_s):
             st.cmd_prev[b, j] = cmd[j]
         if not c.delay_spin and not c.voltage_mode:
@@ -215,6 +223,14 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
         es[0], es[1], target[0], target[1], effort, a.shape[0], st.quat, st.omega, b, lag,
         c.error_scale_deg, c.effort_weight, c.workspace, c.half_period,
     )  # fmt: skip
+    if c.thermal:
+        hot = st.coil_temp[b, 0]
+        for j in range(1, m_s):
+            hot = max(hot, st.coil_temp[b, j])
+        out.coil_temperature_rise_k[b] = hot - c.th[2]
+        if code == 0 and hot > c.th[3]:
+            code = OVER_TEMPERATURE
+            reward = reward_nb.step_reward(rt, re, code)
     out.termination[b] = code
     out.reward[b] = reward
     out.tilt_error_deg[b] = e
@@ -239,49 +255,6 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
         observe_currents(c, cur, dest)
     if c.sense_delay > 0:
         emit_delayed_obs(c, st, b, k, fresh, out.obs[b])
-
-
-@njit(cache=True, inline="always")
-def _take(fb, o, n0, n1):
-    # an (n0, n1) view of fb at offset o (the scratch of _task_chunk is one allocation)
-    return fb[o : o + n0 * n1].reshape((n0, n1)), o + n0 * n1
-
-
-@njit(cache=True)
-def task_scratch(m_s, m_r, n_act, nobs):
-    """The scratch arrays of the task step (a TaskScratch: envs.task_arrays names them): the
-    float ones are views into one allocation (``floats``; 20 separate ones cost ~0.4 us per
-    call), which _task_rows zeroes before its envs (so it is not zeroed here)."""
-    fb = np.empty(
-        9 + m_r * (3 + m_s) + 3 * m_s + 9 + 6 * (7 + 2 * m_s) + 3 + 3 + n_act + 2 + 3 + m_s
-        + 3 + N_SIGNALS + 3 * m_s + nobs + 5 * m_s + 48 + 3 * m_s + 6 + m_s
-    )  # fmt: skip
-    o = 0
-    R, o = _take(fb, o, 3, 3)
-    r, o = _take(fb, o, m_r, 3 + m_s)
-    K, o = _take(fb, o, 3, m_s)
-    A, o = _take(fb, o, 3, 3)
-    buf, o = _take(fb, o, 6, 7 + 2 * m_s)
-    Td, o = _take(fb, o, 1, 3)
-    y, o = _take(fb, o, 1, 3)
-    a, o = _take(fb, o, 1, n_act)
-    target, o = _take(fb, o, 1, 2)
-    noise, o = _take(fb, o, 1, 3)
-    du_acc, o = _take(fb, o, 1, m_s)
-    res, o = _take(fb, o, 1, 3)
-    sig, o = _take(fb, o, 1, N_SIGNALS)
-    vec, o = _take(fb, o, 3, m_s)
-    fresh, o = _take(fb, o, 1, nobs)
-    awork, o = _take(fb, o, m_s, 5)
-    asmall, o = _take(fb, o, 6, 8)
-    K0, o = _take(fb, o, 3, m_s)
-    meas, o = _take(fb, o, 1, 6)
-    u0, o = _take(fb, o, 1, m_s)
-    return TaskScratch(
-        fb, R, r, K, K0, A, buf, Td[0], y[0], a[0], target[0], noise[0], du_acc[0], res[0],
-        sig[0], vec[0], vec[1], vec[2], fresh[0], awork, asmall, meas[0], u0[0],
-        np.empty(m_s, dtype=np.bool_), np.empty((2, m_s), dtype=np.int64),
-    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")

@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from swm_gym.physics import dynamics
+from swm_gym.physics import dynamics, iron
 from swm_gym.physics.geometry import quat_to_matrix
 from swm_gym.physics.params import SWMParams
 from swm_gym.physics.torque import torque_matrix
@@ -62,8 +62,9 @@ def drive_voltage(i, z, cmd, params: SWMParams, voltage_mode: bool = False):
 
 def derivatives(s: ElectricalState, cmd, T_ext, params: SWMParams, voltage_mode: bool = False):
     """Time derivatives of the augmented state and the powers (B, 4): electrical input
-    sum V i, copper loss sum R i^2, friction loss omega^T C omega, external power
-    T_ext . omega_s [W]."""
+    sum V i, copper loss sum R i^2, friction and iron loss omega^T C omega - tau_iron .
+    omega, external power T_ext . omega_s [W]. With PM-iron cogging the rotor also has the
+    potential energy physics.iron.cogging_energy."""
     ep = params.electrical
     g = params.geometry
     R = quat_to_matrix(s.quat)
@@ -76,15 +77,22 @@ def derivatives(s: ElectricalState, cmd, T_ext, params: SWMParams, voltage_mode:
         dz = np.zeros_like(s.integrator)
     else:
         dz = ep.resistance * ep.omega_c * (cmd - s.current) + ep.omega_c * (V - v_cmd)
-    # the rotor under the coil currents: the rigid-body model of physics.dynamics
-    dq, dw = dynamics.derivatives(s.quat, s.omega_body, s.current, T_ext, params)
+    # the rotor under the coil currents: the rigid-body model of physics.dynamics, with the
+    # iron terms (physics.iron: cogging, iron-loss drag) where the plant has them
     c = params.rotor.friction_axes
     w = s.omega_body
+    loss = np.sum(c * w * w, axis=1)
+    T_all = T_ext
+    if params.iron.active:
+        drag = iron.iron_drag(w, params)  # body frame
+        T_all = T_ext + iron.cogging_torque(R, params) + np.einsum("bij,bj->bi", R, drag)
+        loss = loss - np.sum(drag * w, axis=1)
+    dq, dw = dynamics.derivatives(s.quat, s.omega_body, s.current, T_all, params)
     powers = np.stack(
         [
             np.sum(V * s.current, axis=1),
             ep.resistance * np.sum(s.current**2, axis=1),
-            np.sum(c * w * w, axis=1),
+            loss,
             np.sum(T_ext * w_s, axis=1),
         ],
         axis=1,

@@ -16,22 +16,60 @@ from numba import njit
 from swm_gym.physics.binding import FASTMATH
 from swm_gym.physics.dynamics_nb import rigid_body_rates
 from swm_gym.physics.geometry_nb import quat_matrix
-from swm_gym.physics.torque_nb import torque_matrix_one
+from swm_gym.physics.torque_nb import cogging_torque3, torque_matrix_one
+
+# el's entries (electrical_params_array): R, L, w_c, V_s, voltage mode, then with iron terms
+# (physics.iron; v0 has none and its arithmetic is unchanged) the cogging scale, the
+# hysteresis drag T_h and its smoothing rate w_h, the number of eddy terms, the skin fit's
+# X0 and M, and (c_n, kappa_n) per eddy term
+EL_IRON = 5
 
 __all__ = ["electrical_params_array", "rk4_one_el", "rk4_period_electrical"]
 
 
 @njit(cache=True, inline="always")
-def _deriv_el(q, om, cur, z, cmd, T_ext, inertia, friction, el, St, X, table, scale, R, r, K, d):
+def _deriv_el(
+    q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, table, scale, R, r, K, d
+):
     # electrical.derivatives for one rotor: d[0:4] dq, d[4:7] dw, d[7:7+m] di, d[7+m:7+2m] dz;
-    # el = (R, L, w_c, V_s, voltage_mode)
+    # el = (R, L, w_c, V_s, voltage_mode, iron terms...), rc (m,) the pairs' resistances (the
+    # plant's: R(T) with the thermal model; el's R is the current loop's design value)
     quat_matrix(q, R)
     torque_matrix_one(R, St, X, table, scale, r, K)
-    _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, R, K, d)
+    _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, table, R, K, d)
 
 
 @njit(cache=True, inline="always")
-def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, R, K, d):
+def iron_torque3(el, St, X, table, R, w2):
+    # the stator-frame torque of the iron terms (physics.iron): the cogging and the iron-loss
+    # drag about the body's spin axis (R's third column), tau_z = -(T_h tanh(w/w_h) + sum_n
+    # c_n w F(kappa_n sqrt|w|)), F(x) = (1 + (x/X0)^(2M))^(-1/(2M))
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    cs = el[EL_IRON]
+    if cs != 0.0:
+        c0, c1, c2 = cogging_torque3(R, St, X, table)
+        t0 += cs * c0
+        t1 += cs * c1
+        t2 += cs * c2
+    drag = el[EL_IRON + 1] * math.tanh(w2 / el[EL_IRON + 2])
+    ne = int(el[EL_IRON + 3])
+    if ne > 0:
+        x0 = el[EL_IRON + 4]
+        p = 2.0 * el[EL_IRON + 5]
+        sw = math.sqrt(abs(w2))
+        for n in range(ne):
+            x = el[EL_IRON + 6 + 2 * n + 1] * sw
+            drag += el[EL_IRON + 6 + 2 * n] * w2 * (1.0 + (x / x0) ** p) ** (-1.0 / p)
+    t0 -= R[0, 2] * drag
+    t1 -= R[1, 2] * drag
+    t2 -= R[2, 2] * drag
+    return t0, t1, t2
+
+
+@njit(cache=True, inline="always")
+def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, table, R, K, d):
     # _deriv_el with the torque matrix K at q given (R = R(q))
     m = cur.shape[0]
     w0, w1, w2 = om[0], om[1], om[2]
@@ -44,6 +82,11 @@ def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, R, K, d):
     T0 = T_ext[0]
     T1 = T_ext[1]
     T2 = T_ext[2]
+    if el.shape[0] > EL_IRON:
+        a0, a1, a2 = iron_torque3(el, St, X, table, R, w2)
+        T0 += a0
+        T1 += a1
+        T2 += a2
     for j in range(m):
         ij = cur[j]
         T0 += K[0, j] * ij
@@ -55,7 +98,7 @@ def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, R, K, d):
         else:
             vc = ind * wc * (cmd[j] - ij) + z[j]
         v = min(max(vc, -vs), vs)
-        d[7 + j] = (v - res * ij - e) / ind
+        d[7 + j] = (v - rc[j] * ij - e) / ind
         d[7 + m + j] = 0.0 if vmode else res * wc * (cmd[j] - ij) + wc * (v - vc)
     rigid_body_rates(q, om, R, T0, T1, T2, inertia, friction, d[0:4], d[4:7])
 
@@ -71,6 +114,7 @@ def rk4_one_el(
     inertia,
     friction,
     el,
+    rc,
     St,
     X,
     table,
@@ -85,8 +129,9 @@ def rk4_one_el(
     use_k0,
 ):
     """RK4 of the augmented state (q, omega, i, z) over n_sub substeps of h, command held
-    (electrical.rk4_step). buf (6, 7 + 2 m): rows 0-3 the stages, 4 the stage state, 5 the
-    start state. use_k0: K0 is the torque matrix at the starting q (used by the first stage)."""
+    (electrical.rk4_step); rc (m,) the pairs' resistances. buf (6, 7 + 2 m): rows 0-3 the
+    stages, 4 the stage state, 5 the start state. use_k0: K0 is the torque matrix at the
+    starting q (used by the first stage)."""
     m = cur.shape[0]
     n = 7 + 2 * m
     x0 = buf[5]
@@ -119,6 +164,10 @@ def rk4_one_el(
                     inertia,
                     friction,
                     el,
+                    rc,
+                    St,
+                    X,
+                    table,
                     R,
                     K0,
                     buf[st],
@@ -134,6 +183,7 @@ def rk4_one_el(
                 inertia,
                 friction,
                 el,
+                rc,
                 St,
                 X,
                 table,
@@ -170,6 +220,7 @@ def _rk4_el_batch(
     r = np.empty((X.shape[0], 3 + m))
     K = np.empty((3, m))
     buf = np.empty((6, 7 + 2 * m))
+    rc = np.full(m, el[0])  # no thermal model here: the nominal resistance
     no_k0 = n_sub < 0  # False, typed bool: see _rk4_chunk
     for b in range(quat.shape[0]):
         rk4_one_el(
@@ -182,6 +233,7 @@ def _rk4_el_batch(
             inertia[b],
             friction[b],
             el,
+            rc,
             St,
             X,
             table,
@@ -198,11 +250,21 @@ def _rk4_el_batch(
 
 
 def electrical_params_array(params, voltage_mode: bool = False) -> np.ndarray:
-    """(R, L, w_c, V_s, voltage_mode) of params.electrical, the kernels' ``el`` argument."""
+    """(R, L, w_c, V_s, voltage_mode) of params.electrical, the kernels' ``el`` argument, and
+    the iron terms after them when params.iron has any (EL_IRON)."""
     ep = params.electrical
-    return np.array(
-        [ep.resistance, ep.inductance, ep.omega_c, ep.supply_voltage, float(voltage_mode)]
-    )
+    base = [ep.resistance, ep.inductance, ep.omega_c, ep.supply_voltage, float(voltage_mode)]
+    iron = getattr(params, "iron", None)
+    if iron is None or not iron.active:
+        return np.array(base)
+    from swm_gym.physics.iron import SKIN_M, SKIN_X0
+
+    loss = iron.loss()
+    tail = [1.0 if iron.cogging_curve() is not None else 0.0, loss.T_h, loss.w_h]
+    tail += [float(len(loss.eddy)), SKIN_X0, SKIN_M]
+    for c, kappa in loss.eddy:
+        tail += [c, kappa]
+    return np.array(base + tail)
 
 
 def rk4_period_electrical(

@@ -24,6 +24,8 @@ _SECTIONS: dict[str, type] = {
     "coils": P.CoilParams,
     "timing": P.Timing,
     "electrical": P.ElectricalParams,
+    "iron": P.IronParams,
+    "thermal": P.ThermalParams,
 }
 
 

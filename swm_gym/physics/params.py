@@ -14,9 +14,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swm_gym.physics.iron import IronParams
+from swm_gym.physics.thermal import ThermalParams
+from swm_gym.physics.timing import (
+    MAX_CONTROL_PERIOD,
+    MAX_RAMP_TIME,
+    MAX_SUBSTEPS,
+    MAX_SWITCH_INTERVAL,
+    MIN_CONTROL_PERIOD,
+    Timing,
+)
 from swm_gym.physics.torque_curve import TorqueCurve, calibrated_curve
 
 __all__ = [
+    "MAX_CONTROL_PERIOD",
+    "MAX_RAMP_TIME",
+    "MAX_SUBSTEPS",
+    "MAX_SWITCH_INTERVAL",
+    "MIN_CONTROL_PERIOD",
     "PRESETS",
     "CoilParams",
     "ElectricalParams",
@@ -26,6 +41,9 @@ __all__ = [
     "Timing",
     "default",
     "paper",
+    "physical",
+    "physical_v1",
+    "physical_v1_table2",
 ]
 
 
@@ -227,108 +245,6 @@ class ElectricalParams:
         return max(self.omega_c, self.resistance / self.inductance)
 
 
-# bounds of the timing (docs/reliability.md): a 10 us control period is 10x finer than the
-# finest the paper's study needs (0.1 ms); more than MAX_SUBSTEPS RK4 substeps per period, a
-# ramp beyond a minute or a step interval beyond a second are no physical setting of this motor
-MIN_CONTROL_PERIOD = 1e-5
-MAX_CONTROL_PERIOD = 0.1
-MAX_SUBSTEPS = 1024
-MAX_RAMP_TIME = 60.0
-MAX_SWITCH_INTERVAL = 1.0
-
-
-@dataclass(frozen=True)
-class Timing:
-    """Control and integration timing.
-
-    Attributes:
-        control_period: zero-order-hold period of the currents [s] (1 ms).
-        substep: largest RK4 substep at rest [s]; must divide ``control_period``.
-        max_spin_angle_per_substep: the substep rule also keeps the spin angle travelled in
-            one substep below this [rad], so that the pole passing is resolved at high spin
-            (docs/model.md, "Integration").
-        switch_interval: switching interval Delta t_s of eq. 11 [s]; a multiple of
-            ``control_period``.
-        ramp_time: duration of the start-up ramp of the step rate [s] (0 disables it).
-    """
-
-    control_period: float = 1.0e-3
-    substep: float = 2.5e-4
-    max_spin_angle_per_substep: float = math.radians(2.5)
-    switch_interval: float = 8.0e-3
-    ramp_time: float = 1.0
-
-    def __post_init__(self) -> None:
-        for name in ("control_period", "substep", "max_spin_angle_per_substep", "switch_interval"):
-            v = getattr(self, name)
-            _require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
-        # bounds that keep a run finite in time and memory (docs/reliability.md)
-        _require(
-            MIN_CONTROL_PERIOD <= self.control_period <= MAX_CONTROL_PERIOD,
-            "control_period",
-            f"must be in [{MIN_CONTROL_PERIOD}, {MAX_CONTROL_PERIOD}] s, got {self.control_period}",
-        )
-        _require(
-            self.control_period / self.substep <= MAX_SUBSTEPS,
-            "substep",
-            f"{self.substep} s gives more than {MAX_SUBSTEPS} RK4 substeps per control period",
-        )
-        _require(
-            math.isfinite(self.ramp_time) and 0 <= self.ramp_time <= MAX_RAMP_TIME,
-            "ramp_time",
-            f"must be in [0, {MAX_RAMP_TIME}] s, got {self.ramp_time}",
-        )
-        _require(
-            self.switch_interval <= MAX_SWITCH_INTERVAL,
-            "switch_interval",
-            f"must be <= {MAX_SWITCH_INTERVAL} s, got {self.switch_interval}",
-        )
-        _require(
-            self.substep <= self.control_period,
-            "substep",
-            f"{self.substep} exceeds control_period {self.control_period}",
-        )
-        _require(
-            _is_multiple(self.control_period, self.substep),
-            "substep",
-            f"{self.substep} does not divide control_period {self.control_period}",
-        )
-        _require(
-            _is_multiple(self.switch_interval, self.control_period),
-            "switch_interval",
-            f"{self.switch_interval} is not a multiple of control_period {self.control_period}",
-        )
-        _require(
-            _is_multiple(self.ramp_time / 2, self.control_period),
-            "ramp_time",
-            f"half of it ({self.ramp_time / 2}) must be a multiple of control_period "
-            f"{self.control_period}, so that steady steps fall on control ticks",
-        )
-
-    @property
-    def steps_per_switch(self) -> int:
-        """Control periods per switching interval."""
-        return round(self.switch_interval / self.control_period)
-
-    def substeps(self, spin_rate: float) -> int:
-        """Number of RK4 substeps per control period for a spin rate [rad/s].
-
-        The substep is the largest divisor of ``control_period`` that is at most
-        ``substep`` and at most ``max_spin_angle_per_substep / |spin_rate|``.
-        """
-        base = round(self.control_period / self.substep)
-        w = abs(float(spin_rate))
-        if w == 0.0:
-            return base
-        need = math.ceil(self.control_period * w / self.max_spin_angle_per_substep)
-        return max(base, base * math.ceil(need / base))
-
-
-def _is_multiple(a: float, b: float) -> bool:
-    k = a / b
-    return abs(k - round(k)) < 1e-9 * max(1.0, k)
-
-
 @dataclass(frozen=True)
 class SWMParams:
     """Everything the physics core needs. Build with :func:`default` or :func:`paper`."""
@@ -340,6 +256,8 @@ class SWMParams:
     timing: Timing = field(default_factory=Timing)
     name: str = "custom"
     electrical: ElectricalParams = field(default_factory=ElectricalParams)
+    iron: IronParams = field(default_factory=IronParams)
+    thermal: ThermalParams = field(default_factory=ThermalParams)
 
 
 def default() -> SWMParams:
@@ -403,6 +321,59 @@ def physical() -> SWMParams:
     )
 
 
+def physical_v1(geometry: str = "bore") -> SWMParams:
+    """The physical plant's second pass (SWMPhysical-v1, docs/model.md "Iron cores"): the
+    rotor of :func:`physical` with the stator's iron cores as a declared geometry ("bore":
+    a steel core in the coil's 6.35 mm bore, the default; "winding": the 19.05 mm rod the
+    first pass assumed), each with its own torque curve, inductance gain, PM-iron cogging and
+    iron-loss drag (solid steel), all from the method of moments (physics.magnetics_iron),
+    and the coils' lumped thermal model (physics.thermal: R(T), class F insulation).
+    """
+    from dataclasses import replace
+
+    from swm_gym.physics.iron import bore_curve, core_inductance_gain
+    from swm_gym.physics.magnetics import MagnetAssumptions
+    from swm_gym.physics.thermal import coil_thermal_params
+    from swm_gym.physics.torque_curve import load_curve
+
+    base = physical()
+    curve = bore_curve() if geometry == "bore" else load_curve("iron_core")
+    L = PAIR_INDUCTANCE / 3.7 * core_inductance_gain(geometry)
+    m = MagnetAssumptions()
+    d = m.coil_id if geometry == "bore" else 0.0  # the winding rod is the copper's volume
+    core = math.pi * d * d / 4 * m.coil_length
+    return replace(
+        base,
+        curve=curve,
+        electrical=replace(base.electrical, inductance=L),
+        iron=IronParams(geometry=geometry),
+        thermal=coil_thermal_params(core_volume=core),
+        name="physical_v1" if geometry == "bore" else f"physical_v1_{geometry}",
+    )
+
+
+# Table 2's current: "Current (2 EM A's in series) 4 Amperes"
+TABLE2_CURRENT = 4.0
+
+
+def physical_v1_table2() -> SWMParams:
+    """:func:`physical_v1` driven at Table 2's 4 A (u_sat = u_spin = 4 A): 16x the copper
+    loss; its coils pass the class F limit within seconds (the thermal scenario
+    ``physical_v1_table2_current``, docs/model.md "Coil heating")."""
+    from dataclasses import replace
+
+    p = physical_v1()
+    coils = replace(p.coils, u_sat=TABLE2_CURRENT, u_spin=TABLE2_CURRENT)
+    return replace(p, coils=coils, name="physical_v1_table2")
+
+
 # preset name -> builder (YAML's ``preset:`` key, swm_gym.physics.loader; the env's
 # ``params`` may name one)
-PRESETS = {"default": default, "paper": paper, "physical": physical}
+PRESETS = {
+    "default": default,
+    "paper": paper,
+    "physical": physical,
+    "physical_v1": physical_v1,
+    "physical_v1_winding": lambda: physical_v1("winding"),
+    "physical_v1_table2": physical_v1_table2,
+}

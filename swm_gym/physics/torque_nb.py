@@ -17,6 +17,8 @@ from numba import njit
 __all__ = [
     "TABLE_CELLS",
     "KernelParams",
+    "cogging_table",
+    "cogging_torque3",
     "g_table",
     "kernel_params",
     "torque_matrix_one",
@@ -30,7 +32,9 @@ TABLE_CELLS = 2048
 class KernelParams:
     """Arrays the kernels need, built once from SWMParams (see :func:`kernel_params`).
 
-    ``table`` (TABLE_CELLS, 4) holds the cubic coefficients of g on cells of s = sqrt(1 - |c|).
+    ``table`` (TABLE_CELLS, 4) holds the cubic coefficients of g on cells of s = sqrt(1 - |c|);
+    with PM-iron cogging (params.iron) it is (TABLE_CELLS, 8), columns 4-7 those of the
+    cogging's |g_cog| (:func:`cogging_table`; the torque matrix reads columns 0-3 only).
     """
 
     __slots__ = ("rotor_axes", "stator_axes", "stator_cols", "table")
@@ -57,15 +61,64 @@ def g_table(curve, cells: int = TABLE_CELLS) -> np.ndarray:
     return np.ascontiguousarray(np.stack([c[3], c[2] * h, c[1] * h**2, c[0] * h**3], axis=1))
 
 
+def cogging_table(curve, cells: int = TABLE_CELLS) -> np.ndarray:
+    """Cubic-spline coefficients (cells, 4) of |g_cog| (physics.iron.CoggingCurve.g at
+    c = 1 - s^2 >= 0) in s = sqrt(1 - |c|), as :func:`g_table`; g_cog(c) = sign(c) times it
+    (it is odd in c and 0 at c = 0)."""
+    from scipy.interpolate import CubicSpline
+
+    s = np.linspace(0.0, 1.0, cells + 1)
+    spl = CubicSpline(s, curve.g(1.0 - s * s), bc_type=((1, 0.0), "not-a-knot"))
+    h = 1.0 / cells
+    c = spl.c
+    return np.ascontiguousarray(np.stack([c[3], c[2] * h, c[1] * h**2, c[0] * h**3], axis=1))
+
+
 def kernel_params(params) -> KernelParams:
     """Contiguous float64 arrays of the geometry and the tabulated curve (unit curve scale:
-    the scale is a per-rotor argument of the kernels)."""
+    the scale is a per-rotor argument of the kernels), with the cogging's columns when the
+    plant has PM-iron cogging."""
     g = params.geometry
+    table = g_table(params.curve)
+    iron = getattr(params, "iron", None)
+    cog = iron.cogging_curve() if iron is not None else None
+    if cog is not None:
+        table = np.ascontiguousarray(np.hstack([table, cogging_table(cog, table.shape[0])]))
     return KernelParams(
         np.ascontiguousarray(g.stator_axes),
         np.ascontiguousarray(g.rotor_axes),
-        g_table(params.curve),
+        table,
     )
+
+
+@njit(cache=True, inline="always")
+def cogging_torque3(R, St, X, table):
+    # T_cog(R) (physics.iron.cogging_torque) as three floats: -sum_j s_j x sum_k g_cog(c_jk)
+    # r_k, g_cog(c) = sign(c) |g_cog| read from columns 4-7 of the table
+    m_r = X.shape[0]
+    m_s = St.shape[1]
+    n = table.shape[0]
+    s0, s1, s2 = St[0], St[1], St[2]
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    for k in range(m_r):
+        r0 = R[0, 0] * X[k, 0] + R[0, 1] * X[k, 1] + R[0, 2] * X[k, 2]
+        r1 = R[1, 0] * X[k, 0] + R[1, 1] * X[k, 1] + R[1, 2] * X[k, 2]
+        r2 = R[2, 0] * X[k, 0] + R[2, 1] * X[k, 1] + R[2, 2] * X[k, 2]
+        for j in range(m_s):
+            c = s0[j] * r0 + s1[j] * r1 + s2[j] * r2
+            x = math.sqrt(max(1.0 - abs(c), 0.0)) * n
+            i = min(int(x), n - 1)
+            x -= i
+            gk = table[i, 4] + x * (table[i, 5] + x * (table[i, 6] + x * table[i, 7]))
+            if c < 0.0:
+                gk = -gk
+            # -(s_j x g r_k)
+            t0 -= gk * (s1[j] * r2 - s2[j] * r1)
+            t1 -= gk * (s2[j] * r0 - s0[j] * r2)
+            t2 -= gk * (s0[j] * r1 - s1[j] * r0)
+    return t0, t1, t2
 
 
 @njit(cache=True, inline="always")
