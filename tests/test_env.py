@@ -30,6 +30,7 @@ INFO_KEYS = {
     "termination",
     "spin_rate_cmd",
     "inclination_current_a",
+    "coil_temperature_rise_k",
 }
 
 

@@ -26,7 +26,14 @@ def test_default_fidelity_rollouts_are_bit_identical_to_the_recorded_ones(tmp_pa
     for _ in range(2):  # the first run writes the cache if it is stale
         subprocess.run([sys.executable, str(RECORDER), "--out", str(out)], check=True, cwd=ROOT)
     ref, now = np.load(DATA), np.load(out)
-    assert set(now.files) == set(ref.files)
+    # info keys declared after the recording: the coils' temperature rise, 0 on every recorded
+    # config (none has the thermal model); nothing else may be new or missing
+    new = set(now.files) - set(ref.files)
+    assert set(ref.files) <= set(now.files)
+    assert new and all("info.coil_temperature_rise_k" in k for k in new), sorted(new)
+    for k in new:
+        if not k.endswith("#sha256"):
+            assert not np.any(now[k]), k
     same_cpu = str(ref["meta/cpu"]) == str(now["meta/cpu"])
     for key in sorted(ref.files):
         if key.endswith("#sha256"):
@@ -310,7 +317,7 @@ def _leaves(x) -> list:
 def test_the_compiled_step_stays_bound_to_the_batchs_own_arrays():
     """The serial step holds the batch's arrays in a StructRef built once (task_nb.StepArgs)
     and the threaded one a flat tuple: every operation must update those arrays in place.
-    Checked by identity (all 52) after resets (with options), steps across block refills,
+    Checked by identity (all 60) after resets (with options), steps across block refills,
     autoresets, a reset mask, the external-torque override, set_state and pickling."""
     import pickle
 
@@ -327,7 +334,7 @@ def test_the_compiled_step_stays_bound_to_the_batchs_own_arrays():
         own = _leaves((t.actions, t.active, t.consts, t.state, t.plant, t.target, t.drive, t.out))
         serial = _leaves(bound(t._kernel.serial.args[0][0]))
         threaded = [a for a in t._kernel.parallel.args if isinstance(a, np.ndarray)]
-        assert len(own) == len(serial) == len(threaded) == 55
+        assert len(own) == len(serial) == len(threaded) == 60
         for i, (a, b, c) in enumerate(zip(own, serial, threaded, strict=True)):
             assert a is b and a is c, i
 

@@ -319,3 +319,42 @@ def test_tilt_stability_threshold_is_the_envs():
     assert env_rate > 20 and abs(env_rate - model) <= 0.15 * model, (env_rate, model)
     big = rec["tilt_2deg"]
     assert not big["terminated"] and 2.0 < big["end_tilt_deg"] < 15.0
+
+
+def test_current_sensor_noise_enters_the_loop_and_the_voltage_modes_observation():
+    """SWMPhysical-v1's current sensor (10 mA RMS): in the voltage mode the observed currents
+    are the true ones plus that noise; in the torque mode the current loop regulates the
+    measured current, so the true currents move by the noise's order against an exact
+    sensor on the same episode. Without it nothing is drawn (v0's streams are unchanged:
+    ../shared/tools/v0_rollouts.py)."""
+    import dataclasses
+
+    import gymnasium as gym
+
+    import swm_gym  # noqa: F401
+
+    p = physical_v1()
+    sd = p.electrical.current_noise
+    assert sd == 0.01
+    env = gym.make("SWMPhysical-v1", action_mode="voltage")
+    obs, _ = env.reset(seed=3)
+    diffs = []
+    for _ in range(300):  # zero volts: the spin runs down and the tilt falls; enough samples
+        obs, _, term, _, info = env.step(np.zeros(10, dtype=np.float32))
+        diffs.append(obs[-10:] - info["currents"])
+        if term:
+            break
+    d = np.array(diffs)
+    assert d.shape[0] >= 30
+    assert abs(d.std() - sd) < 0.1 * sd and abs(d.mean()) < 0.2 * sd
+
+    exact = dataclasses.replace(p, electrical=dataclasses.replace(p.electrical, current_noise=0.0))
+    cur = {}
+    for name, params in (("noisy", p), ("exact", exact)):
+        e = gym.make("SWMPhysical-v1", params=params, disturbance=None)
+        e.reset(seed=4)
+        cur[name] = np.array(
+            [e.step(np.zeros(2, dtype=np.float32))[4]["currents"] for _ in range(300)]
+        )
+    rms = float(np.sqrt(np.mean((cur["noisy"] - cur["exact"]) ** 2)))
+    assert 0.2 * sd < rms < 5 * sd, rms

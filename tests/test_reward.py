@@ -17,8 +17,11 @@ def test_every_stage_has_its_compiled_twin_by_name():
     for name in [n for n, _ in reward.STAGES] + ["score"]:
         assert callable(getattr(reward, name)), name
         assert callable(getattr(reward_nb, name)), name
-    assert TERMINATION_NAMES == ("", "left_workspace", "lost_sync", "non_finite")
-    assert [int(t) for t in reward.Termination] == [0, 1, 2, 3]
+    # over_temperature: set by the thermal model after the stages (envs.task_nb)
+    assert TERMINATION_NAMES == (
+        "", "left_workspace", "lost_sync", "non_finite", "over_temperature"
+    )  # fmt: skip
+    assert [int(t) for t in reward.Termination] == [0, 1, 2, 3, 4]
 
 
 def test_the_compiled_stages_equal_the_reference():

@@ -22,6 +22,7 @@ SWM-v0: &swm
   policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-1.5, activation_fn=nn.Tanh)"
 SWMTrack-v0: *swm
 SWMPhysical-v0: *swm
+SWMPhysical-v1: *swm
 SWM-amp_0p05-v0: *swm
 SWM-amp_0p2-v0: *swm
 SWM-amp_0p5-v0: *swm

@@ -292,6 +292,10 @@ class SWMBatch:
         if self.cfg.noisy_modes:
             for i in idx:
                 d.noise_block[i] = self.streams[i].sensor.normal(size=(BLOCK, 3))
+        if self.consts.cur_noise > 0:  # after the angles' block, only where there is any
+            m = d.cur_noise_block.shape[2]
+            for i in idx:
+                d.cur_noise_block[i] = self.streams[i].sensor.normal(size=(BLOCK, m))
 
     # -- step -------------------------------------------------------------------------------
     def step(self, actions: np.ndarray, active: np.ndarray | None = None) -> StepOut:

@@ -76,6 +76,7 @@ class TaskConsts(NamedTuple):
     )  # electrical (and iron) parameters (physics.electrical_nb.electrical_params_array)
     thermal: bool  # integrate the coil temperatures (physics.thermal)
     th: np.ndarray  # (6,) capacity, resistance, ambient, limit, alpha, R_20 (thermal_array)
+    cur_noise: float  # the current sensor's RMS noise [A] (0: exact)
     obs_src: np.ndarray  # (nobs,) int64 signal index of each observation entry (layout)
     obs_high: np.ndarray  # (nobs,) clip bounds (layout)
     expand: np.ndarray  # (n_act, m_s) current-mode expansion (push-pull)
@@ -136,6 +137,7 @@ class Drive(NamedTuple):
     external: np.ndarray  # (B, 3) external torque override [N m]
     use_external: np.ndarray  # (1,) int64: 1 = apply ``external`` instead of the block
     noise_block: np.ndarray  # (B, BLOCK, 3) unit sensor-noise samples
+    cur_noise_block: np.ndarray  # (B, BLOCK, m_s) unit current-sensor noise (zeros: none)
 
 
 class StepOut(NamedTuple):
@@ -160,7 +162,7 @@ class StepOut(NamedTuple):
 
 class TaskScratch(NamedTuple):
     """The task step's scratch arrays, one set per serial batch or per thread range (built by
-    envs.scratch_nb.task_scratch; the float ones are views into ``floats``). m_s coils, m_r
+    envs.task_arrays_nb.task_scratch; the float ones are views into ``floats``). m_s coils, m_r
     rotor magnets, n_act action entries, nobs observation entries."""
 
     floats: np.ndarray  # the one float allocation, zeroed before each call's envs
@@ -187,6 +189,8 @@ class TaskScratch(NamedTuple):
     meas: np.ndarray  # (6,) the sensor model's angles and rates
     u0: np.ndarray  # (m_s,) the latency rule's command before the new one takes effect
     i2: np.ndarray  # (m_s,) the squared coil currents at the period's start (thermal model)
+    un: np.ndarray  # (m_s,) the current loop's reference as the noisy sensor makes it
+    pn: np.ndarray  # (m_s,) the same for the previous command (fractional latency)
     free: np.ndarray  # (m_s,) bool: the redistributed inverse's free currents
     iwork: np.ndarray  # (2, m_s) int64: the exact allocator's index arrays
 
@@ -251,6 +255,7 @@ def task_consts(c: TaskConfig, ramp: np.ndarray) -> TaskConsts:
         el=electrical_params_array(p, c.action_mode == "voltage"),
         thermal=bool(p.thermal.enabled),
         th=thermal_array(p),
+        cur_noise=float(p.electrical.current_noise) if c.coil_dynamics else 0.0,
         obs_src=lay.sources,
         obs_high=lay.high,
         expand=expand,
@@ -308,6 +313,7 @@ def batch_arrays(
         external=np.zeros((B, 3)),
         use_external=np.zeros(1, dtype=i64),
         noise_block=np.zeros((B, BLOCK, 3)),
+        cur_noise_block=np.zeros((B, BLOCK, g.m_s)),
     )
     out = StepOut(
         obs=np.zeros((B, lay.dim)),

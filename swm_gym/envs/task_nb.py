@@ -29,7 +29,6 @@ from swm_gym.envs.layout_nb import (
     target_at,
 )
 from swm_gym.envs.reward import Termination
-from swm_gym.envs.scratch_nb import task_scratch
 from swm_gym.envs.spin_schedule_nb import commanded_at, row_at
 from swm_gym.envs.task_arrays import (
     Drive,
@@ -39,6 +38,7 @@ from swm_gym.envs.task_arrays import (
     TaskConsts,
     TaskState,
 )
+from swm_gym.envs.task_arrays_nb import task_scratch
 from swm_gym.physics.allocation_nb import bvls_one, redistribute_one
 from swm_gym.physics.binding import (
     FASTMATH,
@@ -175,9 +175,19 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
                 else:
                     u0[j] = min(max(rows[row, j] * (1.0 + st.inc_prev[b, j]), -c.u_sat), c.u_sat)
             prev = u0
+        if c.cur_noise > 0.0 and not c.voltage_mode:
+            # the current loop regulates the measured current i + n: the same as the true one
+            # toward the reference less n (the noise held over the period)
+            for j in range(m_s):
+                nj = c.cur_noise * drive.cur_noise_block[b, jb, j]
+                sc.un[j] = cmd[j] - nj
+                sc.pn[j] = prev[j] - nj
+            cmd_i, prev_i = sc.un, sc.pn
+        else:
+            cmd_i, prev_i = cmd, prev
         for seg in range(0 if n1 > 0 else 1, 2):
             ns = n1 if seg == 0 else c.n_sub - n1
-            u = prev if seg == 0 else cmd
+            u = prev_i if seg == 0 else cmd_i
             if c.coil_dynamics:
                 rk4_one_el(
                     st.quat[b], st.omega[b], st.coil_i[b], st.coil_z[b], u, t_ext,
@@ -252,7 +262,13 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
     else:
         observe_one(c, es, target, noise, field, sig, dest, c.enc_q)
     if c.obs_currents:
-        observe_currents(c, cur, dest)
+        if c.cur_noise > 0.0:
+            # the voltage mode's observed currents: the sensor's (this tick's noise)
+            for j in range(m_s):
+                sc.un[j] = cur[j] + c.cur_noise * drive.cur_noise_block[b, jb, j]
+            observe_currents(c, sc.un, dest)
+        else:
+            observe_currents(c, cur, dest)
     if c.sense_delay > 0:
         emit_delayed_obs(c, st, b, k, fresh, out.obs[b])
 

@@ -120,7 +120,7 @@ def orbit_stiffness(env_id: str, level: int, interval: float) -> dict | None:
     except ValueError:
         return None
     env.reset(seed=0)
-    task = env.unwrapped._task
+    task = env.unwrapped._task  # type: ignore[attr-defined]  # the pose and currents, exact
     p = task.cfg.params
     g = p.geometry
     Rs, us, w = [], [], []
@@ -156,7 +156,7 @@ def averaged_eigenvalues(params, k_tilt: float) -> dict:
     c = params.rotor.friction_axes[0]
     J = np.array([[0.0, 1.0], [-1.0, 0.0]])
     rates = np.linspace(0.0, 300.0, 601)
-    re = []
+    re_list: list[float] = []
     for w in rates:
         A = np.block(
             [
@@ -164,8 +164,8 @@ def averaged_eigenvalues(params, k_tilt: float) -> dict:
                 [-k_tilt / I_t * np.eye(2), -(c * np.eye(2) + I_a * w * J) / I_t],
             ]
         )
-        re.append(float(np.max(np.linalg.eigvals(A).real)))
-    re = np.array(re)
+        re_list.append(float(np.max(np.linalg.eigvals(A).real)))
+    re = np.array(re_list)
     stable = np.where(re < 0)[0]
     return {
         "k_tilt": k_tilt,
@@ -236,14 +236,14 @@ def open_loop(env_id: str, t0: float, speeds=None) -> list[dict]:
         rec: dict = {"rpm": rpm, "level": level, "interval_ms": interval * 1e3, "spin_up": True}
         for tilt0 in TILTS_DEG:
             env.reset(seed=0, options={"euler_deg": (tilt0, 0.0, 0.0)})
-            tilt = []
+            trace: list[float] = []
             term = False
             for _ in range(2000):
                 _, _, term, _, info = env.step(np.zeros(2, dtype=np.float32))
-                tilt.append(info["tilt_error_deg"])
+                trace.append(info["tilt_error_deg"])
                 if term:
                     break
-            tilt = np.array(tilt)
+            tilt = np.array(trace)
             key = f"tilt_{tilt0:g}deg"
             rec[key] = {
                 "growth_rate": growth_rate(tilt),

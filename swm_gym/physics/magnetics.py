@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["MagnetAssumptions", "pole_pair_torque"]
+__all__ = ["MagnetAssumptions", "pm_magnet", "pole_pair_torque", "rotation_to"]
 
 MU0 = 4e-7 * math.pi
 
@@ -49,7 +49,7 @@ class MagnetAssumptions:
     pm_meshing: int = 200
 
 
-def _rotation_to(axis: np.ndarray):
+def rotation_to(axis: np.ndarray):
     from scipy.spatial.transform import Rotation
 
     z = np.array([0.0, 0.0, 1.0])
@@ -68,7 +68,7 @@ def _em(axis: np.ndarray, sign: float, model: str, a: MagnetAssumptions):
     """One EM at the +axis end, moment sign*axis for 1 A."""
     import magpylib as magpy
 
-    rot = _rotation_to(axis)
+    rot = rotation_to(axis)
     z0 = a.rotor_radius + a.air_gap
     if model == "air_core":
         loops = []
@@ -94,7 +94,7 @@ def _em(axis: np.ndarray, sign: float, model: str, a: MagnetAssumptions):
     return obj
 
 
-def _pm(axis: np.ndarray, sign: float, a: MagnetAssumptions):
+def pm_magnet(axis: np.ndarray, sign: float, a: MagnetAssumptions):
     import magpylib as magpy
 
     m = magpy.magnet.Cylinder(
@@ -102,7 +102,7 @@ def _pm(axis: np.ndarray, sign: float, a: MagnetAssumptions):
         dimension=(a.pm_diameter, a.pm_length),
         position=(0, 0, a.rotor_radius - a.pm_length / 2),
     )
-    m.rotate(_rotation_to(axis), anchor=0)
+    m.rotate(rotation_to(axis), anchor=0)
     return m
 
 
@@ -123,7 +123,7 @@ def pole_pair_torque(
         r = np.array([math.sin(p), 0.0, math.cos(p)])
         # the far EM at -s carries the moment +s too: its local moment points along -axis
         ems = magpy.Collection(_em(s, 1.0, model, a), _em(-s, -1.0, model, a))
-        pms = magpy.Collection(_pm(r, 1.0, a), _pm(-r, -1.0, a))
+        pms = magpy.Collection(pm_magnet(r, 1.0, a), pm_magnet(-r, -1.0, a))
         mesh = {m: a.pm_meshing for m in pms.children}
         _, T = magpy.getFT(ems, pms, pivot=(0.0, 0.0, 0.0), meshing=mesh)
         out.append(-float(np.asarray(T).reshape(-1, 3)[0, 1]))

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swm_gym.physics.magnetics import MU0, MagnetAssumptions, _pm, _rotation_to
+from swm_gym.physics.magnetics import MU0, MagnetAssumptions, pm_magnet, rotation_to
 
 __all__ = [
     "GEOMETRIES",
@@ -150,7 +150,7 @@ def coil_loops(m: MagnetAssumptions | None = None, sign: float = 1.0, axis=None)
                 )
             )
     if axis is not None:
-        rot = _rotation_to(np.asarray(axis, dtype=float))
+        rot = rotation_to(np.asarray(axis, dtype=float))
         for lp in loops:
             lp.rotate(rot, anchor=0)
     return loops
@@ -212,7 +212,7 @@ class CoreSolver:
 
     def pm(self, phi: float, sign: float = 1.0):
         """A rotor PM on the axis phi from the core's (magnetics._pm)."""
-        return _pm(pm_direction(phi), sign, self.m)
+        return pm_magnet(pm_direction(phi), sign, self.m)
 
     def pm_field(self, phi: float) -> np.ndarray:
         """The field (n, 3) [T] of a PM at phi at the centroids."""
@@ -302,7 +302,7 @@ def rotor_pm_sources(m: MagnetAssumptions, rot=None) -> list:
     out = []
     for x in Geometry().rotor_axes:
         for sign in (1.0, -1.0):
-            pm = _pm(sign * x, sign, m)
+            pm = pm_magnet(sign * x, sign, m)
             if rot is not None:
                 pm.rotate(rot, anchor=0)
             out.append(pm)
@@ -324,7 +324,7 @@ def stator_cores_energy(solver: CoreSolver, rot) -> tuple[float, np.ndarray]:
     axial = []
     for s in Geometry().stator_axes:
         for axis in (s, -s):
-            rc = _rotation_to(axis)
+            rc = rotation_to(axis)
             pts = rc.apply(solver.centroids)
             B = rc.inv().apply(np.asarray(magpy.getB(pms, pts, sumup=True)))
             J = solver.solve(B)

@@ -218,14 +218,25 @@ class ElectricalParams:
         inductance: L of the pair [H] (same source, 36.17 mH).
         supply_voltage: the driver's voltage limit per pair [V] (assumed: a 48 V bus).
         bandwidth_hz: current-loop bandwidth w_c / 2 pi [Hz] (assumed 500 Hz, docs/model.md).
+        current_noise: RMS noise of the current sensor [A] (0: exact), held over each
+            control period: the current loop regulates the measured current, and the voltage
+            mode observes it (docs/model.md §12.7).
     """
 
     resistance: float = PAIR_RESISTANCE
     inductance: float = PAIR_INDUCTANCE
     supply_voltage: float = 48.0
     bandwidth_hz: float = 500.0
+    current_noise: float = 0.0
 
     def __post_init__(self) -> None:
+        _require(
+            isinstance(self.current_noise, int | float)
+            and math.isfinite(self.current_noise)
+            and 0 <= self.current_noise <= 1.0,
+            "current_noise",
+            f"must be in [0, 1] A RMS, got {self.current_noise!r}",
+        )
         for name in ("resistance", "inductance", "supply_voltage", "bandwidth_hz"):
             v = getattr(self, name)
             _require(
@@ -345,12 +356,16 @@ def physical_v1(geometry: str = "bore") -> SWMParams:
     return replace(
         base,
         curve=curve,
-        electrical=replace(base.electrical, inductance=L),
+        electrical=replace(base.electrical, inductance=L, current_noise=CURRENT_NOISE),
         iron=IronParams(geometry=geometry),
         thermal=coil_thermal_params(core_volume=core),
         name="physical_v1" if geometry == "bore" else f"physical_v1_{geometry}",
     )
 
+
+# the current sensor's noise on SWMPhysical-v1 [A RMS]: a Hall or shunt sensor at the loop's
+# bandwidth (docs/model.md §12.7)
+CURRENT_NOISE = 0.01
 
 # Table 2's current: "Current (2 EM A's in series) 4 Amperes"
 TABLE2_CURRENT = 4.0

@@ -1,5 +1,6 @@
-"""The compiled task step's scratch arrays (envs.task_nb): one allocation of floats viewed
-as the TaskScratch of envs.task_arrays."""
+"""Compiled twin of :mod:`swm_gym.envs.task_arrays`: the task step's scratch arrays
+(:func:`task_scratch`, a TaskScratch as envs.task_arrays declares it) built inside compiled
+code for envs.task_nb: one allocation of floats, viewed."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ def task_scratch(m_s, m_r, n_act, nobs):
     call), which _task_rows zeroes before its envs (so it is not zeroed here)."""
     fb = np.empty(
         9 + m_r * (3 + m_s) + 3 * m_s + 9 + 6 * (7 + 2 * m_s) + 3 + 3 + n_act + 2 + 3 + m_s
-        + 3 + N_SIGNALS + 3 * m_s + nobs + 5 * m_s + 48 + 3 * m_s + 6 + m_s + m_s
+        + 3 + N_SIGNALS + 3 * m_s + nobs + 5 * m_s + 48 + 3 * m_s + 6 + m_s + 3 * m_s
     )  # fmt: skip
     o = 0
     R, o = _take(fb, o, 3, 3)
@@ -49,8 +50,10 @@ def task_scratch(m_s, m_r, n_act, nobs):
     meas, o = _take(fb, o, 1, 6)
     u0, o = _take(fb, o, 1, m_s)
     i2, o = _take(fb, o, 1, m_s)
+    un, o = _take(fb, o, 1, m_s)
+    pn, o = _take(fb, o, 1, m_s)
     return TaskScratch(
         fb, R, r, K, K0, A, buf, Td[0], y[0], a[0], target[0], noise[0], du_acc[0], res[0],
-        sig[0], vec[0], vec[1], vec[2], fresh[0], awork, asmall, meas[0], u0[0], i2[0],
-        np.empty(m_s, dtype=np.bool_), np.empty((2, m_s), dtype=np.int64),
+        sig[0], vec[0], vec[1], vec[2], fresh[0], awork, asmall, meas[0], u0[0], i2[0], un[0],
+        pn[0], np.empty(m_s, dtype=np.bool_), np.empty((2, m_s), dtype=np.int64),
     )  # fmt: skip
