@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from typing import Any
 
 import numpy as np
 
@@ -98,7 +99,8 @@ def stiffness(params) -> dict:
 
 def orbit_stiffness(env_id: str, level: int, interval: float) -> dict | None:
     """The tilt stiffness averaged along the steady spinning orbit (the env's warm start at zero
-    tilt, zero action, one full switching cycle of 10 intervals sampled every 0.25 ms): the
+    tilt, zero action, an exact current sensor, one full switching cycle of 10 intervals
+    sampled every 0.25 ms): the
     coils' magnetic stiffness at the actual pose and currents, plus the cogging's, their
     stator-frame tilt block averaged, and the spin rate. None if the spin-up is lost."""
     import gymnasium as gym
@@ -106,19 +108,27 @@ def orbit_stiffness(env_id: str, level: int, interval: float) -> dict | None:
     from swm_gym.physics import iron
     from swm_gym.physics.torque import magnetic_stiffness
 
+    kw: dict[str, Any] = {
+        "spin_level": level,
+        "switch_interval": interval,
+        "disturbance": None,
+        "target_deg": (0.0, 0.0),
+        "sensor_noise_deg": 0.0,
+        "init_tilt_deg": 0.0,
+        "control_period": 2.5e-4,
+    }
     try:
-        env = gym.make(
-            env_id,
-            spin_level=level,
-            switch_interval=interval,
-            disturbance=None,
-            target_deg=(0.0, 0.0),
-            sensor_noise_deg=0.0,
-            init_tilt_deg=0.0,
-            control_period=2.5e-4,
-        )
+        env = gym.make(env_id, **kw)
     except ValueError:
         return None
+    ep = env.unwrapped.cfg.params.electrical  # type: ignore[attr-defined]
+    if ep.current_noise > 0:
+        # the orbit is the noise-free one: an exact current sensor on the same plant
+        import dataclasses
+
+        p0 = env.unwrapped.cfg.params  # type: ignore[attr-defined]
+        exact = dataclasses.replace(p0, electrical=dataclasses.replace(ep, current_noise=0.0))
+        env = gym.make(env_id, **{**kw, "params": exact})
     env.reset(seed=0)
     task = env.unwrapped._task  # type: ignore[attr-defined]  # the pose and currents, exact
     p = task.cfg.params
