@@ -21,6 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+# the bore curve's fit is the shipped magpylib curves' (same widths, same ridge; run as a
+# script, this folder is on the path)
+from compute_torque_curve import WIDTHS_DEG, fit_curve  # type: ignore[import-not-found]
+
 from swm_gym.physics.coil import filament_inductance
 from swm_gym.physics.magnetics import MU0, MagnetAssumptions
 from swm_gym.physics.magnetics_iron import (
@@ -30,23 +34,11 @@ from swm_gym.physics.magnetics_iron import (
     stator_cores_energy,
 )
 
-# the bore curve's fit: f(phi) = phi sum_i w_i exp(-(phi/b_i)^2), the widths of the shipped
-# magpylib curves (scripts/compute_torque_curve.py)
-WIDTHS_DEG = np.geomspace(1.5, 40.0, 12)
 # the core material (docs/model.md, "Iron cores"): a solid low-carbon steel rod
 CONDUCTIVITY = 6.0e6  # [S/m] (1010-1018 steel, 5-7 MS/m)
 STEINMETZ_ETA = 500.0  # hysteresis energy per cycle at 1 T [J/m^3] (annealed low-carbon steel)
 STEINMETZ_BETA = 1.6  # Steinmetz exponent
 POLES_PER_REV = 4  # electrical periods of a core's flux per revolution (8 PMs per layer)
-
-
-def fit_curve(phi: np.ndarray, f: np.ndarray, ridge: float = 1e-10) -> np.ndarray:
-    """Weights of f(phi) ~ phi sum_i w_i exp(-(phi/b_i)^2) (compute_torque_curve's fit)."""
-    b = np.radians(WIDTHS_DEG)
-    A = phi[:, None] * np.exp(-((phi[:, None] / b[None, :]) ** 2))
-    sc = np.linalg.norm(A, axis=0)
-    An = A / sc
-    return np.linalg.solve(An.T @ An + ridge * np.eye(len(b)), An.T @ f) / sc
 
 
 def log(msg: str, t0: float) -> None:
@@ -224,7 +216,7 @@ def main() -> None:
         Jpm = cs.solve(cs.pm_field(0.0))
         import magpylib as magpy
 
-        from swm_gym.physics.magnetics_iron import coil_loops
+        from swm_gym.physics.magnetics import coil_loops
 
         Ji = cs.solve(np.asarray(magpy.getB(coil_loops(m), cs.centroids, sumup=True)))
         g["saturation"] = {

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["MagnetAssumptions", "pm_magnet", "pole_pair_torque", "rotation_to"]
+__all__ = ["MagnetAssumptions", "coil_loops", "pm_magnet", "pole_pair_torque", "rotation_to"]
 
 MU0 = 4e-7 * math.pi
 
@@ -64,6 +64,24 @@ def rotation_to(axis: np.ndarray):
     return Rotation.from_rotvec(v / s * math.atan2(s, c))
 
 
+def coil_loops(a: MagnetAssumptions, sign: float = 1.0) -> list:
+    """The coil at 1 A on +Z as ``n_r x n_z`` filament loops, moment along ``sign`` Z."""
+    import magpylib as magpy
+
+    z0 = a.rotor_radius + a.air_gap
+    loops = []
+    for ir in range(a.n_r):
+        d = a.coil_id + (a.coil_od - a.coil_id) * (ir + 0.5) / a.n_r
+        for iz in range(a.n_z):
+            z = z0 + a.coil_length * (iz + 0.5) / a.n_z
+            loops.append(
+                magpy.current.Circle(
+                    current=sign * a.turns / (a.n_r * a.n_z), diameter=d, position=(0, 0, z)
+                )
+            )
+    return loops
+
+
 def _em(axis: np.ndarray, sign: float, model: str, a: MagnetAssumptions):
     """One EM at the +axis end, moment sign*axis for 1 A."""
     import magpylib as magpy
@@ -71,16 +89,7 @@ def _em(axis: np.ndarray, sign: float, model: str, a: MagnetAssumptions):
     rot = rotation_to(axis)
     z0 = a.rotor_radius + a.air_gap
     if model == "air_core":
-        loops = []
-        for ir in range(a.n_r):
-            d = a.coil_id + (a.coil_od - a.coil_id) * (ir + 0.5) / a.n_r
-            for iz in range(a.n_z):
-                z = z0 + a.coil_length * (iz + 0.5) / a.n_z
-                c = magpy.current.Circle(
-                    current=sign * a.turns / (a.n_r * a.n_z), diameter=d, position=(0, 0, z)
-                )
-                loops.append(c)
-        obj = magpy.Collection(*loops)
+        obj = magpy.Collection(*coil_loops(a, sign))
     elif model == "iron_core":
         J = sign * a.mu_app * MU0 * a.turns / a.coil_length
         obj = magpy.magnet.Cylinder(  # type: ignore[assignment]

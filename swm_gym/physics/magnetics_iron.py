@@ -33,14 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swm_gym.physics.magnetics import MU0, MagnetAssumptions, pm_magnet, rotation_to
+from swm_gym.physics.magnetics import MU0, MagnetAssumptions, coil_loops, pm_magnet, rotation_to
 
 __all__ = [
     "GEOMETRIES",
     "SHIPPED_MESH",
     "CoreSolver",
     "IronAssumptions",
-    "coil_loops",
     "core_cells",
     "pm_direction",
 ]
@@ -130,30 +129,6 @@ def core_cells(ia: IronAssumptions, m: MagnetAssumptions | None = None) -> list:
         )
         cells.extend(mesh_Cylinder(layer, (nphi, nr, 1)).children)
     return cells
-
-
-def coil_loops(m: MagnetAssumptions | None = None, sign: float = 1.0, axis=None) -> list:
-    """The coil at 1 A as ``n_r x n_z`` filament loops (magnetics._em's air core), on ``axis``
-    (default +Z), moment along ``sign * axis``."""
-    import magpylib as magpy
-
-    m = m or MagnetAssumptions()
-    z0 = m.rotor_radius + m.air_gap
-    loops = []
-    for ir in range(m.n_r):
-        dia = m.coil_id + (m.coil_od - m.coil_id) * (ir + 0.5) / m.n_r
-        for iz in range(m.n_z):
-            z = z0 + m.coil_length * (iz + 0.5) / m.n_z
-            loops.append(
-                magpy.current.Circle(
-                    current=sign * m.turns / (m.n_r * m.n_z), diameter=dia, position=(0, 0, z)
-                )
-            )
-    if axis is not None:
-        rot = rotation_to(np.asarray(axis, dtype=float))
-        for lp in loops:
-            lp.rotate(rot, anchor=0)
-    return loops
 
 
 def pm_direction(phi: float) -> np.ndarray:

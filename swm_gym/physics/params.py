@@ -25,6 +25,7 @@ from swm_gym.physics.timing import (
     Timing,
 )
 from swm_gym.physics.torque_curve import TorqueCurve, calibrated_curve
+from swm_gym.physics.validation import require
 
 __all__ = [
     "MAX_CONTROL_PERIOD",
@@ -47,11 +48,6 @@ __all__ = [
 ]
 
 
-def _require(cond: bool, name: str, msg: str) -> None:
-    if not cond:
-        raise ValueError(f"{name}: {msg}")
-
-
 @dataclass(frozen=True)
 class Geometry:
     """Pole-pair layout (eqs. 1-2, Table 3).
@@ -69,12 +65,12 @@ class Geometry:
     phi_s: float = math.radians(26.0)
 
     def __post_init__(self) -> None:
-        _require(isinstance(self.m_r, int) and self.m_r >= 2, "m_r", "must be an int >= 2")
-        _require(self.m_r % 2 == 0, "m_r", f"must be even (eq. 1), got {self.m_r}")
-        _require(isinstance(self.m_s, int) and self.m_s >= 2, "m_s", "must be an int >= 2")
+        require(isinstance(self.m_r, int) and self.m_r >= 2, "m_r", "must be an int >= 2")
+        require(self.m_r % 2 == 0, "m_r", f"must be even (eq. 1), got {self.m_r}")
+        require(isinstance(self.m_s, int) and self.m_s >= 2, "m_s", "must be an int >= 2")
         for name in ("phi_r", "phi_s"):
             v = getattr(self, name)
-            _require(
+            require(
                 math.isfinite(v) and 0.0 <= v < math.pi / 2, name, f"must be in [0, pi/2), got {v}"
             )
 
@@ -136,25 +132,25 @@ class RotorParams:
     mass: float | None = None
 
     def __post_init__(self) -> None:
-        _require(
+        require(
             self.mass is None or (math.isfinite(self.mass) and self.mass > 0),
             "mass",
             f"must be None or finite and > 0, got {self.mass}",
         )
         for name in ("I_a", "I_t", "radius"):
             v = getattr(self, name)
-            _require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
+            require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
         for name in ("friction", "friction_spin", "friction_tilt"):
             v = getattr(self, name)
             if v is None and name != "friction":
                 continue
-            _require(
+            require(
                 isinstance(v, int | float) and math.isfinite(v) and v >= 0,
                 name,
                 f"must be finite and >= 0, got {v}",
             )
         # A rigid body needs I_a <= 2 I_t (triangle inequality of principal moments).
-        _require(
+        require(
             self.I_a <= 2.0 * self.I_t,
             "I_a",
             f"violates the triangle inequality I_a <= 2 I_t ({self.I_a} > {2 * self.I_t})",
@@ -186,10 +182,10 @@ class CoilParams:
     u_spin: float = 1.0
 
     def __post_init__(self) -> None:
-        _require(
+        require(
             math.isfinite(self.u_sat) and self.u_sat > 0, "u_sat", f"must be > 0, got {self.u_sat}"
         )
-        _require(
+        require(
             math.isfinite(self.u_spin) and 0 < self.u_spin <= self.u_sat,
             "u_spin",
             f"must be in (0, u_sat={self.u_sat}], got {self.u_spin}",
@@ -230,7 +226,7 @@ class ElectricalParams:
     current_noise: float = 0.0
 
     def __post_init__(self) -> None:
-        _require(
+        require(
             isinstance(self.current_noise, int | float)
             and math.isfinite(self.current_noise)
             and 0 <= self.current_noise <= 1.0,
@@ -239,7 +235,7 @@ class ElectricalParams:
         )
         for name in ("resistance", "inductance", "supply_voltage", "bandwidth_hz"):
             v = getattr(self, name)
-            _require(
+            require(
                 isinstance(v, int | float) and math.isfinite(v) and v > 0,
                 name,
                 f"must be finite and > 0, got {v!r}",

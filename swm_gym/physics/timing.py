@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from swm_gym.physics.validation import require
+
 __all__ = [
     "MAX_CONTROL_PERIOD",
     "MAX_RAMP_TIME",
@@ -16,11 +18,6 @@ __all__ = [
     "MIN_CONTROL_PERIOD",
     "Timing",
 ]
-
-
-def _require(cond: bool, name: str, msg: str) -> None:
-    if not cond:
-        raise ValueError(f"{name}: {msg}")
 
 
 # bounds of the timing (docs/reliability.md): a 10 us control period is 10x finer than the
@@ -57,44 +54,44 @@ class Timing:
     def __post_init__(self) -> None:
         for name in ("control_period", "substep", "max_spin_angle_per_substep", "switch_interval"):
             v = getattr(self, name)
-            _require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
+            require(math.isfinite(v) and v > 0, name, f"must be finite and > 0, got {v}")
         # bounds that keep a run finite in time and memory (docs/reliability.md)
-        _require(
+        require(
             MIN_CONTROL_PERIOD <= self.control_period <= MAX_CONTROL_PERIOD,
             "control_period",
             f"must be in [{MIN_CONTROL_PERIOD}, {MAX_CONTROL_PERIOD}] s, got {self.control_period}",
         )
-        _require(
+        require(
             self.control_period / self.substep <= MAX_SUBSTEPS,
             "substep",
             f"{self.substep} s gives more than {MAX_SUBSTEPS} RK4 substeps per control period",
         )
-        _require(
+        require(
             math.isfinite(self.ramp_time) and 0 <= self.ramp_time <= MAX_RAMP_TIME,
             "ramp_time",
             f"must be in [0, {MAX_RAMP_TIME}] s, got {self.ramp_time}",
         )
-        _require(
+        require(
             self.switch_interval <= MAX_SWITCH_INTERVAL,
             "switch_interval",
             f"must be <= {MAX_SWITCH_INTERVAL} s, got {self.switch_interval}",
         )
-        _require(
+        require(
             self.substep <= self.control_period,
             "substep",
             f"{self.substep} exceeds control_period {self.control_period}",
         )
-        _require(
+        require(
             _is_multiple(self.control_period, self.substep),
             "substep",
             f"{self.substep} does not divide control_period {self.control_period}",
         )
-        _require(
+        require(
             _is_multiple(self.switch_interval, self.control_period),
             "switch_interval",
             f"{self.switch_interval} is not a multiple of control_period {self.control_period}",
         )
-        _require(
+        require(
             _is_multiple(self.ramp_time / 2, self.control_period),
             "ramp_time",
             f"half of it ({self.ramp_time / 2}) must be a multiple of control_period "
