@@ -121,13 +121,18 @@ def test_kernel_cogging_and_drag_equal_the_numpy_reference():
     from numba import njit
 
     from swm_gym.physics.electrical_nb import electrical_params_array, iron_torque3
-    from swm_gym.physics.torque_nb import kernel_params
+    from swm_gym.physics.torque_nb import kernel_params, torque_matrix_one
 
     @njit
     def run(el, St, X, table, Rs, w):
+        # the kernel's order: torque_matrix_one fills the scratch r at the pose, the iron
+        # torque reads it
         out = np.empty((Rs.shape[0], 3))
+        r = np.empty((X.shape[0], 3 + St.shape[1]))
+        K = np.empty((3, St.shape[1]))
         for b in range(Rs.shape[0]):
-            out[b, 0], out[b, 1], out[b, 2] = iron_torque3(el, St, X, table, Rs[b], w[b])
+            torque_matrix_one(Rs[b], St, X, table, 1.0, r, K)
+            out[b, 0], out[b, 1], out[b, 2] = iron_torque3(el, St, table, Rs[b], r, w[b])
         return out
 
     p = physical_v1()

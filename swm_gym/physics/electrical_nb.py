@@ -36,11 +36,11 @@ def _deriv_el(
     # plant's: R(T) with the thermal model; el's R is the current loop's design value)
     quat_matrix(q, R)
     torque_matrix_one(R, St, X, table, scale, r, K)
-    _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, table, R, K, d)
+    _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, table, R, r, K, d)
 
 
 @njit(cache=True, inline="always")
-def iron_torque3(el, St, X, table, R, w2):
+def iron_torque3(el, St, table, R, r, w2):
     # the stator-frame torque of the iron terms (physics.iron): the cogging and the iron-loss
     # drag about the body's spin axis (R's third column), tau_z = -(T_h tanh(w/w_h) + sum_n
     # c_n w F(kappa_n sqrt|w|)), F(x) = (1 + (x/X0)^(2M))^(-1/(2M))
@@ -49,7 +49,7 @@ def iron_torque3(el, St, X, table, R, w2):
     t2 = 0.0
     cs = el[EL_IRON]
     if cs != 0.0:
-        c0, c1, c2 = cogging_torque3(R, St, X, table)
+        c0, c1, c2 = cogging_torque3(St, table, r)
         t0 += cs * c0
         t1 += cs * c1
         t2 += cs * c2
@@ -69,8 +69,9 @@ def iron_torque3(el, St, X, table, R, w2):
 
 
 @njit(cache=True, inline="always")
-def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, table, R, K, d):
-    # _deriv_el with the torque matrix K at q given (R = R(q))
+def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, table, R, r, K, d):
+    # _deriv_el with the torque matrix K at q given (R = R(q); r the scratch torque_matrix_one
+    # filled at q)
     m = cur.shape[0]
     w0, w1, w2 = om[0], om[1], om[2]
     # omega in the stator frame (R omega)
@@ -83,7 +84,7 @@ def _deriv_el_k(q, om, cur, z, cmd, T_ext, inertia, friction, el, rc, St, X, tab
     T1 = T_ext[1]
     T2 = T_ext[2]
     if el.shape[0] > EL_IRON:
-        a0, a1, a2 = iron_torque3(el, St, X, table, R, w2)
+        a0, a1, a2 = iron_torque3(el, St, table, R, r, w2)
         T0 += a0
         T1 += a1
         T2 += a2
@@ -169,6 +170,7 @@ def rk4_one_el(
                     X,
                     table,
                     R,
+                    r,
                     K0,
                     buf[st],
                 )

@@ -92,10 +92,12 @@ def kernel_params(params) -> KernelParams:
 
 
 @njit(cache=True, inline="always")
-def cogging_torque3(R, St, X, table):
+def cogging_torque3(St, table, r):
     # T_cog(R) (physics.iron.cogging_torque) as three floats: -sum_j s_j x sum_k g_cog(c_jk)
-    # r_k, g_cog(c) = sign(c) |g_cog| read from columns 4-7 of the table
-    m_r = X.shape[0]
+    # r_k, g_cog(c) = sign(c) |g_cog| read from columns 4-7 of the table. r: the scratch that
+    # torque_matrix_one filled at this pose (the rotated PM axes and the table coordinates),
+    # so only the sign of c is computed here
+    m_r = r.shape[0]
     m_s = St.shape[1]
     n = table.shape[0]
     s0, s1, s2 = St[0], St[1], St[2]
@@ -103,16 +105,15 @@ def cogging_torque3(R, St, X, table):
     t1 = 0.0
     t2 = 0.0
     for k in range(m_r):
-        r0 = R[0, 0] * X[k, 0] + R[0, 1] * X[k, 1] + R[0, 2] * X[k, 2]
-        r1 = R[1, 0] * X[k, 0] + R[1, 1] * X[k, 1] + R[1, 2] * X[k, 2]
-        r2 = R[2, 0] * X[k, 0] + R[2, 1] * X[k, 1] + R[2, 2] * X[k, 2]
+        r0 = r[k, 0]
+        r1 = r[k, 1]
+        r2 = r[k, 2]
         for j in range(m_s):
-            c = s0[j] * r0 + s1[j] * r1 + s2[j] * r2
-            x = math.sqrt(max(1.0 - abs(c), 0.0)) * n
+            x = r[k, 3 + j]
             i = min(int(x), n - 1)
             x -= i
             gk = table[i, 4] + x * (table[i, 5] + x * (table[i, 6] + x * table[i, 7]))
-            if c < 0.0:
+            if s0[j] * r0 + s1[j] * r1 + s2[j] * r2 < 0.0:
                 gk = -gk
             # -(s_j x g r_k)
             t0 -= gk * (s1[j] * r2 - s2[j] * r1)
