@@ -1,12 +1,13 @@
 """The physical plants' claims, measured (docs/model.md sections 10 and 12, docs/spin_map.md):
 the back-EMF constant and the speeds where it meets the 48 V supply, the zero-tilt stiffness
 with and without PM-iron cogging, the averaged (spin-rotated) tilt model's eigenvalues
-against the spin rate, and the open-loop tilt of the env itself (zero action, from a 2 deg
-tilt) at each spin level, for SWMPhysical-v0 and SWMPhysical-v1.
+against the spin rate, the Floquet exponents of the env's linearized motion along its orbit,
+and the open-loop tilt of the env itself (zero action, from a 0.05 and a 2 deg tilt) at each
+spin level, for SWMPhysical-v0 and SWMPhysical-v1.
 
     python scripts/physical_claims.py [--out docs/physical_claims.json]
 
-About 2 minutes (one env compile per id); prints a line per measurement.
+About 3 minutes (one env compile per id); prints a line per measurement.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from swm_gym.experiments.tilt_stability import (
     averaged_eigenvalues,
     averaged_growth,
     back_emf,
+    floquet,
     open_loop,
     orbit_stiffness,
     stiffness,
@@ -50,6 +52,14 @@ def main() -> None:
         r["open_loop"] = open_loop(env_id, t0)
         # the averaged linear model along each speed's own orbit, against the env's growth
         for rec in r["open_loop"]:
+            fl = floquet(env_id, rec["level"], rec["interval_ms"] * 1e-3)
+            if fl is not None:
+                rec["floquet"] = fl
+                print(
+                    f"[{time.time() - t0:6.1f} s] {env_id} {rec['rpm']:7.2f} rpm: Floquet tilt "
+                    f"exponent {fl['max_tilt_exponent']:+.2f}/s over {fl['seconds']:.2f} s",
+                    flush=True,
+                )
             orb = orbit_stiffness(env_id, rec["level"], rec["interval_ms"] * 1e-3)
             if orb is None:
                 continue

@@ -6,11 +6,13 @@ within 1 % of n psi_min/dt_s and its tilt stays below 0.5 deg (swm_gym.spin).
 
     python scripts/spin_map.py --out docs/spin_map.json [--preset default] [--duration 2.5]
     python scripts/spin_map.py --preset physical --coil-dynamics --out docs/spin_map_physical.json
+    python scripts/spin_map.py --preset physical_v1 --coil-dynamics --no-cogging --out OUT
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import time
@@ -32,11 +34,24 @@ def main() -> None:
         action="store_true",
         help="drive the coils through the coil model (R, L, back-EMF, supply, current loop)",
     )
+    ap.add_argument("--no-cogging", action="store_true", help="the preset's iron without cogging")
+    ap.add_argument(
+        "--no-iron-losses", action="store_true", help="the preset's iron without its loss drag"
+    )
     ap.add_argument("--duration", type=float, default=2.5)
     ap.add_argument("--intervals-ms", type=str, default="16,8,4,2,1")
     ap.add_argument("--no-fine-start", action="store_true")
     args = ap.parse_args()
     params = P.PRESETS[args.preset]()
+    if args.no_cogging or args.no_iron_losses:
+        if not params.iron.active:
+            ap.error(f"--no-cogging/--no-iron-losses: preset {args.preset!r} has no iron terms")
+        iron = dataclasses.replace(
+            params.iron,
+            cogging=params.iron.cogging and not args.no_cogging,
+            losses=params.iron.losses and not args.no_iron_losses,
+        )
+        params = dataclasses.replace(params, iron=iron)
     sym = symmetry(params.geometry)
     levels = np.arange(1, sym.n_max + 1)
     rows = []

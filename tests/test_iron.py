@@ -302,28 +302,47 @@ def test_env_heats_its_coils_as_the_model_says_and_stops_at_the_limit():
 
 
 def test_tilt_stability_threshold_is_the_envs():
-    """The env's own open-loop motion decides the stability claims, and the averaged linear
-    model along the env's orbit agrees with it. SWMPhysical-v0: a 0.05 deg tilt decays at
-    107 and 187.5 rpm (the threshold is below 107 rpm), and the model's sign agrees.
-    SWMPhysical-v1: the cogging makes zero tilt unstable at 187.5 rpm; the env's growth
-    rate matches the model's within 15 %, and from 2 deg the rotor settles tilted (it does
-    not leave the workspace)."""
-    from swm_gym.experiments.tilt_stability import averaged_growth, open_loop, orbit_stiffness
+    """The env's own open-loop motion decides the stability claims; two linear models agree
+    with it. The Floquet exponents of the env's motion linearized along its orbit (central
+    differences of the env's own step over whole switching cycles): at 187.5 rpm within 10 %
+    of the env's rate on SWMPhysical-v0 (a decay) and 15 % on SWMPhysical-v1 (a growth), a pair
+    (the symmetric stator's two tilt axes), and SWMPhysical-v0's threshold between 93.75 rpm
+    (unstable) and 107 rpm (stable). The averaged model along the orbit: SWMPhysical-v0 decays
+    at 107 and 187.5 rpm in the env and in the model; on SWMPhysical-v1 the cogging makes zero
+    tilt unstable, the env's rate within 15 % of the model's, and from 2 deg the rotor settles
+    tilted (it does not leave the workspace)."""
+    from swm_gym.experiments.tilt_stability import (
+        averaged_growth,
+        floquet,
+        open_loop,
+        orbit_stiffness,
+    )
     from swm_gym.physics.params import physical
 
-    for level, interval in ((1, 14e-3), (1, 8e-3)):
-        rec = open_loop("SWMPhysical-v0", 0.0, speeds=((level, interval),))[0]
+    for env_id, p, tol in (
+        ("SWMPhysical-v0", physical(), 0.10),
+        ("SWMPhysical-v1", physical_v1(), 0.15),
+    ):
+        rec = open_loop(env_id, 0.0, speeds=((1, 8e-3),))[0]
         env_rate = rec["tilt_0.05deg"]["growth_rate"]
-        orb = orbit_stiffness("SWMPhysical-v0", level, interval)
-        model = averaged_growth(physical(), orb["k_mean"], orb["spin_rate"])
-        assert env_rate < -0.5 and model < 0, (rec, orb, model)
-    rec = open_loop("SWMPhysical-v1", 0.0, speeds=((1, 8e-3),))[0]
-    env_rate = rec["tilt_0.05deg"]["growth_rate"]
-    orb = orbit_stiffness("SWMPhysical-v1", 1, 8e-3)
-    model = averaged_growth(physical_v1(), orb["k_mean"], orb["spin_rate"])
-    assert env_rate > 20 and abs(env_rate - model) <= 0.15 * model, (env_rate, model)
-    big = rec["tilt_2deg"]
-    assert not big["terminated"] and 2.0 < big["end_tilt_deg"] < 15.0
+        fl = floquet(env_id, 1, 8e-3)
+        lam = fl["max_tilt_exponent"]
+        assert abs(lam - env_rate) <= tol * abs(env_rate), (env_id, lam, env_rate)
+        assert abs(fl["tilt_exponents"][1] - lam) < 0.05 * abs(lam) + 0.05
+        orb = orbit_stiffness(env_id, 1, 8e-3)
+        model = averaged_growth(p, orb["k_mean"], orb["spin_rate"])
+        if env_id == "SWMPhysical-v0":
+            assert env_rate < -0.5 and model < 0, (rec, orb, model)
+        else:
+            assert env_rate > 20 and abs(env_rate - model) <= 0.15 * model, (env_rate, model)
+            big = rec["tilt_2deg"]
+            assert not big["terminated"] and 2.0 < big["end_tilt_deg"] < 15.0
+    rec = open_loop("SWMPhysical-v0", 0.0, speeds=((1, 14e-3),))[0]
+    orb = orbit_stiffness("SWMPhysical-v0", 1, 14e-3)
+    model = averaged_growth(physical(), orb["k_mean"], orb["spin_rate"])
+    assert rec["tilt_0.05deg"]["growth_rate"] < -0.5 and model < 0, (rec, orb, model)
+    assert floquet("SWMPhysical-v0", 1, 14e-3)["max_tilt_exponent"] < -1.0
+    assert floquet("SWMPhysical-v0", 1, 16e-3)["max_tilt_exponent"] > 0.2
 
 
 def test_current_sensor_noise_enters_the_loop_and_the_voltage_modes_observation():

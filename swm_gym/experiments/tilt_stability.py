@@ -1,6 +1,8 @@
-"""Open-loop tilt stability of the physical plants, measured two ways (docs/model.md §12.6):
-the env's own open-loop motion from a small and a large tilt (its growth rate), and the
-averaged linear tilt model along the env's steady spinning orbit (the coils' magnetic
+"""Open-loop tilt stability of the physical plants, measured three ways (docs/model.md §12.7):
+the env's own open-loop motion from a small and a large tilt (its growth rate), the Floquet
+exponents of the env's linearized motion along its spinning orbit (the monodromy over whole
+switching cycles, by central differences of the env's own step, every state the kernel
+integrates), and the averaged linear tilt model along the orbit (the coils' magnetic
 stiffness at the actual poses and currents plus the PM-iron cogging's, averaged over one
 switching cycle, with the spin's gyroscopic coupling and the tilt damping). Also the back-EMF
 constant against the supply and the stiffness at the rows' detents.
@@ -22,6 +24,7 @@ __all__ = [
     "averaged_eigenvalues",
     "averaged_growth",
     "back_emf",
+    "floquet",
     "growth_rate",
     "open_loop",
     "orbit_stiffness",
@@ -97,38 +100,142 @@ def stiffness(params) -> dict:
     }
 
 
+def _quiet_env(env_id: str, **extra: Any):
+    """The env at zero tilt with no disturbance, no angle noise and an exact current sensor (the
+    orbit is the noise-free one), or None if the spin-up is lost."""
+    import dataclasses
+
+    import gymnasium as gym
+
+    kw: dict[str, Any] = {
+        "disturbance": None,
+        "target_deg": (0.0, 0.0),
+        "sensor_noise_deg": 0.0,
+        "init_tilt_deg": 0.0,
+        **extra,
+    }
+    try:
+        env = gym.make(env_id, **kw)
+    except ValueError:
+        return None
+    p0 = env.unwrapped.cfg.params  # type: ignore[attr-defined]
+    ep = p0.electrical
+    if ep.current_noise > 0:
+        exact = dataclasses.replace(p0, electrical=dataclasses.replace(ep, current_noise=0.0))
+        env = gym.make(env_id, **{**kw, "params": exact})
+    return env
+
+
+def floquet(env_id: str, level: int, interval: float, duration: float = 1.0) -> dict | None:
+    """The Floquet (Lyapunov) exponents [1/s] of the env's motion linearized along its orbit
+    from the warm start at zero tilt, zero action: the monodromy of each switching cycle (10
+    intervals) by central differences of the env's own step (attitude as a stator-frame
+    rotation vector, the stator-frame angular velocity, every coil current and loop integrator),
+    the cycles' product over about ``duration`` seconds, and the exponents log|mu| / time of its
+    eigenvalues mu (those above 1e-12 of the largest: what double precision resolves). A mode
+    is a tilt mode where its eigenvector's attitude part is mostly tilt (x, y; rates weighted by
+    1/(100 rad/s)). (Benettin's QR on the same product gives finite-time exponents that the
+    mixed units' transient growth biases: +1.8/s at 187.5 rpm on SWMPhysical-v0, where the env
+    decays at -2.0/s.) The cycles are taken along the actual orbit
+    (so a spin still settling is in), put back on zero tilt at each cycle's start. None if the
+    spin-up is lost."""
+    from scipy.spatial.transform import Rotation
+
+    from swm_gym.physics.geometry import matrix_to_quat, quat_to_matrix
+
+    env = _quiet_env(env_id, spin_level=level, switch_interval=interval)
+    if env is None:
+        return None
+    env.reset(seed=0)
+    task = env.unwrapped._task  # type: ignore[attr-defined]
+    st = task.state
+    dt = task.dt
+    n = round(10 * interval / dt)
+    m = st.coil_i.shape[1]
+    dim = 6 + 2 * m
+    eps = np.r_[[1e-6] * 3, [1e-4] * 3, [1e-5] * (2 * m)]  # rad, rad/s, A, V
+    zero = np.zeros((1, 2))
+
+    def coords():
+        R = quat_to_matrix(st.quat[0])
+        return R, R @ st.omega[0], np.r_[st.coil_i[0], st.coil_z[0]]
+
+    def run(snap, delta):
+        task.set_state(*snap)
+        if delta is not None:
+            R = quat_to_matrix(st.quat[0])
+            w_s = R @ st.omega[0] + delta[3:6]
+            Rn = Rotation.from_rotvec(delta[:3]).as_matrix() @ R
+            q = matrix_to_quat(Rn)
+            st.quat[0] = q if q @ st.quat[0] >= 0 else -q
+            st.omega[0] = Rn.T @ w_s
+            st.coil_i[0] += delta[6 : 6 + m]
+            st.coil_z[0] += delta[6 + m :]
+        for _ in range(n):
+            task.step(zero)
+        return coords()
+
+    def untilt():
+        # back onto the zero-tilt orbit (invariant by the stator's symmetry; the rounding's
+        # 1e-15 rad would otherwise grow where zero tilt is unstable): R = R_tilt R_z, keep R_z
+        R = quat_to_matrix(st.quat[0])
+        w_s = R @ st.omega[0]
+        z = R[:, 2]
+        ax = np.cross(z, [0.0, 0.0, 1.0])
+        ang = math.atan2(float(np.linalg.norm(ax)), float(z[2]))
+        if ang > 0.0:
+            Rz = Rotation.from_rotvec(ax / np.linalg.norm(ax) * ang).as_matrix() @ R
+            q = matrix_to_quat(Rz)
+            st.quat[0] = q if q @ st.quat[0] >= 0 else -q
+            st.omega[0] = Rz.T @ np.array([0.0, 0.0, w_s[2]])
+
+    cycles = max(1, round(duration / (n * dt)))
+    P = np.eye(dim)
+    for _ in range(cycles):
+        untilt()
+        snap = task.get_state()
+        cols = []
+        for i in range(dim):
+            d = np.zeros(dim)
+            d[i] = eps[i]
+            Rp, wp, xp = run(snap, d)
+            Rm, wm, xm = run(snap, -d)
+            rv = Rotation.from_matrix(Rp @ Rm.T).as_rotvec()
+            cols.append(np.r_[rv, wp - wm, xp - xm] / (2 * eps[i]))
+        P = np.array(cols).T @ P
+        run(snap, None)  # the orbit's own next cycle
+    T = cycles * n * dt
+    mu, V = np.linalg.eig(P)
+    lam = np.log(np.maximum(np.abs(mu), 1e-300)) / T
+    # what the product resolves: eigenvalues above 1e-12 of the largest (double precision)
+    floor = float(np.max(lam) + math.log(1e-12) / T)
+    W = np.abs(V[:6]) ** 2 / np.r_[1.0, 1.0, 1.0, 1e4, 1e4, 1e4][:, None]
+    is_tilt = W[[0, 1, 3, 4]].sum(axis=0) > 0.5 * np.maximum(W.sum(axis=0), 1e-300)
+    order = np.argsort(-lam)
+    lam, is_tilt = lam[order], is_tilt[order]
+    ok = lam > floor
+    return {
+        "seconds": T,
+        "cycles": cycles,
+        "resolved_above": floor,
+        "tilt_exponents": [float(v) for v in lam[is_tilt & ok][:4]],
+        "other_exponents": [float(v) for v in lam[~is_tilt & ok][:4]],
+        "max_tilt_exponent": float(lam[is_tilt][0]) if is_tilt.any() else None,
+    }
+
+
 def orbit_stiffness(env_id: str, level: int, interval: float) -> dict | None:
     """The tilt stiffness averaged along the steady spinning orbit (the env's warm start at zero
     tilt, zero action, an exact current sensor, one full switching cycle of 10 intervals
     sampled every 0.25 ms): the
     coils' magnetic stiffness at the actual pose and currents, plus the cogging's, their
     stator-frame tilt block averaged, and the spin rate. None if the spin-up is lost."""
-    import gymnasium as gym
-
     from swm_gym.physics import iron
     from swm_gym.physics.torque import magnetic_stiffness
 
-    kw: dict[str, Any] = {
-        "spin_level": level,
-        "switch_interval": interval,
-        "disturbance": None,
-        "target_deg": (0.0, 0.0),
-        "sensor_noise_deg": 0.0,
-        "init_tilt_deg": 0.0,
-        "control_period": 2.5e-4,
-    }
-    try:
-        env = gym.make(env_id, **kw)
-    except ValueError:
+    env = _quiet_env(env_id, spin_level=level, switch_interval=interval, control_period=2.5e-4)
+    if env is None:
         return None
-    ep = env.unwrapped.cfg.params.electrical  # type: ignore[attr-defined]
-    if ep.current_noise > 0:
-        # the orbit is the noise-free one: an exact current sensor on the same plant
-        import dataclasses
-
-        p0 = env.unwrapped.cfg.params  # type: ignore[attr-defined]
-        exact = dataclasses.replace(p0, electrical=dataclasses.replace(ep, current_noise=0.0))
-        env = gym.make(env_id, **{**kw, "params": exact})
     env.reset(seed=0)
     task = env.unwrapped._task  # type: ignore[attr-defined]  # the pose and currents, exact
     p = task.cfg.params

@@ -207,7 +207,8 @@ class CoreSolver:
 
         self.solve(self.pm_field(phi))
         pm = self.pm(phi)
-        _, T = magpy.getFT(self.magnetized(), pm, pivot=(0.0, 0.0, 0.0), meshing=self.ia.pm_meshing)
+        mesh = self.ia.pm_meshing if meshing is None else meshing
+        _, T = magpy.getFT(self.magnetized(), pm, pivot=(0.0, 0.0, 0.0), meshing=mesh)
         return -float(np.asarray(T).reshape(-1, 3).sum(axis=0)[1])
 
     # -- the coil with its core ------------------------------------------------------------
