@@ -33,7 +33,10 @@ def assert_metrics_close(a, b, rel, abs_, where=""):
 
 def pytest_collection_modifyitems(items):
     """The tutorial notebooks (docs/notebooks, run by nbmake) are end-to-end runs: slow
-    (make test-fast skips them)."""
+    (make test-fast skips them). The slow tests run first (a stable sort): the long ones then
+    spread over the xdist workers, and no minutes-long test starts last while the other worker
+    idles (longest first, the usual scheduling rule)."""
     for item in items:
         if item.path.suffix == ".ipynb":
             item.add_marker(pytest.mark.slow)
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -147,7 +147,7 @@ def floquet(env_id: str, level: int, interval: float, duration: float = 1.0) -> 
     if env is None:
         return None
     env.reset(seed=0)
-    task = env.unwrapped._task  # type: ignore[attr-defined]
+    task = env.unwrapped._task
     st = task.state
     dt = task.dt
     n = round(10 * interval / dt)
@@ -237,7 +237,7 @@ def orbit_stiffness(env_id: str, level: int, interval: float) -> dict | None:
     if env is None:
         return None
     env.reset(seed=0)
-    task = env.unwrapped._task  # type: ignore[attr-defined]  # the pose and currents, exact
+    task = env.unwrapped._task  # the pose and currents, exact
     p = task.cfg.params
     g = p.geometry
     Rs, us, w = [], [], []
