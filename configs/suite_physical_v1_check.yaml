@@ -1,11 +1,13 @@
-# SWMPhysical-v1 against the stress suite's physical row and the nominal task (docs/model.md
-# section 12.7): 32 episodes from seed 3,000,000, holds = every episode survives with steady
-# RMS <= 0.5 deg
+# Why controllers fail on SWMPhysical-v1 (docs/benchmark.md, "The physical suite on
+# SWMPhysical-v1"): the physical suite's nominal episodes (32 from seed 3,000,000) with the
+# sensor noise off, with no disturbance, and with the target at zero.
+#   swm-gym benchmark --suite configs/suite_physical_v1_check.yaml --policies lqr,pid-scheduled --out out/physical_v1/check
 name: physical_v1_check
 episodes: 32
 seed: 3000000
 holds_rms_deg: 0.5
 defaults: {env_id: SWMPhysical-v1, episode_steps: 1000, steady_window_s: 0.5, settle_band_deg: 0.1}
 scenarios:
-  - {name: physical_v1_nominal, env_kwargs: {disturbance: mixed, disturbance_max: 0.2}}
-  - {name: physical_v1_mismatch_30_amp_1.0, env_kwargs: {disturbance: mixed, disturbance_max: 1.0, randomize: {inertia: 0.3, friction: 0.3, curve_scale: 0.3, sensor_noise: 0.0}}}
+  - {name: nominal_no_noise, env_kwargs: {disturbance: mixed, disturbance_max: 0.2, sensor_noise_deg: 0.0}}
+  - {name: nominal_no_disturbance, env_kwargs: {disturbance: null}}
+  - {name: nominal_zero_target, env_kwargs: {disturbance: mixed, disturbance_max: 0.2, target_deg: [0.0, 0.0]}}

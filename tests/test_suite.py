@@ -113,7 +113,8 @@ def test_a_seed_groups_interval_is_its_geometric_means():
 def test_leaderboards_of_the_same_episodes_merge_into_one_ranking(tmp_path):
     """experiments.suite.merge_boards (scripts/rerank_leaderboard.py and rl_goals.py with
     several boards): agents and controllers run apart on the same episodes rank as one
-    board; other episodes or a policy twice are refused."""
+    board, and so do a suite's scenarios run apart; other episodes, a cell twice or a board
+    with a policy missing from a scenario are refused."""
     from swm_gym.experiments.suite import merge_boards, rerank
 
     suite = tmp_path / "tiny.yaml"
@@ -129,3 +130,18 @@ def test_leaderboards_of_the_same_episodes_merge_into_one_ranking(tmp_path):
         merge_boards([a, c])
     with pytest.raises(ValueError, match="more than one"):
         merge_boards([a, a])
+    # the scenarios split over runs: pid's first scenario from one board, its others from another
+    a2, b2 = (json.loads(json.dumps(x, default=str)) for x in (a, b))
+    names = list(b2["scenarios"])
+    assert len(names) >= 2
+    head = {**b2, "scenarios": {names[0]: b2["scenarios"][names[0]]}}
+    tail = {**b2, "scenarios": {n: b2["scenarios"][n] for n in names[1:]}}
+    split = rerank(merge_boards([a2, tail, head]))
+    assert list(split["scenarios"]) == list(a2["scenarios"])  # the first board's order
+    whole = rerank(merge_boards([a2, b2]))
+    for n in names:
+        for pol in ("pid", "spin-only"):
+            got, want = split["scenarios"][n]["policies"][pol], whole["scenarios"][n]["policies"][pol]
+            assert got["rank"] == want["rank"] and got["episodes"] == want["episodes"]
+    with pytest.raises(ValueError, match="differ in their scenarios"):
+        merge_boards([a2, tail])  # pid lacks the first scenario

@@ -188,28 +188,38 @@ def rerank(board: dict) -> dict:
 
 def merge_boards(boards: list[dict]) -> dict:
     """One board of several of the same suite, episodes and seed (the same episodes: agents
-    and controllers run apart), merged by scenario, to be ranked as one (:func:`rerank`).
-    ValueError where they differ in those, in their scenarios, or name a policy twice."""
+    and controllers run apart, or a suite's scenarios split over processes), merged cell by
+    cell (scenario x policy), to be ranked as one (:func:`rerank`). The scenarios keep the
+    order of their first appearance. ValueError where they differ in those, where a cell comes
+    twice, or where the merged board lacks a policy in a scenario (it must be whole)."""
     first = boards[0]
-    out = {**first, "scenarios": {}, "groups": dict(first.get("groups") or {})}
+    out = {**first, "scenarios": {}, "groups": {}}
+    out.pop("partial", None)
     for b in boards[1:]:
         for k in ("suite", "episodes", "seed"):
             if b.get(k) != first.get(k):
                 raise ValueError(f"leaderboards differ in {k}: {b.get(k)!r} vs {first.get(k)!r}")
-        if set(b["scenarios"]) != set(first["scenarios"]):
-            raise ValueError("leaderboards differ in their scenarios")
-        twice = set(out["groups"]) & set(b.get("groups") or {})
-        if twice:
-            raise ValueError(f"policies in more than one leaderboard: {sorted(twice)}")
+    for b in boards:
         out["groups"].update(b.get("groups") or {})
-    for name, sc in first["scenarios"].items():
-        merged: dict = {**sc, "policies": {}, "paired": {}, "seed_runs": {}}
-        for b in boards:
-            merged["policies"].update(b["scenarios"][name]["policies"])
-            merged["seed_runs"].update(b["scenarios"][name].get("seed_runs") or {})
+        for name, sc in b["scenarios"].items():
+            merged = out["scenarios"].setdefault(
+                name, {**sc, "policies": {}, "paired": {}, "seed_runs": {}}
+            )
+            twice = set(merged["policies"]) & set(sc["policies"])
+            if twice:
+                raise ValueError(
+                    f"policies in more than one leaderboard: {sorted(twice)} (scenario {name!r})"
+                )
+            merged["policies"].update(sc["policies"])
+            merged["seed_runs"].update(sc.get("seed_runs") or {})
+    for name, merged in out["scenarios"].items():
         if not merged["seed_runs"]:
             del merged["seed_runs"]
-        out["scenarios"][name] = merged
+        missing = sorted(set(out["groups"]) - set(merged["policies"]))
+        if missing:
+            raise ValueError(f"leaderboards differ in their scenarios: {missing} not in {name!r}")
+    if all(b.get("wall_time_s") is not None for b in boards):
+        out["wall_time_s"] = sum(float(b["wall_time_s"]) for b in boards)
     return out
 
 
