@@ -134,11 +134,8 @@ def floquet(env_id: str, level: int, interval: float, duration: float = 1.0) -> 
     the cycles' product over about ``duration`` seconds, and the exponents log|mu| / time of its
     eigenvalues mu (those above 1e-12 of the largest: what double precision resolves). A mode
     is a tilt mode where its eigenvector's attitude part is mostly tilt (x, y; rates weighted by
-    1/(100 rad/s)). (Benettin's QR on the same product gives finite-time exponents that the
-    mixed units' transient growth biases: +1.8/s at 187.5 rpm on SWMPhysical-v0, where the env
-    decays at -2.0/s.) The cycles are taken along the actual orbit
-    (so a spin still settling is in), put back on zero tilt at each cycle's start. None if the
-    spin-up is lost."""
+    1/(100 rad/s)). The cycles are taken along the actual orbit (so a spin still settling is
+    in), put back on zero tilt at each cycle's start. None if the spin-up is lost."""
     from scipy.spatial.transform import Rotation
 
     from swm_gym.physics.geometry import matrix_to_quat, quat_to_matrix
