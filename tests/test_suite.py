@@ -141,7 +141,8 @@ def test_leaderboards_of_the_same_episodes_merge_into_one_ranking(tmp_path):
     whole = rerank(merge_boards([a2, b2]))
     for n in names:
         for pol in ("pid", "spin-only"):
-            got, want = split["scenarios"][n]["policies"][pol], whole["scenarios"][n]["policies"][pol]
+            got = split["scenarios"][n]["policies"][pol]
+            want = whole["scenarios"][n]["policies"][pol]
             assert got["rank"] == want["rank"] and got["episodes"] == want["episodes"]
     with pytest.raises(ValueError, match="differ in their scenarios"):
         merge_boards([a2, tail])  # pid lacks the first scenario
