@@ -285,6 +285,9 @@ def test_sigint_saves_a_checkpoint_that_resumes(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # SIGINT as Ctrl-C delivers it, also where the suite runs as a background job (whose
+        # children start with SIGINT ignored)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     progress = out / "progress.csv"
     t0 = time.time()

@@ -615,9 +615,16 @@ def test_sigint_during_benchmark_writes_the_finished_scenarios_marked_partial(tm
         "  - {name: first}\n  - {name: second, episode_steps: 1000000, steady_window_s: 1}\n"
     )
     out = tmp_path / "out"
+
+    # SIGINT as a terminal's Ctrl-C delivers it, also where this suite runs as a background job
+    # (which starts its children with SIGINT ignored, and Python then keeps it ignored)
+    def ctrl_c_reaches_it():
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+
     p = subprocess.Popen([*CLI, "benchmark", "--suite", str(suite), "--policies", "pd",
                           "--episodes", "2", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=ctrl_c_reaches_it)  # fmt: skip
     # the benchmark says when a scenario is done: interrupt right after the first (the second
     # runs 10^6 steps), whatever the machine's load
     lines = []
