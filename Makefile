@@ -27,8 +27,7 @@ demo: $(VENV)/.dev            ## the open-loop spin demo (187.5 rpm)
 reproduce: $(VENV)/.dev       ## the paper's tables and figures (out/paper, about 4 min)
 	$(VENV)/bin/swm-gym reproduce --out out/paper
 
-TEST_WORKERS ?= 3  # pytest-xdist workers on this machine's two cores: the slow tests wait on subprocesses
-# (training runs, cold compiles, pip, Ray), so a third worker uses the idle core time
+TEST_WORKERS ?= 2  # pytest-xdist workers: this machine's two cores (cold numba compiles are serial)
 
 test: $(VENV)/.dev            ## the whole test suite (what CI runs), on TEST_WORKERS processes
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist worksteal --durations=25
