@@ -8,7 +8,9 @@ $(VENV)/.dev: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q torch==2.13.0  # the CPU build on disk; meets the train extra's range
-	$(PY) -m pip install -q -c constraints.txt -e ".[dev,train,sweep,docs,zoo,video]"
+	PYTHONWARNINGS="ignore:Editable installation" \
+		$(PY) -m pip install -q -c constraints.txt -e ".[dev,train,sweep,docs,zoo,video]"
+	$(VENV)/bin/swm-gym warmup  # compile every kernel into the cache now, not on first use
 	touch $@
 
 compare: $(VENV)/.dev         ## the main job: the quick benchmark suite, every policy, a leaderboard

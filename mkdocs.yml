@@ -38,6 +38,13 @@ nav:
       - "RL goals on SWM-v1: residual": rl_goals_v1_residual.md
       - "RL goals on SWM-v1: orientation only": rl_goals_v1_orientation.md
       - "RL goals on SWM-v1: orientation-only residual": rl_goals_v1_residual_orientation.md
+      - "RL runs: learners at equal CPU time": rl_runs/algorithms/algorithms.md
+      - "RL runs: sweep, v1 generalist": rl_runs/sweep_v1_generalist/sweep.md
+      - "RL runs: sweep, v1 generalist residual": rl_runs/sweep_v1_generalist_residual/sweep.md
+      - "RL runs: sweep, v1 generalist orientation": rl_runs/sweep_v1_generalist_orientation/sweep.md
+      - "RL runs: sweep, v1 orientation residual": rl_runs/sweep_v1_generalist_residual_orientation/sweep.md
+hooks:
+  - scripts/mkdocs_hooks.py
 markdown_extensions:
   - tables
   - admonition

@@ -8,6 +8,7 @@ swm-gym sweep --config configs/sweep_v1_generalist.yaml --seeds K --out DIR [--a
 swm-gym reproduce --out DIR [--fast]
 swm-gym bench --out DIR
 swm-gym paper-numbers
+swm-gym warmup [--no-controllers]
 swm-gym list [--json]
 swm-gym --version          (also: python -m swm_gym ...)
 """
@@ -15,230 +16,34 @@ swm-gym --version          (also: python -m swm_gym ...)
 from __future__ import annotations
 
 import argparse
-import json
 import signal
 import sys
 import threading
 import warnings
-from pathlib import Path
 
+import swm_gym.commands as C
 import swm_gym.physics.params as P
-from swm_gym.experiments.bench import run_bench
 from swm_gym.experiments.demo import demo
-from swm_gym.experiments.harness import (
-    Interrupted,
-    evaluate,
-    load_scenario,
-    make_policies,
-    write_results,
-)
-from swm_gym.experiments.reproduce import reproduce
-from swm_gym.experiments.suite import load_suite, run_benchmark, write_leaderboard
-from swm_gym.files import DiskFullError, claim_out_dir
-from swm_gym.physics.paper_numbers import paper_numbers
+from swm_gym.files import DiskFullError
 
+USAGE = """usage: swm-gym COMMAND [options]      (swm-gym COMMAND --help for its options)
 
-def _train(args: argparse.Namespace) -> int:
-    try:
-        from swm_baselines.train import load_config, train
-    except ImportError as e:
-        print(
-            f"error: swm-gym train needs the train extra (torch, stable-baselines3): {e}",
-            file=sys.stderr,
-        )
-        return 2
-    from swm_baselines.train_config import flag_overrides
-
-    overrides = flag_overrides(args)
-    load_config(args.config, overrides)  # validated before anything is written
-    res = train(
-        args.config,
-        args.out,
-        resume=args.resume,
-        trust_pickle=args.trust_pickle,
-        overwrite=args.overwrite,
-        overrides=overrides,
-    )
-    if res.get("interrupted"):
-        print(f"interrupted at {res['timesteps']:,} steps; checkpoint {res['checkpoint']}")
-        return 130
-    print(
-        f"trained {res['timesteps']:,} steps in {res['wall_time_s']:.0f} s "
-        f"(env share {res['env_share']:.0%}); wrote {Path(args.out) / 'model.pt'} (+ .json; "
-        "model.zip for SB3)"
-    )
-    return 0
-
-
-def _sweep(args: argparse.Namespace) -> int:
-    try:
-        from swm_baselines.sweep import load_sweep, run_sweep
-    except ImportError as e:
-        print(f"error: swm-gym sweep needs the train and sweep extras: {e}", file=sys.stderr)
-        return 2
-    load_sweep(args.config)  # validated before Ray starts or anything is written
-    with claim_out_dir(args.out, "swm-gym sweep", overwrite=args.overwrite):
-        res = run_sweep(args.config, args.seeds, args.out, address=args.address)
-    sel = res["selected"]
-    done = sum(r["status"] == "done" for r in res["rows"])
-    print(
-        f"{done}/{len(res['rows'])} runs done in {res['wall_time_s']:.0f} s; "
-        + (f"selected {sel['config_id']} seed {sel['seed']}; " if sel else "nothing selected; ")
-        + f"wrote {Path(args.out) / 'sweep.md'} (+ .json, .csv, learning_curves.png)"
-    )
-    for err in res["errors"]:
-        print(f"trial error: {err}", file=sys.stderr)
-    return 1 if res["errors"] else 0
-
-
-def catalogue() -> dict:
-    """What the package serves: env ids, policies (controllers with their descriptions, the
-    shipped agents), named scenarios and benchmark suites."""
-    import gymnasium as gym
-
-    from swm_gym import ENV_IDS, VARIANT_IDS
-    from swm_gym.control.registry import CONTROLLERS
-    from swm_gym.experiments.policies import pretrained_agents
-    from swm_gym.experiments.scenarios import scenario_names
-    from swm_gym.experiments.suite import suite_names
-
-    return {
-        "envs": {e: {"max_episode_steps": gym.spec(e).max_episode_steps} for e in ENV_IDS},
-        # the standard suite's scenarios as env ids (options and episode length)
-        "variants": list(VARIANT_IDS),
-        "controllers": {
-            "spin-only": "the switching spin controller alone (no inclination control)",
-            **{n: spec.description for n, spec in CONTROLLERS.items()},
-        },
-        "agents": pretrained_agents(),
-        "policy_prefixes": {
-            "agent:PATH.pt": "a trained agent in the safe format (its .json beside it)",
-            "sb3:[ALGO:]PATH.zip": "an SB3 model (pickled: needs --trust-pickle)",
-            "seeds:[NAME=]DIR": "the agents DIR/seed_*/model.pt as one entry over seeds",
-        },
-        "scenarios": scenario_names(),
-        "suites": suite_names(),
-    }
-
-
-def _list(args: argparse.Namespace) -> int:
-    cat = catalogue()
-    if args.json:
-        print(json.dumps(cat, indent=1))
-        return 0
-    print("envs:", ", ".join(cat["envs"]))
-    print("variant ids (the standard suite's scenarios):", ", ".join(cat["variants"]))
-    print("controllers:")
-    for n, d in cat["controllers"].items():
-        print(f"  {n:24s} {d}")
-    print("shipped agents:", ", ".join(cat["agents"]) or "none (install the train extra)")
-    print("policy prefixes:")
-    for n, d in cat["policy_prefixes"].items():
-        print(f"  {n:24s} {d}")
-    print("scenarios:", ", ".join(cat["scenarios"]))
-    print("suites:", ", ".join(cat["suites"]))
-    return 0
-
-
-def _reproduce(args: argparse.Namespace) -> int:
-    with claim_out_dir(args.out, "swm-gym reproduce", overwrite=args.overwrite):
-        res = reproduce(Path(args.out), fast=args.fast)
-    print((Path(args.out) / "paper.md").read_text())
-    print(f"wrote {Path(args.out) / 'paper.json'} in {res['wall_time_s']:.0f} s")
-    return 0
-
-
-def _paper_numbers(_args: argparse.Namespace) -> int:
-
-    print(json.dumps(paper_numbers(), indent=1))
-    return 0
-
-
-def _bench(args: argparse.Namespace) -> int:
-    with claim_out_dir(args.out, "swm-gym bench", overwrite=args.overwrite):
-        res = run_bench(
-            Path(args.out),
-            steps=args.steps,
-            repeat=args.repeat,
-            controllers=not args.no_controllers,
-        )
-    print(
-        f"SWM-v0 single env {res['swm_single_steps_per_s']:,.0f} steps/s, Pendulum-v1 (same "
-        f"run) {res['pendulum_single_steps_per_s']:,.0f}"
-    )
-    for n, v in res["vector_ratio_to_anchor"].items():
-        print(
-            f"vector N={n}: {v['env_steps_per_s']:,.0f} env-steps/s, limit anchor "
-            f"{v['anchor_steps_per_s']:,.0f}"
-        )
-    b = res["breakdown"]
-    print(
-        f"single step {b['single_step_us']:.1f} us = compiled task kernel "
-        f"{b['task_kernel_us']:.1f} us ({b['substeps_per_period']} RK4 substeps) + Python and "
-        f"wrappers {b['python_and_wrappers_us']:.1f} us"
-    )
-    print("ratios (measured | target):")
-    for key, (v, target) in res["targets"].items():
-        print(f"  {key:<36} {'-' if v is None else f'{v:.2f}':>6} | {target}")
-    print(f"wrote {Path(args.out) / 'bench.json'}")
-    return 0
-
-
-def _evaluate(args: argparse.Namespace) -> int:
-    if args.episodes < 1:
-        raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
-    with claim_out_dir(args.out, "swm-gym evaluate", overwrite=args.overwrite):
-        sc = load_scenario(args.scenario)
-        policies = make_policies(args.policies, sc, trust_pickle=args.trust_pickle)
-        try:
-            res = evaluate(
-                policies, sc, args.episodes, args.seed, vector=args.env == "vector",
-                clean=args.clean,
-            )  # fmt: skip
-        except Interrupted as e:
-            return _partial(e.results, write_results, args.out, bool(e.results["policies"]))
-        return _show(write_results(res, Path(args.out)), Path(args.out, "results.md"))
-
-
-def _benchmark(args: argparse.Namespace) -> int:
-    if args.episodes is not None and args.episodes < 1:
-        raise ValueError(f"--episodes: must be >= 1, got {args.episodes}")
-    if args.margin_episodes < 1:
-        raise ValueError(f"--margin-episodes: must be >= 1, got {args.margin_episodes}")
-    load_suite(args.suite, args.scenarios)  # validated before the run
-    with claim_out_dir(args.out, "swm-gym benchmark", overwrite=args.overwrite):
-        board = run_benchmark(
-            args.policies,
-            args.suite,
-            args.episodes,
-            args.seed,
-            trust_pickle=args.trust_pickle,
-            only=args.scenarios,
-            margins=args.margins,
-            margin_episodes=args.margin_episodes,
-        )
-        if board.get("partial"):
-            return _partial(board, write_leaderboard, args.out, bool(board["scenarios"]))
-        return _show(write_leaderboard(board, Path(args.out)), Path(args.out, "leaderboard.md"))
-
-
-def _partial(res: dict, write, out: str, anything: bool) -> int:
-    """An interrupted run: what finished is written (marked partial); exit 130."""
-    if anything:
-        write(res, Path(out))
-        print(f"interrupted: {res['partial']}; wrote the finished part to {out}", file=sys.stderr)
-    else:
-        print(f"interrupted: {res['partial']}; nothing finished, nothing written", file=sys.stderr)
-    return 130
-
-
-def _show(files: list[Path], table: Path) -> int:
-    print(table.read_text())
-    print("wrote " + ", ".join(str(f) for f in files))
-    return 0
+main commands:
+  list        env ids, controllers, shipped agents, scenarios and suites
+  benchmark   a suite of scenarios x policies -> a leaderboard (make compare runs the quick one)
+  evaluate    policies on one scenario (a shipped one, a suite's, or a YAML file)
+  reproduce   the paper's tables and figures
+  train       train a PPO agent (train extra); sweep: seeds on Ray Tune (sweep extra)
+  warmup      compile every kernel ahead into the cache (make does it at set-up)
+  demo, bench, paper-numbers, --version, --help
+"""
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv:
+        print(USAGE, end="")
+        return 0
     return run_command(build_parser().parse_args(argv))
 
 
@@ -252,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="cmd", required=True)
     ls = sub.add_parser("list", help="env ids, policies, scenarios and suites")
     ls.add_argument("--json", action="store_true", help="as JSON")
-    ls.set_defaults(func=_list)
+    ls.set_defaults(func=C._list)
     d = sub.add_parser("demo", help="spin the rotor with the switching controller")
     d.add_argument("--preset", choices=sorted(P.PRESETS), default="default")
     d.add_argument("--level", type=int, default=1)
@@ -279,7 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="allow pickled SB3 zips (sb3:PATH, agent:PATH.zip): loading one runs the code it "
         "carries; only for files from a source you trust",
     )
-    e.add_argument("--scenario", required=True, help="name in configs/scenarios or a YAML path")
+    e.add_argument(
+        "--scenario",
+        required=True,
+        help="a shipped scenario, a suite's scenario (NAME or SUITE:NAME, e.g. quick:amp_0.5; "
+        "`swm-gym list` names them) or a YAML file",
+    )
     e.add_argument("--episodes", type=int, default=16)
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--env", choices=["vector", "single"], default="vector")
@@ -295,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write into an existing --out that swm-gym did not make (refused otherwise)",
     )
-    e.set_defaults(func=_evaluate)
+    e.set_defaults(func=C._evaluate)
     bm = sub.add_parser(
         "benchmark", help="a suite of scenarios, every policy, a leaderboard (docs/benchmark.md)"
     )
@@ -320,6 +130,18 @@ def build_parser() -> argparse.ArgumentParser:
         "(bisection, docs/benchmark.md)",
     )
     bm.add_argument("--margin-episodes", type=int, default=8, help="episodes per margin trial")
+    bm.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local processes, one policy x scenario each (default: every CPU; 1: serial); "
+        "the results equal the serial run's",
+    )
+    bm.add_argument(
+        "--address",
+        default=None,
+        help="run on a Ray cluster at this address ('local': start one here; sweep extra)",
+    )
     bm.add_argument("--out", required=True)
     bm.add_argument("--trust-pickle", action="store_true", help="as for evaluate")
     bm.add_argument(
@@ -327,7 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write into an existing --out that swm-gym did not make (refused otherwise)",
     )
-    bm.set_defaults(func=_benchmark)
+    bm.set_defaults(func=C._benchmark)
     b = sub.add_parser(
         "bench", help="env, controllers and harness speed as ratios (writes DIR/bench.json)"
     )
@@ -338,7 +160,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-controllers", action="store_true", help="skip the controllers and the harness"
     )
     b.add_argument("--overwrite", action="store_true", help="as for evaluate")
-    b.set_defaults(func=_bench)
+    b.set_defaults(func=C._bench)
     t = sub.add_parser(
         "train", help="train a PPO agent (configs/ppo_swm*.yaml; train extra)", allow_abbrev=False
     )
@@ -366,7 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
         pass
     else:
         add_flags(t)
-    t.set_defaults(func=_train)
+    t.set_defaults(func=C._train)
     sw = sub.add_parser(
         "sweep",
         help="training trials x seeds on Ray Tune, validated through the harness (sweep extra)",
@@ -382,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write into an existing --out that swm-gym did not make (refused otherwise)",
     )
-    sw.set_defaults(func=_sweep)
+    sw.set_defaults(func=C._sweep)
     r = sub.add_parser("reproduce", help="regenerate the paper's tables and figures (DIR/paper.*)")
     r.add_argument("--out", required=True)
     r.add_argument("--fast", action="store_true", help="short episodes (a quick check)")
@@ -391,9 +213,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write into an existing --out that swm-gym did not make (refused otherwise)",
     )
-    r.set_defaults(func=_reproduce)
+    r.set_defaults(func=C._reproduce)
+    w = sub.add_parser("warmup", help="compile every kernel ahead into numba's cache (prints each)")
+    w.add_argument(
+        "--no-controllers", action="store_true", help="only the envs (not every controller)"
+    )
+    w.set_defaults(func=C._warmup)
     n = sub.add_parser("paper-numbers", help="print Tables 1, 4, 5 and the eigenvalues (JSON)")
-    n.set_defaults(func=_paper_numbers)
+    n.set_defaults(func=C._paper_numbers)
     return ap
 
 

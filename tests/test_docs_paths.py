@@ -127,3 +127,23 @@ def test_the_docs_describe_the_present():
     ]
     assert not found, "history in the docs (move it to CHANGELOG.md):\n" + "\n".join(found)
     assert LOG.search("as measured in session 8") and LOG.search("(issue 14)")
+
+
+# a page of the site named as a path ("docs/benchmark.md", or `benchmark.md` in code) where a
+# link would take the reader there
+MENTION = re.compile(r"(?<!\]\()(?<![/\w`])(`?)(?:docs/)?([\w/.-]+\.md)(#[\w-]+)?\1(?![\]\w])")
+
+
+def test_every_docs_page_mention_is_a_link():
+    """On the site's pages, "docs/X.md" (or `X.md` in code) for a page X of the site is a
+    Markdown link, outside code blocks."""
+    docs = ROOT / "docs"
+    site_pages = {p.relative_to(docs).as_posix() for p in docs.rglob("*.md")}
+    bad = []
+    for page in sorted(docs.rglob("*.md")):
+        text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+        for m in MENTION.finditer(text):
+            named = m.group(0).strip("`")
+            if m.group(2) in site_pages and (named.startswith("docs/") or m.group(1)):
+                bad.append(f"{page.relative_to(ROOT)}: {m.group(0)}")
+    assert not bad, "not links:\n" + "\n".join(bad[:40])

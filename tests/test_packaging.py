@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ast
 import os
+import re
 import subprocess
 import sys
 import tomllib
@@ -62,11 +63,15 @@ def test_wheel_outside_the_checkout(tmp_path):
     """Build the wheel, install it into a fresh venv (CPU torch first, as .ci/run does) and run
     the user-facing jobs from a folder that is not the checkout."""
     wheels = tmp_path / "wheels"
-    subprocess.run(
+    built = subprocess.run(
         [sys.executable, "-m", "build", "--wheel", "--outdir", str(wheels), str(ROOT)],
         check=True,
         capture_output=True,
+        text=True,
     )
+    # no packaging warnings (every data folder is a declared package)
+    log = built.stdout + built.stderr
+    assert "BuildBackendWarning" not in log and "absent from the `packages`" not in log, log[-3000:]
     (whl,) = wheels.glob("swm_gym-*.whl")
     env_dir = tmp_path / "venv"
     venv.create(env_dir, with_pip=True)
@@ -160,6 +165,8 @@ def test_docs_build_strict_and_fail_on_a_broken_reference(tmp_path):
     site = tmp_path / "site"
     for f in ("mkdocs.yml",):
         shutil.copy(ROOT / f, tmp_path / f)
+    (tmp_path / "scripts").mkdir()
+    shutil.copy(ROOT / "scripts" / "mkdocs_hooks.py", tmp_path / "scripts" / "mkdocs_hooks.py")
     shutil.copytree(ROOT / "docs", tmp_path / "docs")
     (tmp_path / "swm_gym").symlink_to(ROOT / "swm_gym")
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
@@ -167,10 +174,24 @@ def test_docs_build_strict_and_fail_on_a_broken_reference(tmp_path):
     def build() -> int:
         # not --quiet: it hides the warnings that --strict counts (a broken link passes)
         cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(site)]
-        return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True).returncode
+        r = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True)
+        last_log[0] = r.stdout + r.stderr
+        return r.returncode
+
+    last_log = [""]
 
     assert build() == 0
-    assert "SWMVectorEnv" in (site / "api" / "index.html").read_text()
+    api_html = (site / "api" / "index.html").read_text()
+    assert "SWMVectorEnv" in api_html
+    # rendered, not raw: no docstring template holes, no Sphinx roles as text (outside code)
+    text = re.sub(r'<div class="highlight">.*?</div>', "", api_html, flags=re.S)
+    text = re.sub(r"<[^>]+>", "", text)
+    assert not re.findall(r"\{[A-Z][A-Z_]{3,}\}", text), "a docstring template hole"
+    roles = re.findall(r":(?:mod|class|func|meth|data|attr|obj|exc):", text)
+    assert not roles, f"{len(roles)} Sphinx roles shown as text"
+    assert "tilt angle alpha (XYZ Euler" in text  # the filled observation table
+    # every page is in the nav
+    assert "not included in the \"nav\"" not in last_log[0], last_log[0]
     rl = tmp_path / "docs" / "rl.md"
     good = rl.read_text()
     rl.write_text(good + "\n[a broken link](no_such_page.md)\n")

@@ -9,7 +9,10 @@ step; neither holds a copy of the dynamics. Index tables: docs/envs.md.
 from __future__ import annotations
 
 import math
+import os
+import sys
 import time
+import warnings
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -19,12 +22,11 @@ from gymnasium.vector import VectorEnv
 from swm_gym.envs.config import TaskConfig
 from swm_gym.envs.layout import INFO_FIELDS, markdown_table
 from swm_gym.envs.options import options_table
-from swm_gym.envs.render import render_frame
+from swm_gym.envs.render import task_frame, trace_row
 from swm_gym.envs.seeding import check_seed
 from swm_gym.envs.shell import check_action_shape, env_config, env_spaces
 from swm_gym.envs.task import SWMBatch, TrueState
 from swm_gym.envs.vector_env import SWMVectorEnv
-from swm_gym.physics.geometry import quat_to_matrix
 from swm_gym.physics.params import SWMParams
 
 __all__ = ["SWMEnv", "SWMVectorEnv", "TrueState", "nominal_params", "true_state"]
@@ -260,28 +262,10 @@ class SWMEnv(gym.Env):
         return self._task.true_state()
 
     def _trace_row(self) -> np.ndarray:
-        t = self._task
-        now = t.state.k[0] * t.dt
-        tg = t.targets(np.array([now]))[0]
-        return np.array([now, *t.state.euler[0, :2], *tg, t.state.euler[0, 2]])
+        return trace_row(self._task)
 
     def _frame(self) -> np.ndarray:
-        g = self.cfg.params.geometry
-        t = self._task
-        tr = np.array(self._trace[-self.metadata["render_fps"] :])  # the last second
-        return render_frame(
-            quat_to_matrix(t.state.quat[0]),
-            g.stator_axes,
-            g.rotor_axes,
-            t.last_currents[0],
-            tr[:, 0],
-            tr[:, 1:3],
-            tr[:, 3:5],
-            spin_rate=_mean_rate(tr[:, 0], tr[:, 5], 0.1),
-            spin_rate_cmd=float(t.out.spin_rate_cmd[0]),
-            band_deg=0.1,
-            current_scale=float(self.cfg.params.coils.u_sat),
-        )
+        return task_frame(self._task, self.cfg.params, self._trace, self.metadata["render_fps"])
 
     def render(self):
         """rgb_array: the labelled frame of now. human: the sim kept at real time (the step
@@ -311,6 +295,13 @@ class SWMEnv(gym.Env):
         except ImportError:
             pass
         if pg is not None and self._window is None:
+            if _headless():  # SDL would probe for a display and print an XDG error
+                os.environ["SDL_VIDEODRIVER"] = "dummy"
+                warnings.warn(
+                    "render_mode='human': no display (DISPLAY/WAYLAND_DISPLAY unset); the "
+                    "window is drawn offscreen. Use render_mode='rgb_array' for frames.",
+                    stacklevel=3,
+                )
             try:
                 pg.display.init()
                 self._window = pg.display.set_mode(frame.shape[1::-1])
@@ -358,6 +349,16 @@ def _mean_rate(times: np.ndarray, angle: np.ndarray, window: float) -> float:
         return 0.0
     a = np.unwrap(angle[k])
     return float((a[-1] - a[0]) / (times[k[-1]] - times[k[0]]))
+
+
+def _headless() -> bool:
+    """Linux without a display server and no SDL video driver chosen."""
+    return (
+        sys.platform.startswith("linux")
+        and not os.environ.get("DISPLAY")
+        and not os.environ.get("WAYLAND_DISPLAY")
+        and not os.environ.get("SDL_VIDEODRIVER")
+    )
 
 
 def nominal_params(env: gym.Env | VectorEnv) -> SWMParams:

@@ -44,7 +44,7 @@ _SGM, _CGM = SIGNAL_INDEX["sin_gamma_meas"], SIGNAL_INDEX["cos_gamma_meas"]
 _AME, _BME = SIGNAL_INDEX["alpha_meas_error"], SIGNAL_INDEX["beta_meas_error"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def observe_one(c, es, target, noise, field, sig, obs, q):
     # the signal vector (envs.layout.signals), then the mode's entries gathered and clipped
     sig[_ALPHA] = es[0]
@@ -78,7 +78,7 @@ def observe_one(c, es, target, noise, field, sig, obs, q):
         obs[i] = min(max(v, -high[i]), high[i])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def observe_currents(c, cur, obs):
     # the coil currents after the signals (layout: the ``coil_current_j`` entries)
     n = c.obs_src.shape[0]
@@ -98,7 +98,7 @@ def quantize(x, q):
     return x
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def measure_one(c, st, b, es, noise, update, init, m):
     """The sensor model (docs/envs.md, "Sensors"): m[:3] the measured angles (true + noise,
     quantized), m[3:] the rates, the first-order low-pass of the measured angles' difference
@@ -122,7 +122,7 @@ def measure_one(c, st, b, es, noise, update, init, m):
         noise[i] = 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def emit_delayed_obs(c, st, b, k, fresh, obs):
     # with sensing latency the policy gets the observation of tick k - sense_delay (the ring
     # holds the reset observation before that); ``fresh`` is this tick's
@@ -135,7 +135,7 @@ def emit_delayed_obs(c, st, b, k, fresh, obs):
         obs[i] = old[i]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def target_at(tg, b, t, out):
     # the target angles of env b at time t (Target: amp sin(2 pi freq t + phase))
     for i in range(2):

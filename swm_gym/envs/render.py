@@ -279,3 +279,42 @@ def _draw_texts(img: np.ndarray, texts) -> np.ndarray:
                 font = _FONTS[size] = ImageFont.load_default()
         draw.text((x, y), text, fill=color, font=font)
     return np.asarray(im).copy()
+
+
+def trace_row(task: Any, i: int = 0) -> np.ndarray:
+    """Env ``i``'s row of the render trace: time, alpha, beta, their targets, gamma."""
+    now = task.state.k[i] * task.dt
+    tg = task.targets(np.array([now]))[i]  # (B, 2): every env's target at env i's time
+    return np.array([now, *task.state.euler[i, :2], *tg, task.state.euler[i, 2]])
+
+
+def task_frame(task: Any, params: Any, trace: list[np.ndarray], fps: int, i: int = 0) -> np.ndarray:
+    """The frame of env ``i`` of an SWMBatch now, with the last second (``fps`` rows) of its
+    ``trace`` (rows of :func:`trace_row`)."""
+    from swm_gym.physics.geometry import quat_to_matrix
+
+    g = params.geometry
+    tr = np.array(trace[-fps:])  # the last second
+    return render_frame(
+        quat_to_matrix(task.state.quat[i]),
+        g.stator_axes,
+        g.rotor_axes,
+        task.last_currents[i],
+        tr[:, 0],
+        tr[:, 1:3],
+        tr[:, 3:5],
+        spin_rate=mean_rate(tr[:, 0], tr[:, 5], 0.1),
+        spin_rate_cmd=float(task.out.spin_rate_cmd[i]),
+        band_deg=0.1,
+        current_scale=float(params.coils.u_sat),
+    )
+
+
+def mean_rate(times: np.ndarray, angle: np.ndarray, window: float) -> float:
+    """The mean rate of a wrapped angle over the last ``window`` seconds (the spin rate
+    through the stepping ripple, whose instantaneous value swings through zero)."""
+    k = np.flatnonzero(times >= times[-1] - window)
+    if len(k) < 2:
+        return 0.0
+    a = np.unwrap(angle[k])
+    return float((a[-1] - a[0]) / (times[k[-1]] - times[k[0]]))

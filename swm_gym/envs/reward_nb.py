@@ -28,18 +28,18 @@ def tilt_error_deg(alpha, beta, alpha_d, beta_d):
     return math.degrees(math.sqrt(ea * ea + eb * eb))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def tracking(e, error_scale_deg):
     return 1.0 / (1.0 + (e / error_scale_deg) ** 2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def effort(sum_sq, n_act, effort_weight):
     # sum_sq: the sum of the squared clipped action entries (accumulated as they are clipped)
     return -effort_weight * sum_sq / n_act
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def termination(quat, omega, b, alpha, beta, lag, workspace, half_period):
     # env b of the batch's attitudes (B, 4) and body rates (B, 3); its angles and lag [rad]
     for i in range(4):
@@ -55,12 +55,12 @@ def termination(quat, omega, b, alpha, beta, lag, workspace, half_period):
     return _NONE
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def step_reward(tracking_term, effort_term, code):
     return FAILURE_REWARD if code > 0 else tracking_term + effort_term
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def score(
     alpha, beta, alpha_d, beta_d, sum_sq, n_act, quat, omega, b, lag, error_scale_deg,
     effort_weight, workspace, half_period,

@@ -11,7 +11,7 @@ from numba import njit
 __all__ = ["commanded_at", "row_at"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def row_at(c, st, b, k):
     # switching row at tick k: row 1 before the ramp, the ramp's rows, then n rows per dt_s
     # (switching.spin_currents; a warm start has k_spin = k_steady = 0)
@@ -22,7 +22,7 @@ def row_at(c, st, b, k):
     return c.ramp_rows[k - st.k_spin[b]]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def commanded_at(c, st, b, k):
     # (commanded spin angle since gamma_start, commanded spin rate) at tick k
     # (switching.commanded_angle of the start-up ramp)

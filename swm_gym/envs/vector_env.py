@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from swm_gym.envs.render import task_frame, trace_row
 from swm_gym.envs.seeding import check_seed
 from swm_gym.envs.shell import check_action_shape, env_config, env_spaces
 from swm_gym.envs.task import SWMBatch, TrueState
@@ -37,7 +38,12 @@ class SWMVectorEnv(VectorEnv):
         (4, 13)
     """
 
-    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+    # it renders its first env (rgb_array: that env's frame, as SWMEnv's)
+    metadata = {  # noqa: RUF012
+        "render_modes": ["rgb_array"],
+        "render_fps": 1000,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
 
     def __init__(
         self,
@@ -47,15 +53,20 @@ class SWMVectorEnv(VectorEnv):
         num_threads: int | str | None = None,
         **kwargs: Any,
     ):
-        if render_mode is not None:
-            raise ValueError("render_mode: the vector env does not render; use SWMEnv")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(
+                f"render_mode: the vector env renders its first env as 'rgb_array' (or None), "
+                f"got {render_mode!r}; for a window use SWMEnv"
+            )
         if not (isinstance(num_envs, int) and num_envs >= 1):
             raise ValueError(f"num_envs: must be a positive int, got {num_envs!r}")
         self.cfg = env_config(kwargs)
         self.num_envs = num_envs
         self.max_episode_steps = int(max_episode_steps)
-        self.render_mode = None
+        self.render_mode = render_mode
         self._task = SWMBatch(self.cfg, num_envs, num_threads)
+        self.metadata = {**type(self).metadata, "render_fps": round(1.0 / self._task.dt)}
+        self._trace: list[np.ndarray] = []
         self.single_observation_space, self.single_action_space = env_spaces(self.cfg)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -119,6 +130,8 @@ class SWMVectorEnv(VectorEnv):
         self._task.reset(idx, [seeds[i] for i in idx], options or None)
         self._autoreset[idx] = False
         self._elapsed[idx] = 0
+        if self.render_mode is not None and (mask is None or mask[0]):
+            self._record(reset=True)
         fresh = self._task.observe(idx)
         if mask is None:
             self._obs = fresh
@@ -159,7 +172,24 @@ class SWMVectorEnv(VectorEnv):
             terminated = out.termination > 0
             truncated = (self._elapsed >= self.max_episode_steps) & ~terminated
         self._autoreset = terminated | truncated
+        if self.render_mode is not None:
+            self._record(reset=len(done_idx) > 0 and done_idx[0] == 0)
         return obs, reward, terminated, truncated, info
+
+    def _record(self, reset: bool = False) -> None:
+        # the render trace of the first env (restarted when that env resets)
+        if reset:
+            self._trace = []
+        self._trace.append(trace_row(self._task, 0))
+        fps = self.metadata["render_fps"]
+        if len(self._trace) > 2 * fps:
+            self._trace = self._trace[-fps:]
+
+    def render(self) -> np.ndarray | None:
+        """rgb_array: the frame of the first env now (as SWMEnv renders it); None otherwise."""
+        if self.render_mode is None:
+            return None
+        return task_frame(self._task, self.cfg.params, self._trace, self.metadata["render_fps"])
 
 
 def _reset_mask(mask: Any, n: int) -> np.ndarray | None:

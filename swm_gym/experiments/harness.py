@@ -14,7 +14,6 @@ import dataclasses
 import os
 import platform
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +34,7 @@ from swm_gym.experiments.policies import (
     policy_names,
     pretrained_agents,
 )
+from swm_gym.experiments.progress import inner
 from swm_gym.experiments.report import write_results
 from swm_gym.experiments.scenarios import Scenario, env_kwargs, load_scenario
 
@@ -122,11 +122,7 @@ def _rollout_single(policy: Policy, sc: Scenario, episodes: int, seeds: list[int
 
 
 def _progress(done: int, total: int, policy: Policy) -> None:
-    if sys.stderr.isatty() and (done == total or done % max(1, total // 50) == 0):
-        bar = "#" * (30 * done // total)
-        print(f"\r{policy.name:>14} [{bar:<30}] {done}/{total}", end="", file=sys.stderr)
-        if done == total:
-            print(file=sys.stderr)
+    inner(policy.name, done, total)
 
 
 def clean_scenario(sc: Scenario) -> Scenario:

@@ -88,7 +88,7 @@ def scenario_names() -> list[str]:
 def load_scenario(name_or_path: str) -> Scenario:
     """A scenario by name (package data) or by path to a YAML file."""
     p = Path(name_or_path)
-    if p.suffix:
+    if p.suffix in (".yaml", ".yml") or len(p.parts) > 1:
         if not p.is_file():
             raise ValueError(f"scenario: no such file {name_or_path!r}")
         text, where, stem = p.read_text(), str(p), p.stem

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time
 from typing import Any
 
@@ -28,8 +27,11 @@ from swm_gym.experiments.holds import holds_verdicts
 from swm_gym.experiments.leaderboard import write_leaderboard
 from swm_gym.experiments.margins import margins as measure_margins
 from swm_gym.experiments.metrics import iqm, iqm_ci_over_runs
+from swm_gym.experiments.parallel import default_workers
+from swm_gym.experiments.progress import Progress
 from swm_gym.experiments.stats import FLOOR, RANK_METRIC, entry_scores, gmean_ci, rank_with_ties
 from swm_gym.experiments.suite_file import load_suite, suite_names, suite_run
+from swm_gym.experiments.suite_run import partial_note, run_parallel, specs_of
 
 __all__ = ["load_suite", "rerank", "run_benchmark", "suite_names", "write_leaderboard"]
 
@@ -62,6 +64,8 @@ def run_benchmark(
     only: str | None = None,
     margins: bool = False,
     margin_episodes: int = 8,
+    workers: int | None = 1,
+    address: str | None = None,
 ) -> dict:
     """Every policy on every scenario of ``suite`` (episode i of a scenario: seed + i), with
     the clean re-run; returns the leaderboard dict (``write_leaderboard`` writes it).
@@ -69,7 +73,9 @@ def run_benchmark(
     ``only`` selects scenarios (see :func:`load_suite`). A suite with ``holds_rms_deg`` gets
     the holds verdicts (experiments.holds); ``margins``: each policy's gain and delay margins
     on the suite's ``margins_scenario`` (experiments.margins; ``margin_episodes`` episodes
-    from the suite's seed), after the scenarios."""
+    from the suite's seed), after the scenarios. ``workers``: local processes running one
+    policy on one scenario each (experiments.parallel; 1: serial in this process, None: every
+    CPU), ``address``: a Ray cluster's (or "local"); the results equal the serial run's."""
     suite_name, scenarios = load_suite(suite, only)
     run = suite_run(suite)
     if margins and run.margins_scenario is None:
@@ -88,44 +94,21 @@ def run_benchmark(
         "scenarios": {},
         "_traces": {},
     }
-    try:
-        for k, sc in enumerate(scenarios):
-            try:  # an interrupt anywhere in a scenario drops that scenario, keeps the finished ones
-                pols = make_policies(policies, sc, trust_pickle=trust_pickle)
-                res = evaluate(pols, sc, episodes, seed, clean=clean)
-                _store(board, sc, pols, res)
-            except KeyboardInterrupt:
-                _drop(board, sc.name)
-                board["partial"] = (
-                    f"interrupted during scenario {sc.name!r}: {k} of {len(scenarios)} scenarios "
-                    "finished; the others are not in this leaderboard"
-                )
-                break
-            try:  # one line per finished scenario, whatever stderr is (a file, a pipe, a terminal)
-                done = time.perf_counter() - t0
-                eta = done / (k + 1) * (len(scenarios) - k - 1)
-                print(
-                    f"benchmark: scenario {k + 1}/{len(scenarios)} {sc.name!r} done "
-                    f"({done:.0f} s so far, about {eta:.0f} s to go)",
-                    file=sys.stderr,
-                    flush=True,
-                )
-            except KeyboardInterrupt:
-                if k + 1 < len(scenarios):
-                    board["partial"] = (
-                        f"interrupted before scenario {scenarios[k + 1].name!r}: {k + 1} of "
-                        f"{len(scenarios)} scenarios finished; the others are not in this "
-                        "leaderboard"
-                    )
-                    break
-    except KeyboardInterrupt:  # between two scenarios: the finished ones are whole
-        n = len(board["scenarios"])
-        if n < len(scenarios):
-            board.setdefault(
-                "partial",
-                f"interrupted before scenario {scenarios[n].name!r}: {n} of {len(scenarios)} "
-                "scenarios finished; the others are not in this leaderboard",
-            )
+    specs = specs_of(policies)
+    if workers is None:
+        workers = default_workers(len(scenarios) * len(specs))
+    if (workers > 1 or address is not None) and not any(callable(x) for x in specs):
+        run_parallel(
+            board, scenarios, specs, episodes, seed, clean, trust_pickle, _store, workers, address
+        )
+    else:
+        _run_serial(board, scenarios, specs, episodes, seed, clean, trust_pickle)
+    n = len(board["scenarios"])
+    if n < len(scenarios) and "partial" not in board:  # an interrupt between two scenarios
+        board["partial"] = (
+            f"interrupted before scenario {scenarios[n].name!r}: {n} of {len(scenarios)} "
+            "scenarios finished; the others are not in this leaderboard"
+        )
     if margins and not board.get("partial"):
         (nominal,) = load_suite(suite, run.margins_scenario)[1]
         try:
@@ -139,6 +122,25 @@ def run_benchmark(
     _aggregate(board)
     board["wall_time_s"] = time.perf_counter() - t0
     return board
+
+
+def _run_serial(board, scenarios, specs, episodes, seed, clean, trust) -> None:
+    """Scenario by scenario in this process (every policy of a scenario in one evaluate)."""
+    with Progress("benchmark", len(scenarios), "scenario") as prog:
+        for k, sc in enumerate(scenarios):
+            try:  # an interrupt anywhere in a scenario drops it, keeps the finished ones
+                pols = make_policies(specs, sc, trust_pickle=trust)
+                res = evaluate(pols, sc, episodes, seed, clean=clean)
+                _store(board, sc, pols, res)
+            except KeyboardInterrupt:
+                _drop(board, sc.name)
+                partial_note(board, scenarios, k, sc.name)
+                return
+            try:
+                prog.advance(f"scenario {k + 1}/{len(scenarios)} {sc.name!r} done")
+            except KeyboardInterrupt:
+                partial_note(board, scenarios, k + 1, None)
+                return
 
 
 def _drop(board: dict, name: str) -> None:

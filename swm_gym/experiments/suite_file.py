@@ -13,10 +13,19 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from swm_gym.experiments.scenarios import Scenario
+from swm_gym.experiments.scenarios import Scenario, load_scenario, scenario_names
 from swm_gym.files.readers import parse_yaml
 
-__all__ = ["DEFAULT_EPISODES", "DEFAULT_SEED", "SuiteRun", "load_suite", "suite_names", "suite_run"]
+__all__ = [
+    "DEFAULT_EPISODES",
+    "DEFAULT_SEED",
+    "SuiteRun",
+    "find_scenario",
+    "load_suite",
+    "suite_names",
+    "suite_run",
+    "suite_scenario_names",
+]
 
 RUN_KEYS = ("episodes", "seed", "holds_rms_deg", "margins_scenario")
 KEYS = ("name", "defaults", "scenarios", *RUN_KEYS)
@@ -131,3 +140,40 @@ def load_suite(
                 raise ValueError(f"--scenarios: {pat!r} matches no scenario of {where}: {names}")
         out = [s for s in out if any(fnmatch.fnmatchcase(s.name, pat) for pat in pats)]
     return str(data.get("name", Path(name_or_path).stem)), out
+
+
+SUITE_ORDER = ("standard", "quick", "stress", "physical")
+
+
+def suite_scenario_names() -> dict[str, list[str]]:
+    """Each shipped suite's scenario names (``suite: [names]``)."""
+    return {name: [s.name for s in load_suite(name)[1]] for name in suite_names()}
+
+
+def find_scenario(name_or_path: str) -> Scenario:
+    """A scenario by any name a user may give: a YAML path (``*.yaml``/``*.yml`` or a name with
+    a folder), a shipped scenario (``swm-gym list``), a suite's scenario as ``SUITE:NAME``
+    (``quick:amp_0.5``), or a suite's scenario name alone, looked up in the suites in the
+    order standard, quick, stress, physical (then any other). A miss lists the valid names."""
+    text = str(name_or_path)
+    p = Path(text)
+    if p.suffix in (".yaml", ".yml") or len(p.parts) > 1:
+        return load_scenario(text)
+    if text in scenario_names():
+        return load_scenario(text)
+    suites = suite_names()
+    order = [s for s in SUITE_ORDER if s in suites] + [s for s in suites if s not in SUITE_ORDER]
+    suite, _, scen = text.rpartition(":")
+    if suite:
+        if suite not in suites:
+            raise ValueError(f"scenario {text!r}: no suite {suite!r}; suites: {suites}")
+        order = [suite]
+    for name in order:
+        for sc in load_suite(name)[1]:
+            if sc.name == scen:
+                return sc
+    listing = "; ".join(f"{k}: {', '.join(v)}" for k, v in suite_scenario_names().items())
+    raise ValueError(
+        f"scenario {text!r} not found. Shipped scenarios: {', '.join(scenario_names())}. "
+        f"Suite scenarios (NAME or SUITE:NAME): {listing}. Or give a YAML path."
+    )

@@ -25,3 +25,7 @@ compiled (numba) transcription. Nothing here knows about tasks, policies or Gymn
 from swm_gym.physics.numba_cache import install as _install_numba_cache
 
 _install_numba_cache()
+# a line on stderr while a kernel compiles (physics.compile_notice)
+from swm_gym.physics.compile_notice import install as _install_compile_notice  # noqa: E402
+
+_install_compile_notice()

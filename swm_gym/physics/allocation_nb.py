@@ -35,7 +35,7 @@ def allocation_workspace(m):
     return np.empty((2, m), dtype=np.int64), np.empty((m, 5)), np.empty((6, 8))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _subspace_min(K, T, lam, u, state, idx, work, small):
     # Minimizer of f over the free currents (state 0), the others held at u: written to
     # work[j, 4] for free j; returns the number n of free currents (their indices in idx[:n]).
@@ -139,7 +139,7 @@ def _subspace_min(K, T, lam, u, state, idx, work, small):
     return n
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bvls_one(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
     """Exact minimizer of |K u - T|^2 + lam^2 |u|^2 subject to lo <= u <= hi (one sample).
 
@@ -188,7 +188,7 @@ def bvls_one(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
     return _active_set(K, T, lo, hi, lam, max_iter, u, state, idx, work, small, n_iter)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bvls_warm(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
     """:func:`bvls_one` started where a previous call (with the same K, lo, hi and scratch)
     ended: its working set (``iwork[0]``) and its currents (``u``, feasible), for another T.
@@ -204,7 +204,7 @@ def bvls_warm(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
     return _active_set(K, T, lo, hi, lam, max_iter, u, iwork[0], iwork[1], work, small, 0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def min_eig_sym3(A):
     # smallest eigenvalue of a symmetric 3x3 matrix (trigonometric method)
     p1 = A[0, 1] ** 2 + A[0, 2] ** 2 + A[1, 2] ** 2
@@ -225,7 +225,7 @@ def min_eig_sym3(A):
     return q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def solve_sym3(A, b, y):
     # y = A^-1 b for a symmetric positive-definite 3x3 A by Cholesky (backward stable: A may be
     # nearly singular, regularized by a tiny damping; cofactors would lose ~12 digits there)
@@ -243,7 +243,7 @@ def solve_sym3(A, b, y):
     y[0] = (z0 - l10 * y[1] - l20 * y[2]) / l00
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def redistribute_one(K, T, lo, hi, sigma_min, damping, du, free, res, A, y):
     """torque.inverse_torque(method="redistribute") for one sample, in place: du (m,) the
     damped minimum-norm increments for the torque T at K (3, m), those beyond their bound
@@ -289,7 +289,7 @@ def redistribute_one(K, T, lo, hi, sigma_min, damping, du, free, res, A, y):
             break
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _active_set(K, T, lo, hi, lam, max_iter, u, state, idx, work, small, n_iter):
     # the primal active-set iterations (module doc) from a feasible u whose currents with
     # state != 0 sit at those bounds; n_iter: the solves so far

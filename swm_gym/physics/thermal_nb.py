@@ -12,7 +12,7 @@ from numba import njit
 __all__ = ["heat_pairs"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def heat_pairs(temp, res, cur, i2_start, th, dt):
     # thermal.thermal_step over the period for every pair (the mean of the period's first and
     # last i^2), then each pair's resistance at its new temperature. th = (capacity,
