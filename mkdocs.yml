@@ -15,6 +15,10 @@ nav:
   - Architecture: architecture.md
   - Reproduce the paper: results.md
   - API reference: api.md
+  - Tutorials:
+      - "1. The paper's controllers": notebooks/01_paper_controllers.ipynb
+      - "2. Your controller on the leaderboard": notebooks/02_your_controller.ipynb
+      - "3. A PPO agent that beats the open loop": notebooks/03_train_ppo.ipynb
   - More:
       - Evaluation harness: evaluation.md
       - Parameters: parameters.md
@@ -52,6 +56,12 @@ markdown_extensions:
   - pymdownx.superfences
 plugins:
   - search
+  # the tutorials as pages with their outputs (committed executed: scripts/make_notebooks.py
+  # --execute; the test suite runs them again with nbmake)
+  - mkdocs-jupyter:
+      execute: false
+      include: ["notebooks/*.ipynb"]
+      include_source: true
   - mkdocstrings:
       handlers:
         python:

@@ -1,7 +1,9 @@
-"""Write the tutorial notebooks (docs/notebooks/*.ipynb) from the cells below, unexecuted: the
-test suite runs them (nbmake), so what they show is what the code does today.
+"""Write the tutorial notebooks (docs/notebooks/*.ipynb) from the cells below and, with
+``--execute``, run them and keep their outputs: the docs site shows them with their outputs
+(mkdocs-jupyter, not executing), and the test suite runs them again (nbmake), so what they
+show is what the code did when they were written, and the suite checks it still runs.
 
-    python scripts/make_notebooks.py
+    python scripts/make_notebooks.py --execute
 """
 
 from __future__ import annotations
@@ -202,7 +204,23 @@ plt.show()"""),
 ]
 
 
+def execute(path: Path) -> None:
+    """Run a notebook in place with a fresh kernel (nbclient), keeping its outputs."""
+    from nbclient import NotebookClient
+
+    nb = nbf.read(path, as_version=4)
+    NotebookClient(nb, timeout=1800, kernel_name="python3", resources={
+        "metadata": {"path": str(path.parent)}}).execute()  # fmt: skip
+    nbf.write(nb, path)
+
+
 def main() -> None:
+    import argparse
+    import time
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--execute", action="store_true", help="run them and keep the outputs")
+    args = ap.parse_args()
     OUT.mkdir(exist_ok=True)
     for name, cells in (
         ("01_paper_controllers", PAPER),
@@ -216,6 +234,13 @@ def main() -> None:
         print(OUT / f"{name}.ipynb")
     # the cells in the project's format (ruff formats notebooks; lint checks them)
     subprocess.run([sys.executable, "-m", "ruff", "format", "-q", str(OUT)], check=True)
+    if args.execute:
+        t0 = time.perf_counter()
+        paths = sorted(OUT.glob("0*.ipynb"))
+        for k, path in enumerate(paths, 1):
+            execute(path)
+            took = time.perf_counter() - t0
+            print(f"executed {k}/{len(paths)} {path.name}; elapsed {took:.0f} s", flush=True)
 
 
 if __name__ == "__main__":

@@ -219,7 +219,7 @@ def _partial(res: dict, write, out: str, anything: bool) -> int:
 
 
 def _show(files: list[Path], table: Path) -> int:
-    print(table.read_text())
+    show_markdown(table.read_text())
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
 
@@ -235,3 +235,21 @@ def _warmup(args: argparse.Namespace) -> int:
     rows = warmup(controllers=not args.no_controllers, log=lambda s: print(s, flush=True))
     print(f"done: {len(rows)} items in {sum(r['seconds'] for r in rows):.0f} s")
     return 0
+
+
+def show_markdown(text: str, stream=None) -> None:
+    """A results table on stdout: on a terminal, rendered (headings, wrapped paragraphs,
+    tables with aligned columns) with rich where it is installed (the train extra); else the
+    Markdown as written."""
+    stream = sys.stdout if stream is None else stream
+    if getattr(stream, "isatty", lambda: False)():
+        try:
+            from rich.console import Console
+            from rich.markdown import Markdown
+        except ImportError:
+            pass
+        else:
+            Console(file=stream).print(Markdown(text))
+            return
+    print(text, file=stream)
+

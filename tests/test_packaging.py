@@ -191,7 +191,7 @@ def test_docs_build_strict_and_fail_on_a_broken_reference(tmp_path):
     assert not roles, f"{len(roles)} Sphinx roles shown as text"
     assert "tilt angle alpha (XYZ Euler" in text  # the filled observation table
     # every page is in the nav
-    assert "not included in the \"nav\"" not in last_log[0], last_log[0]
+    assert 'not included in the "nav"' not in last_log[0], last_log[0]
     rl = tmp_path / "docs" / "rl.md"
     good = rl.read_text()
     rl.write_text(good + "\n[a broken link](no_such_page.md)\n")

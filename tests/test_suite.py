@@ -92,6 +92,7 @@ def test_a_seed_groups_interval_is_its_geometric_means():
     and matplotlib refused the negative error bar)."""
     from swm_gym.experiments.leaderboard import _ci, _gm_ci
     from swm_gym.experiments.metrics import iqm_ci_over_runs
+    from swm_gym.experiments.numbers import num
     from swm_gym.experiments.stats import RANK_METRIC, gmean_ci
     from swm_gym.experiments.suite import _gmean_ci_over_runs
 
@@ -105,9 +106,9 @@ def test_a_seed_groups_interval_is_its_geometric_means():
     entry = {RANK_METRIC: 0.1, f"{RANK_METRIC}_ci95": mean_ci, f"{RANK_METRIC}_gmean": g,
              f"{RANK_METRIC}_gmean_ci95": [lo, hi]}  # fmt: skip
     assert _gm_ci(entry, g) == (lo, hi)
-    assert _ci(entry, RANK_METRIC) == f"{g:.4g} [{lo:.3g}, {hi:.3g}]"
+    assert _ci(entry, RANK_METRIC) == f"{num(g)} [{num(lo)}, {num(hi)}]"
     old = {k: v for k, v in entry.items() if not k.endswith("_gmean_ci95")}  # an older board
-    assert _gm_ci(old, g) == (g, g) and _ci(old, RANK_METRIC) == f"{g:.4g}"
+    assert _gm_ci(old, g) == (g, g) and _ci(old, RANK_METRIC) == num(g)
 
 
 def test_leaderboards_of_the_same_episodes_merge_into_one_ranking(tmp_path):

@@ -1,7 +1,8 @@
 """Compiled twin of :mod:`swm_gym.envs.layout`: the signal vector and observation of one env
 (``layout.signals``, ``layout.observe``), the encoder quantization and the sensor model (the
 measured angles and their filtered-difference rates: docs/envs.md, "Sensors"), and the
-sensing-latency ring, as ``inline="always"`` building blocks of the task step (envs.task_nb),
+sensing-latency ring, as building blocks of the task step (envs.task_nb; which are inlined:
+physics.binding, "Compile time"),
 and :func:`task_observe`, the observation of the current state (a reset's).
 tests/test_env.py and tests/test_env_v1.py check them against the reference."""
 

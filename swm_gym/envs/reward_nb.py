@@ -1,7 +1,7 @@
 """Compiled twin of :mod:`swm_gym.envs.reward`: the reward and termination stages of one env,
-``inline="always"`` building blocks of the task step (envs.task_nb). Each function has its
-reference's name and formula, on one env's scalars (an array argument of an inlined function
-costs the step a reference count per call); tests/test_reward.py checks them against it."""
+building blocks of the task step (envs.task_nb; physics.binding, "Compile time"). Each
+function has its reference's name and formula, on one env's scalars (an array argument costs
+the step a reference count per call); tests/test_reward.py checks them against it."""
 
 from __future__ import annotations
 

@@ -1,8 +1,8 @@
 """Compiled twin of :mod:`swm_gym.envs.spin_schedule`: the switching row (:func:`row_at`) and the
 commanded spin angle and rate (:func:`commanded_at`) of env b at tick k, from the task's
 consts and state (envs.task_arrays: the ramp's rows, the steady tick, the start of the spin).
-``inline="always"`` building blocks of the task step; tests/test_env.py checks the schedule
-against switching.spin_currents."""
+Building blocks of the task step (physics.binding, "Compile time"); tests/test_env.py checks
+the schedule against switching.spin_currents."""
 
 from __future__ import annotations
 

@@ -185,11 +185,13 @@ class SWMVectorEnv(VectorEnv):
         if len(self._trace) > 2 * fps:
             self._trace = self._trace[-fps:]
 
-    def render(self) -> np.ndarray | None:
-        """rgb_array: the frame of the first env now (as SWMEnv renders it); None otherwise."""
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """rgb_array: the frame of the first env now (as SWMEnv renders it), as Gymnasium's
+        vector API returns frames (a tuple, here of one); None without a render mode."""
         if self.render_mode is None:
             return None
-        return task_frame(self._task, self.cfg.params, self._trace, self.metadata["render_fps"])
+        fps = self.metadata["render_fps"]
+        return (task_frame(self._task, self.cfg.params, self._trace, fps),)
 
 
 def _reset_mask(mask: Any, n: int) -> np.ndarray | None:

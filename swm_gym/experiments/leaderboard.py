@@ -3,15 +3,35 @@ matplotlib) its plots. The board itself (runs, ranks, aggregates) is experiments
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 
 import numpy as np
 
+from swm_gym.experiments.numbers import num, plural, with_ci
 from swm_gym.experiments.stats import RANK_METRIC, entry_scores, paired_ratio
 from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 
 __all__ = ["write_leaderboard"]
+
+
+LEGEND = (
+    "Ranked within each information group by paired comparisons of the episode score "
+    "on the shared episodes: rank = 1 + the policies significantly better; '=' marks a "
+    "tie (the paired 95 % interval of the ratio contains 1). score: the steady RMS "
+    "error [deg], a failed episode scoring 2 sqrt(2) x the workspace bound (above any "
+    "survival); geometric mean over episodes with its 95 % t interval on logs, or "
+    "'det.' where every episode gives the same value (a seed group: over seeds x "
+    "episodes, with the IQM). survivors: the error of the episodes that did not fail, "
+    "beside the failure rate. vs ref.: the paired ratio of the score to the group's "
+    "reference on the same episodes, its 95 % interval, '=' for a tie; the reference, "
+    "by a rule declared in advance, is the group's classical controller (no agent, not "
+    "the open loop) with the best score over the whole suite. clean: the same "
+    "episodes without the disturbance; dist.: "
+    "the error the disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback torque "
+    "beyond the feed-forward and its rate per period [N m] (geometric means)."
+)
 
 
 def write_leaderboard(board: dict, out: Path) -> list[Path]:
@@ -22,24 +42,12 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
     groups = board["groups"]
     L = [f"**PARTIAL**: {board['partial']}.", ""] if board.get("partial") else []
     L += [
-        f"# Leaderboard: suite {board['suite']}, {board['episodes']} episodes per scenario "
+        f"# Leaderboard: suite {board['suite']}, {plural(board['episodes'], 'episode')} per "
+        "scenario "
         f"(seeds {board['seed']}..{board['seed'] + board['episodes'] - 1}), "
         f"{board.get('wall_time_s', 0):.0f} s",
         "",
-        "Ranked within each information group by paired comparisons of the episode score "
-        "on the shared episodes: rank = 1 + the policies significantly better; '=' marks a "
-        "tie (the paired 95 % interval of the ratio contains 1). score: the steady RMS "
-        "error [deg], a failed episode scoring 2 sqrt(2) x the workspace bound (above any "
-        "survival); geometric mean over episodes with its 95 % t interval on logs, or "
-        "'det.' where every episode gives the same value (a seed group: over seeds x "
-        "episodes, with the IQM). survivors: the error of the episodes that did not fail, "
-        "beside the failure rate. vs ref.: the paired ratio of the score to the group's "
-        "reference on the same episodes, its 95 % interval, '=' for a tie; the reference, "
-        "by a rule declared in advance, is the group's classical controller (no agent, not "
-        "the open loop) with the best score over the whole suite. clean: the same "
-        "episodes without the disturbance; dist.: "
-        "the error the disturbance adds, sqrt(e^2 - clean^2); effort: RMS feedback torque "
-        "beyond the feed-forward and its rate per period [N m] (geometric means).",
+        'How to read it: the last section, "Columns".',
         "",
     ]
     for g in sorted(set(groups.values())):
@@ -73,13 +81,13 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
                 label = n
                 if "seeds" in m:  # a seed group: over seeds x episodes, and its IQM
                     q, qci = m[f"{RANK_METRIC}_iqm"], m[f"{RANK_METRIC}_iqm_ci95"]
-                    label = f"{n} ({m['seeds']} seeds; IQM {q:.4g} [{qci[0]:.3g}, {qci[1]:.3g}])"
+                    label = f"{n} ({plural(m['seeds'], 'seed')}; IQM {with_ci(q, qci)})"
                 trained = board.get("trained_on", {}).get(n)
                 if trained and trained != sc["scenario"]["env_id"]:
                     label += f" (trained on {trained})"
                 rank = f"{m['rank']}=" if m.get("tied") else f"{m['rank']}"
                 L.append(
-                    f"| {rank} | {label} | {_ci(m, RANK_METRIC)} | {m['failure_rate']:.2f} | "
+                    f"| {rank} | {label} | {_ci(m, RANK_METRIC)} | {num(m['failure_rate'])} | "
                     f"{_f(_gm(m, 'rms_error_deg'))} | {_vs_ref(board, sc, g, n)} | "
                     f"{_f(_gm(m, 'clean_rms_error_deg'))} | "
                     f"{_f(_gm(m, 'disturbance_rms_error_deg'))} | "
@@ -87,12 +95,13 @@ def write_leaderboard(board: dict, out: Path) -> list[Path]:
                     f"{_f(_gm(m, 'rms_torque_rate_nm'))} |"
                 )
             L.append("")
+    L += ["## Columns", "", LEGEND, ""]
     write_text(out / "leaderboard.md", "\n".join(L) + "\n")
     return [out / "leaderboard.json", out / "leaderboard.md", *_plots(board, out)]
 
 
 def _f(v: float | None) -> str:
-    return "–" if v is None else f"{v:.3g}"
+    return num(v)
 
 
 def _holds_lines(board: dict, names: list[str]) -> list[str]:
@@ -114,7 +123,7 @@ def _holds_lines(board: dict, names: list[str]) -> list[str]:
         if v is None:
             continue
         per = v["per_scenario"].values()
-        worst = "inf" if v["worst_rms_deg"] is None else f"{v['worst_rms_deg']:.3g}"
+        worst = "inf" if v["worst_rms_deg"] is None else num(v["worst_rms_deg"])
         fails = sum(x["failures"] for x in per)
         eps = sum(x["episodes"] for x in per)
         ub = max(x["failure_rate_upper95"] for x in per)
@@ -154,7 +163,7 @@ def _margin_lines(board: dict, names: list[str]) -> list[str]:
 def _margin(m: dict, beyond: str) -> str:
     if m["value"] is None:
         return "fails nominal"
-    return f"{beyond} {m['value']:.3g}" if m["beyond_range"] else f"{m['value']:.3g}"
+    return f"{beyond} {num(m['value'])}" if m["beyond_range"] else num(m["value"])
 
 
 def _aggregate_lines(board: dict, group: str) -> list[str]:
@@ -178,8 +187,7 @@ def _aggregate_lines(board: dict, group: str) -> list[str]:
         m = pols[n]
 
         def ci(key, m=m):
-            lo, hi = m[f"{key}_ci95"]
-            return f"{m[key]:.3g} [{lo:.3g}, {hi:.3g}]"
+            return with_ci(m[key], m[f"{key}_ci95"])
 
         p_imp = "–" if m["p_improvement"] is None else f"{m['p_improvement']:.2f}"
         L.append(f"| {n} | {ci('iqm')} | {ci('mean')} | {ci('ratio')} | {p_imp} |")
@@ -196,10 +204,8 @@ def _vs_ref(board: dict, sc: dict, group: str, name: str) -> str:
     r = paired_ratio(entry_scores(pols[name]), entry_scores(pols[ref]))
     if r["ratio"] is None:
         return "–"
-    if r["ci95"] is None:
-        return f"{r['ratio']:.3g}"
     tie = " =" if r["tie"] else ""
-    return f"{r['ratio']:.3g} [{r['ci95'][0]:.3g}, {r['ci95'][1]:.3g}]{tie}"
+    return with_ci(r["ratio"], r["ci95"]) + tie
 
 
 def _gm(m: dict, key: str) -> float | None:
@@ -214,11 +220,9 @@ def _ci(m: dict, key: str) -> str:
     v = _gm(m, key)
     if v is None:
         return "–"
-    if m.get(f"{key}_deterministic"):
-        return f"{v:.4g} (det.)"
     # the interval of the value shown: the geometric mean's where there is one
     ci = m.get(f"{key}_gmean_ci95") if m.get(f"{key}_gmean") is not None else m.get(f"{key}_ci95")
-    return f"{v:.4g}" if ci is None else f"{v:.4g} [{ci[0]:.3g}, {ci[1]:.3g}]"
+    return with_ci(v, ci, bool(m.get(f"{key}_deterministic")))
 
 
 def _gm_ci(m: dict, v: float) -> tuple[float, float]:
@@ -242,8 +246,36 @@ def _log_ticks(axis) -> None:
     else:
         ticks = [t for t in mt.MaxNLocator(nbins=3).tick_values(lo, hi) if lo <= t <= hi]
         axis.set_major_locator(mt.FixedLocator(ticks))
-    axis.set_major_formatter(mt.FuncFormatter(lambda v, _: f"{v:g}"))
+    axis.set_major_formatter(mt.FuncFormatter(lambda v, _: plain_tick(v)))
     axis.set_minor_formatter(mt.NullFormatter())
+
+
+def plain_tick(v: float) -> str:
+    """A tick label without e-notation: 0.00001, 0.03, 2, 300."""
+    if v <= 0 or not np.isfinite(v):
+        return f"{v:g}"
+    d = max(0, -int(np.floor(np.log10(v) + 1e-9)))
+    return f"{v:.{d}f}" if d else f"{v:.0f}"
+
+
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+
+def styles(names: list[str]) -> dict[str, tuple]:
+    """A distinct (colour, marker) per policy: ten colours x eight markers, both cycling, so
+    the first 40 differ in the pair and neighbours in both."""
+    import matplotlib.pyplot as plt
+
+    return {n: (plt.cm.tab10(i % 10), MARKERS[i % len(MARKERS)]) for i, n in enumerate(names)}
+
+
+def plot_order(board: dict) -> list[str]:
+    """The policies by information group, each group by its mean rank (best first)."""
+    groups, overall = board["groups"], board.get("overall") or {}
+    return sorted(groups, key=lambda n: (groups[n], overall.get(n, {}).get("mean_rank", np.inf), n))
+
+
+EFFORT_FLOOR = 1e-4  # [N m]: below it a policy's feedback is nil (the open loop, spin-only)
 
 
 def _plots(board: dict, out: Path) -> list[Path]:
@@ -262,57 +294,78 @@ def _plots(board: dict, out: Path) -> list[Path]:
         if name:
             files.append(out / name)
     scen = list(board["scenarios"])
-    names = list(board["groups"])
-    colors = {n: plt.cm.tab10(i % 10) for i, n in enumerate(names)}
-    # 1. error with CI bars, one panel per scenario, policies on the y axis
+    names = plot_order(board)
+    style = styles(names)
+    colors = {n: c for n, (c, _) in style.items()}
+    groups = board["groups"]
+    # 1. error with CI bars, one panel per scenario, policies on the y axis: by group, each
+    # group best first from the top, a line between the groups
     ncol = min(3, len(scen))
     nrow = int(np.ceil(len(scen) / ncol))
-    fig, axs = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 0.35 * len(names) * nrow + 1.2),
+    fig, axs = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 0.32 * len(names) * nrow + 1.4),
                             squeeze=False)  # fmt: skip
+    ys = {n: len(names) - 1 - i for i, n in enumerate(names)}
+    cuts = [ys[b] + 0.5 for a, b in itertools.pairwise(names) if groups[a] != groups[b]]
     for ax, s in zip(axs.ravel(), scen, strict=False):
         pol = board["scenarios"][s]["policies"]
-        for y, n in enumerate(names):
-            m = pol[n]
-            v = _gm(m, RANK_METRIC)
+        for n in names:
+            m = pol.get(n)
+            v = None if m is None else _gm(m, RANK_METRIC)
             if v is None:
                 continue
             lo, hi = _gm_ci(m, v)
-            ax.errorbar(v, y, xerr=[[v - lo], [hi - v]], fmt="o", color=colors[n], capsize=3)
+            y = ys[n]
+            ax.errorbar(v, y, xerr=[[v - lo], [hi - v]], fmt=style[n][1], color=style[n][0],
+                        capsize=3, ms=5)  # fmt: skip
             if m["failure_rate"] > 0:
                 ax.annotate(f"{m['failure_rate']:.0%} fail", (v, y), fontsize=7,
                             xytext=(4, 4), textcoords="offset points")  # fmt: skip
-        ax.set_yticks(range(len(names)), names, fontsize=7)
+        for c in cuts:
+            ax.axhline(c, color="0.4", lw=0.8)
+        ax.set_yticks([ys[n] for n in names], names, fontsize=7)
+        ax.set_ylim(-0.7, len(names) - 0.3)
         ax.set_xscale("log")
         _log_ticks(ax.xaxis)
         ax.set_title(s, fontsize=9)
         ax.grid(axis="x", alpha=0.3)
     for ax in axs.ravel()[len(scen) :]:
         ax.axis("off")
+    order = " / ".join(dict.fromkeys(groups[n] for n in names))
     fig.supxlabel(
         "score [deg]: geometric mean of the steady RMS error, failures scored above (95 % CI)"
+        f"; rows: {order}, each best first",
+        fontsize=9,
     )
     fig.tight_layout()
     save_figure(fig, out / "error_by_scenario.png")
     plt.close(fig)
     files.append(out / "error_by_scenario.png")
-    # 2. error vs feedback effort
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    # 2. error vs feedback effort; a policy without feedback (below EFFORT_FLOOR) at the floor
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    nil = False
     for n in names:
-        xs = [_gm(board["scenarios"][s]["policies"][n], "rms_feedback_torque_nm") for s in scen]
-        ys = [_gm(board["scenarios"][s]["policies"][n], RANK_METRIC) for s in scen]
-        pts = [
-            (x, y) for x, y in zip(xs, ys, strict=True) if x is not None and x > 0 and y is not None
-        ]
+        xs = [_gm(board["scenarios"][s]["policies"].get(n, {}), "rms_feedback_torque_nm")
+              for s in scen]  # fmt: skip
+        ys_ = [_gm(board["scenarios"][s]["policies"].get(n, {}), RANK_METRIC) for s in scen]
+        pts = [(max(x, EFFORT_FLOOR), y) for x, y in zip(xs, ys_, strict=True)
+               if x is not None and y is not None]  # fmt: skip
         if pts:
-            ax.scatter([x for x, _ in pts], [y for _, y in pts], color=colors[n], label=n, s=18)
+            nil |= any(x <= EFFORT_FLOOR for x, _ in pts)
+            ax.scatter([x for x, _ in pts], [y for _, y in pts], color=style[n][0],
+                       marker=style[n][1], label=f"{n} ({groups[n]})", s=24)  # fmt: skip
     ax.set_xscale("log")
     ax.set_yscale("log")
+    if nil:
+        ax.axvline(EFFORT_FLOOR, color="0.6", lw=0.8, ls=":")
     _log_ticks(ax.xaxis)
     _log_ticks(ax.yaxis)
-    ax.set_xlabel("RMS feedback torque beyond the feed-forward [N m]")
+    ax.set_xlabel(
+        "RMS feedback torque beyond the feed-forward [N m]"
+        + (f" (at {plain_tick(EFFORT_FLOOR)}: none)" if nil else "")
+    )
     ax.set_ylabel("score [deg] (geometric mean)")
     ax.set_title("error vs effort (one point per scenario)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     save_figure(fig, out / "error_vs_effort.png")
     plt.close(fig)
@@ -327,7 +380,9 @@ def _plots(board: dict, out: Path) -> list[Path]:
     nrow = int(np.ceil(len(traces) / ncol))
     fig, axs = plt.subplots(nrow, ncol, figsize=(3.3 * ncol, 2.4 * nrow), squeeze=False,
                             sharex=True)  # fmt: skip
-    for ax, (n, rec) in zip(axs.ravel(), traces.items(), strict=False):
+    ordered = [(n, traces[n]) for n in names if n in traces]
+    ordered += [(n, r) for n, r in traces.items() if n not in names]
+    for ax, (n, rec) in zip(axs.ravel(), ordered, strict=False):
         t = np.arange(rec.ang.shape[0]) * rec.dt
         a, tg = np.degrees(rec.ang[:, 0, 0]), np.degrees(rec.tgt[:, 0, 0])
         ax.fill_between(t, tg - band, tg + band, color="0.85", label=f"±{band:g}° band")
@@ -337,8 +392,9 @@ def _plots(board: dict, out: Path) -> list[Path]:
     for ax in axs.ravel()[len(traces) :]:
         ax.axis("off")
     axs[0, 0].legend(fontsize=6)
-    fig.supxlabel("time [s]")
-    fig.supylabel(f"α [deg], {s0}, episode 0")
+    for row in axs:
+        row[0].set_ylabel("α [deg]")
+    fig.supxlabel(f"time [s]; {s0}, episode 0")
     fig.tight_layout()
     save_figure(fig, out / "tilt_traces.png")
     plt.close(fig)

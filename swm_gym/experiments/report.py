@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swm_gym.experiments.numbers import column, plural, with_ci
 from swm_gym.files.atomic import save_figure, use_file_backend, write_text
 
 __all__ = ["write_results"]
@@ -35,29 +36,24 @@ def write_results(res: dict, out: Path) -> list[Path]:
     seed = "per-episode seeds" if res.get("seed") is None else f"seed {res['seed']}"
     lines = [f"**PARTIAL**: {res['partial']}.", ""] if res.get("partial") else []
     lines += [
-        f"# {res['scenario']}: {res['episodes']} episodes, {seed}",
+        f"# {res['scenario']}: {plural(res['episodes'], 'episode')}, {seed}",
         "",
         "Geometric means over episodes; [lo, hi]: their 95 % t interval on logs ('det.': "
         "every episode gives the same value; settling time and failure rate: means). "
-        "rms_error_penalized_deg is the episode score (a failure scores above any survival). "
-        "rms_current_a is the copper loss (spin-dominated), the effort columns are "
-        "rms_inclination_current_a, rms_feedback_torque_nm and rms_torque_rate_nm "
-        "(swm_gym.experiments.metrics).",
+        "score: the episode score, the steady RMS error where the episode survives (a failure "
+        "scores above any survival). RMS current is the copper loss (spin-dominated); the "
+        "effort is the tilt current, the feedback torque and its rate "
+        "(swm_gym.experiments.metrics; results.json names each by its key).",
         "",
-        "| policy | " + " | ".join(cols) + " |",
+        "| policy | " + " | ".join(column(c) for c in cols) + " |",
         "|---" * (len(cols) + 1) + "|",
     ]
     for name, m in res["policies"].items():
         cells = []
         for c in cols:
             v = m.get(f"{c}_gmean", m.get(c))
-            cell = "–" if v is None else f"{v:.4g}"
-            ci = m.get(f"{c}_gmean_ci95")
-            if m.get(f"{c}_deterministic") and v is not None:
-                cell += " (det.)"
-            elif ci is not None and v is not None:
-                cell += f" [{ci[0]:.3g}, {ci[1]:.3g}]"
-            cells.append(cell)
+            det = bool(m.get(f"{c}_deterministic"))
+            cells.append(with_ci(v, m.get(f"{c}_gmean_ci95"), det))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     write_text(out / "results.md", "\n".join(lines) + "\n")
     written = [out / "results.json", out / "results.md"]

@@ -1,7 +1,8 @@
 """Compiled twin of :mod:`swm_gym.physics.allocation`: the exact bounded, damped allocation of
 one sample (:func:`bvls_one`, warm-started :func:`bvls_warm`), the redistributed
 pseudo-inverse (:func:`redistribute_one`, torque.inverse_torque("redistribute")) and the 3 x 3
-helpers they use, as ``inline="always"`` building blocks of the compiled kernels, and
+helpers they use, as building blocks of the compiled kernels (physics.binding, "Compile
+time"), and
 :func:`bounded_allocation_batch` for a batch. The method and its proofs are in
 :mod:`swm_gym.physics.allocation`'s docstring; the reference is
 ``scipy.optimize.lsq_linear`` (tests/test_allocation.py).
@@ -159,9 +160,8 @@ def bvls_one(K, T, lo, hi, lam, max_iter, u, iwork, work, small):
         f(u) <= f(clip(u0)).
 
     Inputs are not checked (the caller's job; :func:`bounded_allocation` checks them).
-    Inlined into the caller (``inline="always"``), it takes the caller's fastmath flags; those
-    of :data:`swm_gym.physics.binding.FASTMATH` are fine (tested), but a caller with "ninf" or
-    "fast" must not pass infinite bounds.
+    Compiled once with :data:`swm_gym.physics.binding.FASTMATH` (no fast-math flags) and
+    called, not inlined; a build with "ninf" or "fast" flags must not pass infinite bounds.
     """
     m = K.shape[1]
     state = iwork[0]  # 0 free, -1 at lo, +1 at hi

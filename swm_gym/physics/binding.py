@@ -12,6 +12,15 @@ them costs 10-12 % of a single env step, 15-20 % per env at N = 256 and 0-7 % pe
 act (docs/controllers.md, "Compiled controllers"); tests/test_compile_cache.py checks every
 kernel cold and warm.
 
+Compile time: numba inlines a function decorated ``inline="always"`` into each caller at its
+IR level, so it is typed and lowered again at every call site. The small hot helpers are
+inlined (geometry, the torque matrix, the rigid-body rates, the RK4 derivatives: called 16
+times a period); the parts the step runs once a period (the allocator, the observation and
+sensor model, the reward and termination, the spin schedule, the thermal model) are compiled
+once and called. Without fast-math flags the two give the same bits (the v0 rollouts are
+unchanged; tests/test_compile_cache.py), the step's speed is unchanged within the noise, and a
+cold compile is shorter (scripts/cold_start.py; docs/speed.md, "Cold start").
+
 The env's step and the compiled controllers are each one compiled function of a range of
 envs that releases the GIL (``nogil=True``). The serial build runs the whole batch in one
 call; the threaded build splits the batch into numba's thread count of contiguous ranges, run
