@@ -13,10 +13,14 @@ $(VENV)/.dev: pyproject.toml constraints.txt
 	$(VENV)/bin/swm-gym warmup  # compile every kernel into the cache now, not on first use
 	touch $@
 
+COMPARE_SUITE ?= quick
+COMPARE_POLICIES ?= spin-only,ol,pd,pd-observer,pid-scheduled,pid-scheduled-observer,lqr,pid-kalman,pid-kalman-observer,mpc,mpc-observer,ppo,ppo-orientation
+COMPARE_EPISODES ?= 16
+COMPARE_OUT ?= out/compare
+
 compare: $(VENV)/.dev         ## the main job: the quick benchmark suite, every policy, a leaderboard
-	$(VENV)/bin/swm-gym benchmark --suite quick \
-		--policies spin-only,ol,pd,pd-observer,pd-tuned,pd-tuned-observer,pid,pid-observer,pid-scheduled,lqr,ppo,ppo-residual,ppo-orientation \
-		--episodes 16 --seed 2000000 --out out/compare
+	$(VENV)/bin/swm-gym benchmark --suite $(COMPARE_SUITE) --policies $(COMPARE_POLICIES) \
+		--episodes $(COMPARE_EPISODES) --seed 2000000 --out $(COMPARE_OUT)
 
 benchmark: $(VENV)/.dev       ## the standard suite (19 scenarios; long)
 	$(VENV)/bin/swm-gym benchmark --suite standard \

@@ -2,6 +2,7 @@ site_name: swm-gym
 site_description: The spherical wheel motor (Son & Lee, IMECE2007-42347) as a Gymnasium environment suite
 docs_dir: docs
 site_dir: out/site
+extra_css: [stylesheets/extra.css]
 theme:
   name: material
   features: [navigation.sections, content.code.copy]
@@ -11,6 +12,7 @@ nav:
   - Physics model: model.md
   - Controllers: controllers.md
   - Benchmark: benchmark.md
+  - Leaderboard: leaderboard.md
   - RL: rl.md
   - Architecture: architecture.md
   - Reproduce the paper: results.md

@@ -252,4 +252,3 @@ def show_markdown(text: str, stream=None) -> None:
             Console(file=stream).print(Markdown(text))
             return
     print(text, file=stream)
-

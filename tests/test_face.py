@@ -252,3 +252,69 @@ def test_env_page_summary_box_says_what_the_env_is():
     assert f"{env.spec.max_episode_steps} steps" in box and env.unwrapped.dt == 1e-3
     assert f"`render_fps` {env.metadata['render_fps']}" in box
     assert "![" in text.split("| Import |")[0]  # the picture above the box
+
+
+README = (ROOT / "README.md").read_text()
+
+
+def _quickstart_commands() -> list[str]:
+    block = README.split("## Quickstart", 1)[1].split("```bash", 1)[1].split("```", 1)[0]
+    return [line.split("#")[0].strip() for line in block.strip().splitlines()]
+
+
+def test_readme_is_short_with_a_picture_and_two_commands():
+    words = len(re.findall(r"\S+", README))
+    assert words <= 800, f"README has {words} words"
+    assert re.search(r"!\[[^\]]*\]\((docs/figures/[\w.]+)\)", README)
+    pic = re.search(r"!\[[^\]]*\]\((docs/figures/[\w.]+)\)", README).group(1)
+    assert (ROOT / pic).is_file()
+    first = README.split("\n\n")[1]
+    assert len(first.split()) <= 80, "the first paragraph says what and for whom, briefly"
+    assert _quickstart_commands() == ["make compare", "make test"]
+    assert "MEASURED" not in README  # the times are filled in
+
+
+def test_readme_test_command_is_what_ci_runs():
+    ci = (ROOT / ".ci" / "run").read_text()
+    test_cmd = _quickstart_commands()[1]
+    assert re.search(rf"^{re.escape(test_cmd)}$", ci, re.M), ci
+
+
+@pytest.mark.slow  # a benchmark through make, on a tiny suite
+def test_readme_main_job_runs_on_a_tiny_suite(tmp_path):
+    """`make compare` (the README's main job) with its suite, policies and episodes made
+    small: it prints progress and the leaderboard, and writes it."""
+    import shutil
+
+    make = shutil.which("make")
+    if make is None:
+        pytest.skip("no make")
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(TINY)
+    venv = Path(sys.prefix)
+    out = tmp_path / "compare"
+    r = subprocess.run(
+        [make, "-C", str(ROOT), "compare", f"VENV={venv}", "-o", f"{venv}/.dev",
+         f"COMPARE_SUITE={suite}", "COMPARE_POLICIES=spin-only,pd,ppo", "COMPARE_EPISODES=2",
+         f"COMPARE_OUT={out}"],
+        capture_output=True, text=True, timeout=900, check=False,
+    )  # fmt: skip
+    assert r.returncode == 0, (r.stdout + r.stderr)[-3000:]
+    assert "Leaderboard: suite tiny" in r.stdout
+    assert (out / "leaderboard.json").is_file() and (out / "error_by_scenario.png").is_file()
+    assert re.search(r"benchmark: scenario 2/2 'b' done.*ETA", r.stderr), r.stderr[-2000:]
+
+
+def test_benchmark_page_is_generated_from_its_leaderboard():
+    """docs/leaderboard.md is scripts/benchmark_page.py's output for the committed board (a
+    hand edit or a new board without regenerating fails)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bp", ROOT / "scripts" / "benchmark_page.py")
+    bp = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bp)
+    src = "docs/bench_quick_v1_leaderboard.json"
+    board = json.loads((ROOT / src).read_text())
+    page = bp.page(board, "bench_quick_v1_leaderboard.md", src)
+    assert (ROOT / "docs" / "leaderboard.md").read_text() == page
+    assert all(f"| {n} |" in page for n in board["groups"])

@@ -181,9 +181,13 @@ def aggregates(board: dict, seed: int = 0) -> dict[str, Any]:
     return out
 
 
+PROFILE_REPS = 200  # bootstrap resamples of the performance profiles' 95 % bands
+
+
 def profile_figure(board: dict, agg: dict, out: Path) -> str | None:
     """``performance_profiles.png``: per group, the fraction of episodes whose normalized score
-    exceeds tau, over tau (rliable ``create_performance_profile``); the file name, or None."""
+    exceeds tau, over tau, with its 95 % bootstrap band (rliable ``create_performance_profile``);
+    the file name, or None."""
     import matplotlib
 
     use_file_backend(matplotlib)
@@ -201,11 +205,15 @@ def profile_figure(board: dict, agg: dict, out: Path) -> str | None:
         norm, scen = normalized_scores(board, g)
         idx = [scen.index(s) for s in agg[g]["scenarios"]]
         norm = {n: v[:, idx] for n, v in norm.items()}
-        prof, _ = rly.create_performance_profile(norm, taus)
+        # the band: rliable's bootstrap interval (PROFILE_REPS resamples; its default 2000 took
+        # 28 s of make compare's figures for a band this plot does not need that finely)
+        prof, ci = rly.create_performance_profile(norm, taus, reps=PROFILE_REPS)
         order = sorted(norm, key=lambda n: -agg[g]["policies"][n]["iqm"])
         for k, n in enumerate(order):
             style = "-" if k < 10 else "--"
-            ax.plot(taus, prof[n], style, color=plt.cm.tab10(k % 10), lw=1.4, label=n)
+            color = plt.cm.tab10(k % 10)
+            ax.plot(taus, prof[n], style, color=color, lw=1.4, label=n)
+            ax.fill_between(taus, ci[n][0], ci[n][1], color=color, alpha=0.12, lw=0)
         ax.axvline(0.0, color="0.6", lw=0.8)
         ax.axvline(1.0, color="0.6", lw=0.8)
         ax.set_xlabel(f"normalized score tau (0: {LOWER}, 1: {agg[g]['reference']})")

@@ -36,7 +36,7 @@ from swm_gym.experiments.policies import (
 )
 from swm_gym.experiments.progress import inner
 from swm_gym.experiments.report import write_results
-from swm_gym.experiments.scenarios import Scenario, env_kwargs, load_scenario
+from swm_gym.experiments.scenarios import Scenario, env_kwargs, load_scenario, named_env_ids
 
 __all__ = [
     "Policy",
@@ -221,10 +221,12 @@ def evaluate(
     rollout = _rollout_vector if vector else _rollout_single
     for k, pol in enumerate(policies):
         try:
-            rec = rollout(pol, scenario, episodes, seeds)
+            with named_env_ids():
+                rec = rollout(pol, scenario, episodes, seeds)
             summary, _ = rec.metrics(scenario)
             if clean:
-                clean_rec = rollout(pol, clean_scenario(scenario), episodes, seeds)
+                with named_env_ids():
+                    clean_rec = rollout(pol, clean_scenario(scenario), episodes, seeds)
                 _add_clean(summary, clean_rec.metrics(scenario)[0])
         except KeyboardInterrupt:  # the finished policies are kept, marked partial
             out["partial"] = (

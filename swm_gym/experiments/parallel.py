@@ -52,6 +52,11 @@ def run_unit(spec: str, sc: Any, episodes: int, seed: int, clean: bool, trust: b
 
 def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # one thread of BLAS/OpenMP per worker (torch reads these at import): the workers already
+    # fill the cores, and two workers' spinning thread pools on two cores ran the agents' units
+    # 6x slower (15 s against 2.3 s alone)
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
+        os.environ[var] = "1"
     warnings.filterwarnings(
         "ignore", message=r".*The environment SWM\S*-v0 is out of date", category=DeprecationWarning
     )

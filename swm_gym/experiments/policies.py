@@ -26,7 +26,7 @@ import numpy as np
 import swm_gym  # noqa: F401  (registers the ids)
 from swm_gym.control.context import context_from_env
 from swm_gym.control.registry import CONTROLLERS
-from swm_gym.experiments.scenarios import Scenario, env_kwargs
+from swm_gym.experiments.scenarios import Scenario, env_kwargs, named_env_ids
 
 __all__ = [
     "AGENT_ENTRY_POINT_GROUP",
@@ -236,6 +236,14 @@ def make_policies(
     ``trust_pickle`` allows pickled SB3 zips (``sb3:PATH``, ``agent:PATH.zip``). An entry
     may also be your own policy: a callable ``factory(scenario) -> Policy`` (called per
     scenario, so that it can read the scenario's env; docs/notebooks/02_your_controller)."""
+    with named_env_ids():
+        return _make_policies(spec, scenario, trust_pickle)
+
+
+def _make_policies(
+    spec: str | list[str], scenario: Scenario, trust_pickle: bool = False
+) -> list[Policy]:
+    """The policies of :func:`make_policies` (made with the notice off)."""
     names = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
     names = [n for n in names if n]
     if not names:

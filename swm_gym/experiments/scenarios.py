@@ -6,8 +6,10 @@ path. A new scenario is one YAML file there.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import warnings
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -19,7 +21,7 @@ import swm_gym
 from swm_gym.envs.config import task_config
 from swm_gym.files.readers import parse_yaml
 
-__all__ = ["Scenario", "env_kwargs", "load_scenario", "scenario_names"]
+__all__ = ["Scenario", "env_kwargs", "load_scenario", "named_env_ids", "scenario_names"]
 
 
 @dataclass(frozen=True)
@@ -120,3 +122,16 @@ def env_kwargs(sc: Scenario) -> dict:
     if "target_deg" in kw and kw["target_deg"] is not None:
         kw["target_deg"] = tuple(kw["target_deg"])
     return kw
+
+
+@contextlib.contextmanager
+def named_env_ids():
+    """A block that makes a scenario's envs: a scenario names its env id on purpose (the v0
+    ids keep their recorded results), so Gymnasium's "out of date" notice is not shown."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings(
+            "ignore",
+            message=r".*The environment SWM\S*-v0 is out of date",
+            category=DeprecationWarning,
+        )
+        yield

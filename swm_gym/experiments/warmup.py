@@ -84,9 +84,6 @@ def warmup(controllers: bool = True, log: Callable[[str], None] = print) -> list
             fn()
             dt = time.perf_counter() - t0
             rows.append({"item": label, "seconds": dt})
-            log(
-                f"[{k}/{len(items)}] {label}: {dt:.1f} s "
-                f"({'compiled' if dt > 1.0 else 'cached'}); elapsed "
-                f"{time.perf_counter() - t_all:.0f} s"
-            )
+            elapsed = time.perf_counter() - t_all
+            log(f"[{k}/{len(items)}] {label}: {dt:.1f} s; elapsed {elapsed:.0f} s")
     return rows
