@@ -10,6 +10,7 @@ from pathlib import Path
 
 from swm_gym.experiments.bench import run_bench
 from swm_gym.experiments.harness import Interrupted, evaluate, make_policies, write_results
+from swm_gym.experiments.progress import Progress
 from swm_gym.experiments.reproduce import reproduce
 from swm_gym.experiments.suite import load_suite, run_benchmark, write_leaderboard
 from swm_gym.experiments.suite_file import find_scenario, suite_scenario_names
@@ -173,10 +174,9 @@ def _evaluate(args: argparse.Namespace) -> int:
         sc = find_scenario(args.scenario)
         policies = make_policies(args.policies, sc, trust_pickle=args.trust_pickle)
         try:
-            res = evaluate(
-                policies, sc, args.episodes, args.seed, vector=args.env == "vector",
-                clean=args.clean,
-            )  # fmt: skip
+            with Progress("evaluate", len(policies), "policy"):
+                vector = args.env == "vector"
+                res = evaluate(policies, sc, args.episodes, args.seed, vector, args.clean)
         except Interrupted as e:
             return _partial(e.results, write_results, args.out, bool(e.results["policies"]))
         return _show(write_results(res, Path(args.out)), Path(args.out, "results.md"))

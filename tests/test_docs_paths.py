@@ -136,12 +136,15 @@ MENTION = re.compile(r"(?<!\]\()(?<![/\w`])(`?)(?:docs/)?([\w/.-]+\.md)(#[\w-]+)
 
 def test_every_docs_page_mention_is_a_link():
     """On the site's pages, "docs/X.md" (or `X.md` in code) for a page X of the site is a
-    Markdown link, outside code blocks."""
+    Markdown link, outside code blocks and outside the tables generated from the code's
+    declarations (scripts/docs_tables.py: they keep the docstrings' wording, which the API
+    page shows too)."""
     docs = ROOT / "docs"
     site_pages = {p.relative_to(docs).as_posix() for p in docs.rglob("*.md")}
     bad = []
     for page in sorted(docs.rglob("*.md")):
         text = re.sub(r"```.*?```", "", page.read_text(), flags=re.S)
+        text = re.sub(r"<!-- generated: (\S+) -->.*?<!-- end: \1 -->", "", text, flags=re.S)
         for m in MENTION.finditer(text):
             named = m.group(0).strip("`")
             if m.group(2) in site_pages and (named.startswith("docs/") or m.group(1)):

@@ -318,3 +318,26 @@ def test_benchmark_page_is_generated_from_its_leaderboard():
     page = bp.page(board, "bench_quick_v1_leaderboard.md", src)
     assert (ROOT / "docs" / "leaderboard.md").read_text() == page
     assert all(f"| {n} |" in page for n in board["groups"])
+
+
+def test_evaluate_prints_a_progress_line_per_policy_into_a_pipe(tmp_path):
+    r = subprocess.run(
+        [sys.executable, "-m", "swm_gym", "evaluate", "--policies", "spin-only,pd", "--scenario",
+         "quick:amp_0.5", "--episodes", "2", "--out", str(tmp_path / "o")],
+        capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    lines = [x for x in r.stderr.splitlines() if x.startswith("evaluate:")]
+    assert len(lines) == 2 and "policy 2/2 'pd' done" in lines[1] and "ETA" in lines[1], r.stderr
+
+
+@pytest.mark.slow  # starts a local Ray cluster
+def test_benchmark_on_ray_equals_the_serial_run(tmp_path):
+    pytest.importorskip("ray")
+    from swm_gym.experiments.suite import run_benchmark
+
+    suite = tmp_path / "tiny.yaml"
+    suite.write_text(TINY)
+    serial = run_benchmark("spin-only,pd", str(suite), episodes=2, seed=13, workers=1)
+    on_ray = run_benchmark("spin-only,pd", str(suite), episodes=2, seed=13, address="local")
+    assert json.dumps(_strip(serial), sort_keys=True) == json.dumps(_strip(on_ray), sort_keys=True)

@@ -34,7 +34,9 @@ def test_layers_import_only_downwards_and_never_the_rl_package():
         rel = path.relative_to(ROOT / "swm_gym").parts
         layer = rel[0] if rel[0] in LAYERS else None
         for mod in _imports(path):
-            assert not mod.startswith(("swm_baselines", "baselines")) or rel == ("cli.py",), (
+            # only the command line (its parser and its handlers) reaches the RL package
+            cli = rel in (("cli.py",), ("commands.py",))
+            assert not mod.startswith(("swm_baselines", "baselines")) or cli, (
                 path,
                 mod,
             )

@@ -136,7 +136,7 @@ def test_the_published_v1_leaderboard_reproduces_bit_for_bit(scenario):
 
     board = json.loads((ROOT / "docs" / "bench_quick_v1_leaderboard.json").read_text())
     _, scenarios = load_suite("quick", scenario)
-    names = "ol,pd-tuned,pid-scheduled,lqr"
+    names = "ol,pid-scheduled,lqr,mpc"
     res = evaluate(make_policies(names, scenarios[0]), scenarios[0], 2, board["seed"])
     for name in names.split(","):
         got = [e["rms_error_deg"] for e in res["policies"][name]["episodes"]]

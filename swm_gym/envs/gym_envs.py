@@ -341,16 +341,6 @@ class SWMEnv(gym.Env):
             self._window = None
 
 
-def _mean_rate(times: np.ndarray, angle: np.ndarray, window: float) -> float:
-    """The mean rate of a wrapped angle over the last ``window`` seconds (the spin rate
-    through the stepping ripple, whose instantaneous value swings through zero)."""
-    k = np.flatnonzero(times >= times[-1] - window)
-    if len(k) < 2:
-        return 0.0
-    a = np.unwrap(angle[k])
-    return float((a[-1] - a[0]) / (times[k[-1]] - times[k[0]]))
-
-
 def _headless() -> bool:
     """Linux without a display server and no SDL video driver chosen."""
     return (

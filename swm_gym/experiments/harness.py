@@ -34,7 +34,7 @@ from swm_gym.experiments.policies import (
     policy_names,
     pretrained_agents,
 )
-from swm_gym.experiments.progress import inner
+from swm_gym.experiments.progress import active, inner
 from swm_gym.experiments.report import write_results
 from swm_gym.experiments.scenarios import Scenario, env_kwargs, load_scenario, named_env_ids
 
@@ -237,6 +237,9 @@ def evaluate(
             raise Interrupted(out) from None
         out["policies"][pol.name] = summary
         out["_traces"][pol.name] = rec
+        prog = active()
+        if prog is not None and prog.job == "evaluate":  # swm-gym evaluate's progress
+            prog.advance(f"policy {k + 1}/{len(policies)} {pol.name!r} done")
     out["paired"] = {"rms_error_penalized_deg": paired(out)}
     return out
 

@@ -13,15 +13,16 @@ for the delay), or the range's end where that still holds (``beyond_range``)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
-import sys
 from collections.abc import Callable
 from typing import Any
 
 from swm_gym.envs.task_options import MAX_DELAY, PLANT_SCALE_RANGE
 from swm_gym.experiments.harness import evaluate, make_policies
 from swm_gym.experiments.holds import episodes_hold
+from swm_gym.experiments.progress import Progress
 from swm_gym.experiments.scenarios import Scenario
 
 __all__ = ["AXES", "bisect_margin", "margins"]
@@ -94,29 +95,32 @@ def margins(
         "delay_tolerance_periods": DELAY_TOL,
         "policies": {},
     }
-    for pol in pols:
-        trials = [0]
+    with Progress("margins", len(pols), "policy") if progress else contextlib.nullcontext() as prog:
+        for pol in pols:
+            trials = [0]
 
-        def holds(axis: str, v: float, pol=pol, trials=trials) -> bool:
-            trials[0] += 1
-            res = evaluate([pol], _perturbed(scenario, axis, v), episodes, seed)
-            return _verdict(res, pol.name, bound_deg)
+            def holds(axis: str, v: float, pol=pol, trials=trials) -> bool:
+                trials[0] += 1
+                res = evaluate([pol], _perturbed(scenario, axis, v), episodes, seed)
+                return _verdict(res, pol.name, bound_deg)
 
-        nominal = _verdict(evaluate([pol], scenario, episodes, seed), pol.name, bound_deg)
-        none = {"value": None, "beyond_range": False, "held": None}
-        if not nominal:
-            entry = {"nominal_holds": False, **{a: dict(none) for a in AXES}}
-        else:
-            entry = {
-                "nominal_holds": True,
-                "gain_down": bisect_margin(lambda v: holds("gain", v), 1.0, lo, SCALE_TOL, True),
-                "gain_up": bisect_margin(lambda v: holds("gain", v), 1.0, hi, SCALE_TOL, True),
-                "delay": bisect_margin(
-                    lambda v: holds("delay", v), 0.0, float(MAX_DELAY), DELAY_TOL, False
-                ),
-            }
-        entry["trials"] = trials[0] + 1
-        out["policies"][pol.name] = entry
-        if progress:
-            print(f"margins: {pol.name} done ({entry['trials']} runs)", file=sys.stderr, flush=True)
+            nominal = _verdict(evaluate([pol], scenario, episodes, seed), pol.name, bound_deg)
+            none = {"value": None, "beyond_range": False, "held": None}
+            if not nominal:
+                entry = {"nominal_holds": False, **{a: dict(none) for a in AXES}}
+            else:
+                entry = {
+                    "nominal_holds": True,
+                    "gain_down": bisect_margin(
+                        lambda v: holds("gain", v), 1.0, lo, SCALE_TOL, True
+                    ),
+                    "gain_up": bisect_margin(lambda v: holds("gain", v), 1.0, hi, SCALE_TOL, True),
+                    "delay": bisect_margin(
+                        lambda v: holds("delay", v), 0.0, float(MAX_DELAY), DELAY_TOL, False
+                    ),
+                }
+            entry["trials"] = trials[0] + 1
+            out["policies"][pol.name] = entry
+            if prog is not None:
+                prog.advance(f"{pol.name} done ({entry['trials']} runs)")
     return out

@@ -103,12 +103,7 @@ def run_benchmark(
         )
     else:
         _run_serial(board, scenarios, specs, episodes, seed, clean, trust_pickle)
-    n = len(board["scenarios"])
-    if n < len(scenarios) and "partial" not in board:  # an interrupt between two scenarios
-        board["partial"] = (
-            f"interrupted before scenario {scenarios[n].name!r}: {n} of {len(scenarios)} "
-            "scenarios finished; the others are not in this leaderboard"
-        )
+    partial_note(board, scenarios, len(board["scenarios"]), None)  # between two scenarios
     if margins and not board.get("partial"):
         (nominal,) = load_suite(suite, run.margins_scenario)[1]
         try:

@@ -23,6 +23,8 @@ def specs_of(policies: Any) -> list:
 
 
 def partial_note(board: dict, scenarios: list, n: int, during: str | None) -> None:
+    """Mark the board partial where only ``n`` of the scenarios finished (interrupted
+    ``during`` a scenario, or before the next); a board marked already keeps its note."""
     if n >= len(scenarios):
         return
     where = f"during scenario {during!r}" if during else f"before scenario {scenarios[n].name!r}"
