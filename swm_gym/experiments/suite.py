@@ -98,9 +98,8 @@ def run_benchmark(
     if workers is None:
         workers = default_workers(len(scenarios) * len(specs))
     if (workers > 1 or address is not None) and not any(callable(x) for x in specs):
-        run_parallel(
-            board, scenarios, specs, episodes, seed, clean, trust_pickle, _store, workers, address
-        )
+        run_parallel(board, scenarios, specs, episodes, seed, clean, trust_pickle, _store, _drop,
+                     workers, address)  # fmt: skip
     else:
         _run_serial(board, scenarios, specs, episodes, seed, clean, trust_pickle)
     partial_note(board, scenarios, len(board["scenarios"]), None)  # between two scenarios
@@ -121,21 +120,24 @@ def run_benchmark(
 
 def _run_serial(board, scenarios, specs, episodes, seed, clean, trust) -> None:
     """Scenario by scenario in this process (every policy of a scenario in one evaluate)."""
-    with Progress("benchmark", len(scenarios), "scenario") as prog:
-        for k, sc in enumerate(scenarios):
-            try:  # an interrupt anywhere in a scenario drops it, keeps the finished ones
-                pols = make_policies(specs, sc, trust_pickle=trust)
-                res = evaluate(pols, sc, episodes, seed, clean=clean)
-                _store(board, sc, pols, res)
-            except KeyboardInterrupt:
-                _drop(board, sc.name)
-                partial_note(board, scenarios, k, sc.name)
-                return
-            try:
-                prog.advance(f"scenario {k + 1}/{len(scenarios)} {sc.name!r} done")
-            except KeyboardInterrupt:
-                partial_note(board, scenarios, k + 1, None)
-                return
+    try:
+        with Progress("benchmark", len(scenarios), "scenario") as prog:
+            for k, sc in enumerate(scenarios):
+                try:  # an interrupt anywhere in a scenario drops it, keeps the finished ones
+                    pols = make_policies(specs, sc, trust_pickle=trust)
+                    res = evaluate(pols, sc, episodes, seed, clean=clean)
+                    _store(board, sc, pols, res)
+                except KeyboardInterrupt:
+                    _drop(board, sc.name)
+                    partial_note(board, scenarios, k, sc.name)
+                    return
+                try:
+                    prog.advance(f"scenario {k + 1}/{len(scenarios)} {sc.name!r} done")
+                except KeyboardInterrupt:
+                    partial_note(board, scenarios, k + 1, None)
+                    return
+    except KeyboardInterrupt:  # between two scenarios: the finished ones are whole (the
+        pass  # caller marks the board partial)
 
 
 def _drop(board: dict, name: str) -> None:

@@ -36,10 +36,12 @@ def partial_note(board: dict, scenarios: list, n: int, during: str | None) -> No
 
 
 def run_parallel(
-    board, scenarios, specs, episodes, seed, clean, trust, store: Callable, workers, address
-) -> None:
+    board, scenarios, specs, episodes, seed, clean, trust, store: Callable, drop: Callable,
+    workers, address,
+) -> None:  # fmt: skip
     """One unit per (scenario, policy) on ``workers`` processes or Ray; the scenarios are
-    stored in the suite's order, each once all its policies are back."""
+    stored in the suite's order, each once all its policies are back (an interrupt while one
+    is stored drops it: ``drop``)."""
     units = [(spec, sc, episodes, seed, clean, trust) for sc in scenarios for spec in specs]
     got: list[dict] = [{} for _ in scenarios]
     stored = 0
@@ -58,6 +60,8 @@ def run_parallel(
                     store(board, scenarios[stored], *_merge(got[stored], len(specs)))
                     stored += 1
         except KeyboardInterrupt:
+            if stored < len(scenarios):
+                drop(board, scenarios[stored].name)
             partial_note(board, scenarios, stored, None)
 
 
