@@ -174,9 +174,9 @@ def _evaluate(args: argparse.Namespace) -> int:
         sc = find_scenario(args.scenario)
         policies = make_policies(args.policies, sc, trust_pickle=args.trust_pickle)
         try:
-            with Progress("evaluate", len(policies), "policy"):
+            with Progress("evaluate", len(policies), "policy") as prog:
                 vector = args.env == "vector"
-                res = evaluate(policies, sc, args.episodes, args.seed, vector, args.clean)
+                res = evaluate(policies, sc, args.episodes, args.seed, vector, args.clean, prog)
         except Interrupted as e:
             return _partial(e.results, write_results, args.out, bool(e.results["policies"]))
         return _show(write_results(res, Path(args.out)), Path(args.out, "results.md"))

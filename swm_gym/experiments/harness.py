@@ -34,7 +34,7 @@ from swm_gym.experiments.policies import (
     policy_names,
     pretrained_agents,
 )
-from swm_gym.experiments.progress import active, inner
+from swm_gym.experiments.progress import inner
 from swm_gym.experiments.report import write_results
 from swm_gym.experiments.scenarios import Scenario, env_kwargs, load_scenario, named_env_ids
 
@@ -171,6 +171,7 @@ def evaluate(
     seed: int | list[int],
     vector: bool = True,
     clean: bool = False,
+    progress: Any = None,
 ) -> dict:
     """Run every policy on the same ``episodes`` seeded episodes (episode i: seed + i, or
     ``seed[i]`` for a list of per-episode seeds, e.g. ``envs.seeding.spawn_seeds``); returns
@@ -179,6 +180,7 @@ def evaluate(
     key ``_traces``). ``clean``: also run every policy on the same episodes with the
     disturbance off, adding ``clean_rms_error_deg`` and the disturbance-attributable error
     sqrt(e^2 - e_clean^2) (``disturbance_rms_error_deg``) per episode and in the summary.
+    ``progress``: an experiments.progress.Progress advanced once per finished policy.
 
     Examples:
         >>> import dataclasses
@@ -237,9 +239,8 @@ def evaluate(
             raise Interrupted(out) from None
         out["policies"][pol.name] = summary
         out["_traces"][pol.name] = rec
-        prog = active()
-        if prog is not None and prog.job == "evaluate":  # swm-gym evaluate's progress
-            prog.advance(f"policy {k + 1}/{len(policies)} {pol.name!r} done")
+        if progress is not None:
+            progress.advance(f"policy {k + 1}/{len(policies)} {pol.name!r} done")
     out["paired"] = {"rms_error_penalized_deg": paired(out)}
     return out
 
