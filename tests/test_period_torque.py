@@ -117,3 +117,27 @@ def test_the_kalman_observer_reads_the_sensors_declared_noise():
     assert ctx0.sensor_noise == 0.0
     v0 = make_controller("pid-kalman", ctx0)
     assert v0.inner.observer.measurement_noise == KALMAN_MIN_NOISE
+
+
+def test_an_observer_for_a_constant_torque_is_below_the_papers_observer_row():
+    """Issue 30's orientation-only Table 8 goal at the env's 1 ms period: the paper's case is a
+    constant torque, and the Kalman observer designed for one (the bound drifting over 1e4 s)
+    estimates it with error poles at 211 rad/s instead of 667, so less of the 0.01 deg sensor
+    noise reaches the tilt: below the paper's PD + observer row (0.05 / 0.04 deg), where the
+    default design for random torques is not (beta 0.050)."""
+    from swm_gym.experiments.reproduce import table8_runs
+
+    rows, _, _ = table8_runs(
+        2000,
+        None,
+        {"const": "pid-kalman-observer-constant", "default": "pid-kalman-observer"},
+    )
+    const, default = rows["const"], rows["default"]
+    assert not const["failed"]
+    assert const["alpha_deg"] < 0.05 and const["beta_deg"] < 0.04
+    assert default["beta_deg"] > 0.04 > const["beta_deg"]
+    assert abs(const["alpha_offset_deg"]) < 1e-3 and abs(const["beta_offset_deg"]) < 1e-3
+    ctx = context_from_env(gym.make("SWM-v0", observation_mode="orientation"))
+    ob = make_controller("pid-kalman-observer-constant", ctx).inner.observer
+    poles = -np.log(np.abs(np.linalg.eigvals(ob.error_matrix))) / ctx.dt
+    assert poles.max() == pytest.approx(211, rel=0.02)

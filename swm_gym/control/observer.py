@@ -37,6 +37,7 @@ from swm_gym.physics.params import MAX_SUBSTEPS
 
 __all__ = [
     "ESO_BANDWIDTH",
+    "KALMAN_CONSTANT_TIME",
     "HighGainObserver",
     "ObserverState",
     "eso_discrete_gains",
@@ -55,6 +56,11 @@ ESO_BANDWIDTH = 250.0
 # sensor declares none
 KALMAN_DISTURBANCE_NM = 0.2
 KALMAN_DISTURBANCE_TIME = 10.0
+# the design time of an observer for a constant torque (Table 8's case, the paper's): the
+# bound drifting over 1e4 s, i.e. constant over any episode; the estimate's error poles at
+# 211 rad/s against the default's 667 (docs/controllers.md, "Table 8 with an observer for a
+# constant torque")
+KALMAN_CONSTANT_TIME = 1e4
 KALMAN_MIN_NOISE = math.radians(0.01)  # [rad]: v1's default sensor noise
 
 

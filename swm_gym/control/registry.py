@@ -17,6 +17,7 @@ from swm_gym.control.context import ControllerContext
 from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
 from swm_gym.control.lqr import LQR
 from swm_gym.control.mpc import MPC
+from swm_gym.control.observer import KALMAN_CONSTANT_TIME
 from swm_gym.control.open_loop import OpenLoop, OpenLoopFourier
 from swm_gym.control.predictor import Predicted
 from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA, ScheduledPID
@@ -71,9 +72,9 @@ def _scheduled_observed(
 ROBUST = {"w_dt": ROBUST_W_DT, "zeta": ROBUST_ZETA}
 
 
-def _kalman(mode: str) -> Callable[..., ScheduledPID]:
+def _kalman(mode: str, **design: Any) -> Callable[..., ScheduledPID]:
     def make(ctx: ControllerContext, name: str, observer_params: dict | None = None, **opt: Any):
-        op = _predictive_observer({"kalman": True, **(observer_params or {})})
+        op = _predictive_observer({"kalman": True, **design, **(observer_params or {})})
         kw = {"eso": True, "ripple": True, "estimated_error": True, **ROBUST, **opt}
         return ScheduledPID(
             ctx, name, observer=True, observation_mode=mode, observer_params=op, **kw
@@ -204,6 +205,12 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         _kalman("orientation"),
         _ORIENT,
         "pid-kalman on orientation-only observations",
+    ),
+    "pid-kalman-observer-constant": ControllerSpec(
+        _kalman("orientation", kalman_time=KALMAN_CONSTANT_TIME),
+        _ORIENT,
+        "pid-kalman-observer with the observer designed for a constant torque (the paper's "
+        "Table 8 case): a slower, less noisy disturbance estimate",
     ),
     "pid-predicted": ControllerSpec(
         lambda ctx, name, **opt: _predicted(ctx, name, **opt),

@@ -55,6 +55,7 @@ TABLE8_POLICIES = {
     "pid_observer": "pid-observer",
     "pid_kalman": "pid-kalman",
     "pid_kalman_observer": "pid-kalman-observer",
+    "pid_kalman_observer_constant": "pid-kalman-observer-constant",
 }
 
 
