@@ -204,3 +204,31 @@ def test_a_lost_filter_starts_again():
     assert new.g[0] == 1.0 and new.x2[0, 0] == 0.0
     np.testing.assert_allclose(new.x1[0, :2], unpack_obs(obs[None], "full").angles[0])
     assert np.all(np.isfinite(new.P))
+
+
+def test_the_compiled_model_step_is_the_numpy_one():
+    """GainEstimator's model step (control.adaptive_nb) against its numpy predict, on random
+    poses, rates, currents, gains, damping factors and disturbances: the same RK4 of the scaled
+    Lagrangian to rounding; a wrong sign of the damping factor or the gain would miss by far
+    more (checked: h = 1 instead of h moves the rates by > 1e-3)."""
+    ctx = context_from_env(gym.make("SWM-v1"))
+    est = GainEstimator(ctx, backend="compiled")
+    assert est.compiled is not None
+    assert GainEstimator(ctx, backend="numpy").compiled is None
+    rng = np.random.default_rng(3)
+    B = 16
+    x1 = np.column_stack(
+        [rng.uniform(-0.3, 0.3, B), rng.uniform(-0.3, 0.3, B), rng.uniform(0.0, 6.3, B)]
+    )
+    x2 = np.column_stack([rng.normal(0, 3, B), rng.normal(0, 3, B), rng.uniform(10, 40, B)])
+    u = rng.uniform(-1, 1, (B, ctx.params.geometry.m_s))
+    d = rng.normal(0, 300, (B, 3))
+    g, h = rng.uniform(0.3, 3, (2, B))
+    p1, p2 = est.compiled(x1, x2, u, d, np.stack([g, np.ones(B)]), np.stack([h, h]))
+    f1, f2 = est.predict(x1, x2, u, g[:, None], h[:, None], d)
+    np.testing.assert_allclose(p1[0], f1, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(p2[0], f2, rtol=0, atol=1e-11 * np.abs(f2).max())
+    n1, n2 = est.predict(x1, x2, u, np.ones((B, 1)), h[:, None], d)
+    np.testing.assert_allclose(p2[1], n2, rtol=0, atol=1e-11 * np.abs(n2).max())
+    wrong = est.predict(x1, x2, u, g[:, None], np.ones((B, 1)), d)[1]
+    assert np.abs(wrong - f2).max() > 1e-3

@@ -2,42 +2,37 @@
 a bank of controllers designed for them (``mpc-adaptive``; docs/controllers.md, "The adaptive
 MPC").
 
-Why two numbers. With the torque curve scaled by s_c, the inertia by s_J and the viscous
-friction by s_F (all unknown to the controller), the rotor obeys
-s_J (M q'' + C q') + s_F F q' = s_c Q(q, u), so q'' = g M^-1 Q - M^-1 C q' - h M^-1 F q' with
-the gain g = s_c / s_J and the damping factor h = s_F / s_J: the plant is the nominal model
-with the curve scaled by g and the friction by h (the friction, 518 /s of the tilt rate at
-the default rotor, is not small). A controller designed for that model is designed for the
-plant. Its context (:func:`scaled_context`) also scales the torque per unit action by g: the
-env allocates an action a with the nominal curve, u = K^-1 (5 a), and the scaled model
-allocates the torque g 5 a with g K, the same currents; so the scaled controller's actions
-pass to the env unchanged, and its torque box is the env's.
-
-The estimate (:class:`GainEstimator`). A Kalman filter per env on the measured angles
-(alpha, beta and the spin angle gamma), with the state (angle, rate, disturbance acceleration)
-of each and (g, h); the disturbances drift as random walks. Over each period the model (an
-RK4 of the Lagrangian with the magnetic torque scaled by g and the friction by h, per env, on
-the currents the env applies: the command acting in the measured period, allocated at the
-measured pose as the env's driver does) is run at the estimate and at g, h each 0.1 % up:
-the differences are the increments' sensitivities, the filter's transition (an extended
-Kalman filter, linearized at the estimate).
-The spin's own motion (the drive's steps swing its rate by about +-50 rad/s at the 8 ms
-switching rate, driven by the switching law's currents, not by the disturbance) identifies
-g and h within about 1 % in 0.1 s.
-
-The gate. The tilt's innovations also inform g and h, but under feedback the tilt command
-answers the disturbance and the noise, which a random walk does not model (steps,
-sinusoids): a filter on the tilt alone drifted from 1 to 0.47-1.2 on the nominal plant and
-from 2.6 down to 1.3-1.5 at 3x within a second. So the tilt's innovations update (g, h) only
-while the measured angles are more than ``gate_deg`` from the target (a move; a growing
-oscillation also opens it); otherwise their gain rows are zero (Schmidt's consider
-parameters; the covariance in Joseph form). The spin's innovations always do.
+Why two numbers. With the torque curve scaled by s_c, the inertia by s_J and the viscous friction
+by s_F (all unknown to the controller), the rotor obeys s_J (M q'' + C q') + s_F F q' = s_c Q(q,
+u), so q'' = g M^-1 Q - M^-1 C q' - h M^-1 F q' with the gain g = s_c / s_J and the damping factor
+h = s_F / s_J: the plant is the nominal model with the curve scaled by g and the friction by h (the
+friction, 518 /s of the tilt rate at the default rotor, is not small). A controller designed for
+that model is designed for the plant. Its context (:func:`scaled_context`) also scales the torque
+per unit action by g: the env allocates an action a with the nominal curve, u = K^-1 (5 a), and the
+scaled model allocates the torque g 5 a with g K, the same currents; so the scaled controller's
+actions pass to the env unchanged, and its torque box is the env's. The estimate
+(:class:`GainEstimator`). A Kalman filter per env on the measured angles (alpha, beta and the spin
+angle gamma), with the state (angle, rate, disturbance acceleration) of each and (g, h); the
+disturbances drift as random walks. Over each period the model (an RK4 of the Lagrangian with the
+magnetic torque scaled by g and the friction by h, per env, on the currents the env applies: the
+command acting in the measured period, allocated at the measured pose as the env's driver does) is
+run at the estimate and at g, h each 0.1 % up: the differences are the increments' sensitivities,
+the filter's transition (an extended Kalman filter, linearized at the estimate). The spin's own
+motion (the drive's steps swing its rate by about +-50 rad/s at the 8 ms switching rate, driven by
+the switching law's currents, not by the disturbance) identifies g and h within about 1 % in 0.1 s.
+The gate. The tilt's innovations also inform g and h, but under feedback the tilt command answers
+the disturbance and the noise, which a random walk does not model (steps, sinusoids): a filter on
+the tilt alone drifted from 1 to 0.47-1.2 on the nominal plant and from 2.6 down to 1.3-1.5 at 3x
+within a second. So the tilt's innovations update (g, h) only while the measured angles are more
+than ``gate_deg`` from the target (a move; a growing oscillation also opens it); otherwise their
+gain rows are zero (Schmidt's consider parameters; the covariance in Joseph form). The spin's
+innovations always do.
 
 The bank (:class:`Adaptive`). ``inner`` is built, lazily, for the (g, h) of a logarithmic grid
 (``grid``, 0.25-4 in 25 steps for each by default); each env runs the member nearest to its
 estimate, switching a coordinate only when the estimate is more than ``hysteresis`` grid steps
-(0.75) from the member's. The members share one state (they are one class, on one task): a
-switch hands the running state (observer, integral, reference) to the new member.
+(0.75) from the member's. The members share one state (they are one class, on one task): a switch
+hands the running state (observer, integral, reference) to the new member.
 """
 
 from __future__ import annotations
@@ -50,6 +45,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from swm_gym.control.adaptive_nb import ScaledPredictor
 from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
@@ -201,6 +197,8 @@ class GainEstimator:
         self.q_g = self.drift**2 * ctx.dt
         self.n_buf = sum(horizon(ctx))
         self.n_start = 1 + horizon(ctx)[1]
+        # the model step compiled (control.adaptive_nb), or this class's numpy predict
+        self.compiled = ScaledPredictor(ctx, self.n_sub) if backend == "compiled" else None
 
     def accel(self, q1, q2, u, g, h, d):
         """The model's accelerations (B, 3) at (q1, q2) under the currents u with the gain
@@ -257,17 +255,15 @@ class GainEstimator:
         P = state.P
         PH = P[:, :, _MEASURED]  # (B, 11, 3)
         S = PH[:, _MEASURED, :] + self.sigma**2 * np.eye(3)
-        K = np.einsum("bij,bjk->bik", PH, np.linalg.inv(S))
+        K = PH @ np.linalg.inv(S)  # (batched matmuls: a 3-operand einsum cost 10x)
         # the gate: the tilt's innovations teach (g, h) only during moves (module doc); the
         # spin's always (its currents are the drive's, not a response to the disturbance)
         moving = np.max(np.abs(o.angles - o.target), axis=1) > self.gate
         K[~moving, _G:, :2] = 0.0
-        s = s + np.einsum("bij,bj->bi", K, y - s[:, _MEASURED])
+        s = s + (K @ (y - s[:, _MEASURED])[..., None])[..., 0]
         IKH = np.tile(np.eye(_N), (B, 1, 1))
         IKH[:, :, _MEASURED] -= K
-        P = np.einsum("bij,bjk,blk->bil", IKH, P, IKH) + self.sigma**2 * np.einsum(
-            "bij,bkj->bik", K, K
-        )
+        P = IKH @ P @ IKH.transpose(0, 2, 1) + self.sigma**2 * (K @ K.transpose(0, 2, 1))
         x1, x2, d = (np.stack([s[:, 3 * j + k] for j in range(3)], axis=1) for k in range(3))
         g, h = s[:, _G].copy(), s[:, _H].copy()
         # a lost filter (a plant far from its model, e.g. an unmodelled delay: non-finite or
@@ -308,10 +304,17 @@ class GainEstimator:
         g = np.clip(state.g, *_RANGE)[:, None]
         h = np.clip(state.h, *_RANGE)[:, None]
         x1, x2, d = state.x1, state.x2, state.d
-        f1, f2 = self.predict(x1, x2, u, g, h, d)
-        # the sensitivities to g and h (forward differences of _EPS of each)
-        a1, a2 = self.predict(x1, x2, u, g * (1 + _EPS), h, d)
-        b1, b2 = self.predict(x1, x2, u, g, h * (1 + _EPS), d)
+        # the period at the estimate, and with g, then h, up by _EPS (the sensitivities to
+        # g and h by forward differences)
+        if self.compiled is not None:
+            gs = np.stack([g[:, 0], g[:, 0] * (1 + _EPS), g[:, 0]])
+            hs = np.stack([h[:, 0], h[:, 0], h[:, 0] * (1 + _EPS)])
+            p1, p2 = self.compiled(x1, x2, u, d, gs, hs)
+            (f1, a1, b1), (f2, a2, b2) = p1, p2
+        else:
+            f1, f2 = self.predict(x1, x2, u, g, h, d)
+            a1, a2 = self.predict(x1, x2, u, g * (1 + _EPS), h, d)
+            b1, b2 = self.predict(x1, x2, u, g, h * (1 + _EPS), d)
         sg1, sg2 = (a1 - f1) / (_EPS * g), (a2 - f2) / (_EPS * g)
         sh1, sh2 = (b1 - f1) / (_EPS * h), (b2 - f2) / (_EPS * h)
         F = np.tile(np.eye(_N), (B, 1, 1))
@@ -324,7 +327,7 @@ class GainEstimator:
             F[:, i, _H], F[:, iv, _H] = sh1[:, j], sh2[:, j]
             W[idd, idd] = self.q_d
         W[_G, _G] = W[_H, _H] = self.q_g
-        P = np.einsum("bij,bjk,blk->bil", F, state.P, F) + W
+        P = F @ state.P @ F.transpose(0, 2, 1) + W
         # (the estimate outside _RANGE: the model at the range's end, extrapolated)
         dg, dh = state.g[:, None] - g, state.h[:, None] - h
         x1, x2 = f1 + dg * sg1 + dh * sh1, f2 + dg * sg2 + dh * sh2

@@ -21,6 +21,13 @@ def observer_predict(m, n_sub, x1, x2, u, d, p1, p2, sc):
     (observer.model_rhs + d at each stage). The four stages run in a loop (one inlined
     torque matrix), with the reference's arithmetic: stage s > 0 at x1 + f kx[s-1],
     kx[s] = x2 + f kv[s-1], f = h/2, h/2, h."""
+    observer_predict_with(m, n_sub, x1, x2, u, d, p1, p2, sc, m.friction)
+
+
+@njit(cache=True, inline="always")
+def observer_predict_with(m, n_sub, x1, x2, u, d, p1, p2, sc, friction):
+    """:func:`observer_predict` with the body-axis friction coefficients ``friction`` (3,)
+    in place of the model's (the adaptive estimator's damping factor scales them)."""
     h = m.dt / n_sub
     v = sc.v
     kv, kx, xs, T = v[V_KV : V_KV + 4], v[V_KX : V_KX + 4], v[V_XS], v[V_TX]
@@ -42,7 +49,7 @@ def observer_predict(m, n_sub, x1, x2, u, d, p1, p2, sc):
             torque_matrix_at(m, a, b, g, sc.R, sc.r, sc.Kx)
             matvec(sc.Kx, u, T)
             ks = kv[st]
-            lagrangian_accel_one(a, b, g, kx[st], T, m.I_a, m.I_t, m.friction, ks)
+            lagrangian_accel_one(a, b, g, kx[st], T, m.I_a, m.I_t, friction, ks)
             for i in range(3):
                 ks[i] += d[i]
         for i in range(3):
