@@ -20,12 +20,13 @@ from swm_gym.experiments.harness import evaluate
 from swm_gym.experiments.policies import make_policies
 from swm_gym.experiments.suite_file import find_scenario
 
+KINDS = ("step", "multistep", "sinusoid", "ou", "impulse")
 CASES = [
     ("nominal", {}),
     ("exact sensor", {"sensor_model": "privileged"}),
     ("no disturbance", {"disturbance": None}),
     ("exact sensor, no disturbance", {"sensor_model": "privileged", "disturbance": None}),
-    *((f"{k} only", {"disturbance": k}) for k in ("step", "multistep", "sinusoid", "ou", "impulse")),
+    *((f"{k} only", {"disturbance": k}) for k in KINDS),
 ]
 
 

@@ -228,7 +228,7 @@ def test_the_compiled_model_step_is_the_numpy_one():
     f1, f2 = est.predict(x1, x2, u, g[:, None], h[:, None], d)
     np.testing.assert_allclose(p1[0], f1, rtol=0, atol=1e-14)
     np.testing.assert_allclose(p2[0], f2, rtol=0, atol=1e-11 * np.abs(f2).max())
-    n1, n2 = est.predict(x1, x2, u, np.ones((B, 1)), h[:, None], d)
+    n2 = est.predict(x1, x2, u, np.ones((B, 1)), h[:, None], d)[1]
     np.testing.assert_allclose(p2[1], n2, rtol=0, atol=1e-11 * np.abs(n2).max())
     wrong = est.predict(x1, x2, u, g[:, None], np.ones((B, 1)), d)[1]
     assert np.abs(wrong - f2).max() > 1e-3
