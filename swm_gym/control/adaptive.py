@@ -10,16 +10,19 @@ friction, 518 /s of the tilt rate at the default rotor, is not small). A control
 that model is designed for the plant. Its context (:func:`scaled_context`) also scales the torque
 per unit action by g: the env allocates an action a with the nominal curve, u = K^-1 (5 a), and the
 scaled model allocates the torque g 5 a with g K, the same currents; so the scaled controller's
-actions pass to the env unchanged, and its torque box is the env's. The estimate
-(:class:`GainEstimator`). A Kalman filter per env on the measured angles (alpha, beta and the spin
-angle gamma), with the state (angle, rate, disturbance acceleration) of each and (g, h); the
-disturbances drift as random walks. Over each period the model (an RK4 of the Lagrangian with the
-magnetic torque scaled by g and the friction by h, per env, on the currents the env applies: the
-command acting in the measured period, allocated at the measured pose as the env's driver does) is
-run at the estimate and at g, h each 0.1 % up: the differences are the increments' sensitivities,
-the filter's transition (an extended Kalman filter, linearized at the estimate). The spin's own
-motion (the drive's steps swing its rate by about +-50 rad/s at the 8 ms switching rate, driven by
-the switching law's currents, not by the disturbance) identifies g and h within about 1 % in 0.1 s.
+actions pass to the env unchanged, and its torque box is the env's.
+
+The estimate (:class:`GainEstimator`). A Kalman filter per env on the measured angles (alpha, beta
+and the spin angle gamma), with the state (angle, rate, disturbance acceleration) of each and (g,
+h); the disturbances drift as random walks. Over each period the model (an RK4 of the Lagrangian
+with the magnetic torque scaled by g and the friction by h, per env, on the currents the env
+applies: the command acting in the measured period, allocated at the measured pose as the env's
+driver does) is run at the estimate and at g, h each 0.1 % up: the differences are the increments'
+sensitivities, the filter's transition (an extended Kalman filter, linearized at the estimate). The
+spin's own motion (the drive's steps swing its rate by about +-50 rad/s at the 8 ms switching rate,
+driven by the switching law's currents, not by the disturbance) identifies g and h within about 1 %
+in 0.1 s.
+
 The gate. The tilt's innovations also inform g and h, but under feedback the tilt command answers
 the disturbance and the noise, which a random walk does not model (steps, sinusoids): a filter on
 the tilt alone drifted from 1 to 0.47-1.2 on the nominal plant and from 2.6 down to 1.3-1.5 at 3x
@@ -169,8 +172,8 @@ def _positive(key: str, v: Any) -> float:
 
 class GainEstimator:
     """The extended Kalman filter of the plant's gain and damping factor (module doc), on the
-    measured angles of the context's observation mode; the nominal model from ``ctx`` (its
-    curve, as tabulated for the compiled kernels where ``backend`` is "compiled")."""
+    measured angles of the context's observation mode; the nominal model from ``ctx`` (with
+    ``backend`` "compiled": the kernels' curve, and the model step in control.adaptive_nb)."""
 
     def __init__(
         self,
@@ -197,7 +200,6 @@ class GainEstimator:
         self.q_g = self.drift**2 * ctx.dt
         self.n_buf = sum(horizon(ctx))
         self.n_start = 1 + horizon(ctx)[1]
-        # the model step compiled (control.adaptive_nb), or this class's numpy predict
         self.compiled = ScaledPredictor(ctx, self.n_sub) if backend == "compiled" else None
 
     def accel(self, q1, q2, u, g, h, d):
