@@ -207,7 +207,7 @@ def test_a_lost_filter_starts_again():
 
 
 def test_the_compiled_model_step_is_the_numpy_one():
-    """GainEstimator's model step (control.adaptive_nb) against its numpy predict, on random
+    """GainEstimator's model step (control.model_step_nb) against its numpy predict, on random
     poses, rates, currents, gains, damping factors and disturbances: the same RK4 of the scaled
     Lagrangian to rounding; a wrong sign of the damping factor or the gain would miss by far
     more (checked: h = 1 instead of h moves the rates by > 1e-3)."""
@@ -224,7 +224,7 @@ def test_the_compiled_model_step_is_the_numpy_one():
     u = rng.uniform(-1, 1, (B, ctx.params.geometry.m_s))
     d = rng.normal(0, 300, (B, 3))
     g, h = rng.uniform(0.3, 3, (2, B))
-    p1, p2 = est.compiled(x1, x2, u, d, np.stack([g, np.ones(B)]), np.stack([h, h]))
+    p1, p2 = est.compiled.periods(x1, x2, u, d, np.stack([g, np.ones(B)]), np.stack([h, h]))
     f1, f2 = est.predict(x1, x2, u, g[:, None], h[:, None], d)
     np.testing.assert_allclose(p1[0], f1, rtol=0, atol=1e-14)
     np.testing.assert_allclose(p2[0], f2, rtol=0, atol=1e-11 * np.abs(f2).max())

@@ -18,3 +18,27 @@ def test_bench_reports_every_target_and_the_single_env_ceiling(tmp_path):
         assert math.isfinite(value) and value > 0 and target == ">= 0.85"
     b = res["breakdown"]
     assert b["task_kernel_us"] > 0 and b["single_step_us"] > b["task_kernel_us"] * 0.5
+
+
+def test_controller_costs_take_env_options_and_refuse_bad_ones():
+    """bench_controllers --env-options: the timed envs get the options (a declared latency
+    makes the delay predictor run its model periods); a non-object or unknown option is refused
+    with a message that names it."""
+    from swm_gym.experiments.bench_controllers import controller_costs, main
+
+    res = controller_costs(
+        ["pid-predicted"], sizes=[2], steps=3, repeat=1, warmup=2,
+        env_options={"actuation_delay": 2.0},
+    )  # fmt: skip
+    assert res["env_options"] == {"actuation_delay": 2.0}
+    cost = res["controllers"]["pid-predicted"][2]
+    assert cost["act_us"] > 0 and cost["env_step_us"] > 0
+    argv = ["--names", "pid", "--sizes", "2", "--backends", "compiled", "--no-evaluate"]
+    with pytest.raises(SystemExit) as e:
+        main([*argv, "--env-options", "[1]"])
+    assert e.value.code == 2
+    with pytest.raises(SystemExit):
+        main([*argv, "--env-options", "{not json"])
+    with pytest.raises((TypeError, ValueError), match="no_such_option"):
+        controller_costs(["pid"], sizes=[2], steps=2, repeat=1, warmup=1,
+                         env_options={"no_such_option": 1})  # fmt: skip

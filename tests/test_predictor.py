@@ -94,3 +94,40 @@ def test_the_inner_controller_is_checked():
         make_controller("pid-predicted", ctx, inner="nope")
     # any full-state controller behind the predictor
     assert make_controller("pid-predicted", ctx, inner="lqr").inner.name == "lqr"
+
+
+@pytest.mark.parametrize("allocator", ["exact", "redistribute"])
+def test_the_compiled_model_period_is_the_numpy_one(allocator):
+    """control.model_step_nb against the numpy pieces it replaces in the compiled predictor and
+    the adaptive estimator: the driver's currents (context.allocate_currents of the action's
+    torque on the spin row, at a pose) and the nominal model's period under them
+    (HighGainObserver.predict with the held disturbance), on random poses, rates, rows and
+    actions beyond the box (the clip) and near the coils' limit."""
+    from swm_gym.control.context import allocate_currents, model_context, spin_row_currents
+    from swm_gym.control.model_step_nb import ModelStep
+    from swm_gym.control.observer import HighGainObserver
+    from swm_gym.envs.actuation import torque_from_action
+
+    ctx = context_from_env(gym.make("SWM-v1", allocator=allocator))
+    ref_ctx = model_context(ctx, "compiled")
+    ob = HighGainObserver(ref_ctx, disturbance=True, kalman=True, substep_scale=2.0)
+    step = ModelStep(ctx, ob.n_sub)
+    rng = np.random.default_rng(5)
+    B = 24
+    x1 = np.column_stack(
+        [rng.uniform(-0.3, 0.3, B), rng.uniform(-0.3, 0.3, B), rng.uniform(0.0, 6.3, B)]
+    )
+    x2 = np.column_stack([rng.normal(0, 3, B), rng.normal(0, 3, B), rng.uniform(10, 40, B)])
+    a = rng.uniform(-1.5, 1.5, (B, 2))
+    theta = rng.uniform(0.0, 20.0, B)
+    d = rng.normal(0, 300, (B, 3))
+    u_ref = allocate_currents(
+        ref_ctx, x1, spin_row_currents(ref_ctx, theta), torque_from_action(a, ctx.torque_scale)
+    )
+    u = step.currents(a, theta, x1)
+    assert np.abs(u_ref).max() == pytest.approx(ctx.params.coils.u_sat)  # some at the limit
+    np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-9)
+    p1, p2 = step.periods(x1, x2, u_ref, d)
+    f1, f2 = ob.predict(x1, x2, u_ref, np.zeros((B, 3)), d)
+    np.testing.assert_allclose(p1[0], f1, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(p2[0], f2, rtol=0, atol=1e-11 * np.abs(f2).max())

@@ -48,7 +48,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from swm_gym.control.adaptive_nb import ScaledPredictor
 from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
@@ -57,6 +56,7 @@ from swm_gym.control.context import (
     spin_row_currents,
     unpack_obs,
 )
+from swm_gym.control.model_step_nb import ModelStep
 from swm_gym.control.observer import HighGainObserver, measurement_noise
 from swm_gym.control.predictor import horizon
 from swm_gym.envs.actuation import torque_from_action
@@ -173,7 +173,7 @@ def _positive(key: str, v: Any) -> float:
 class GainEstimator:
     """The extended Kalman filter of the plant's gain and damping factor (module doc), on the
     measured angles of the context's observation mode; the nominal model from ``ctx`` (with
-    ``backend`` "compiled": the kernels' curve, and the model step in control.adaptive_nb)."""
+    ``backend`` "compiled": the kernels' curve, and the model step in control.model_step_nb)."""
 
     def __init__(
         self,
@@ -200,7 +200,7 @@ class GainEstimator:
         self.q_g = self.drift**2 * ctx.dt
         self.n_buf = sum(horizon(ctx))
         self.n_start = 1 + horizon(ctx)[1]
-        self.compiled = ScaledPredictor(ctx, self.n_sub) if backend == "compiled" else None
+        self.compiled = ModelStep(ctx, self.n_sub) if backend == "compiled" else None
 
     def accel(self, q1, q2, u, g, h, d):
         """The model's accelerations (B, 3) at (q1, q2) under the currents u with the gain
@@ -300,20 +300,19 @@ class GainEstimator:
         else:
             acting = action
         B = action.shape[0]
-        u_spin = spin_row_currents(ctx, theta)
-        # the currents the driver applies: the allocation at the measured pose
-        u = allocate_currents(ctx, y, u_spin, torque_from_action(acting, ctx.torque_scale))
         g = np.clip(state.g, *_RANGE)[:, None]
         h = np.clip(state.h, *_RANGE)[:, None]
         x1, x2, d = state.x1, state.x2, state.d
-        # the period at the estimate, and with g, then h, up by _EPS (the sensitivities to
-        # g and h by forward differences)
+        # the currents the driver applies (the allocation at the measured pose); the period at
+        # the estimate and with g, then h, up by _EPS (the sensitivities by forward differences)
         if self.compiled is not None:
+            u = self.compiled.currents(acting, theta, y)
             gs = np.stack([g[:, 0], g[:, 0] * (1 + _EPS), g[:, 0]])
             hs = np.stack([h[:, 0], h[:, 0], h[:, 0] * (1 + _EPS)])
-            p1, p2 = self.compiled(x1, x2, u, d, gs, hs)
-            (f1, a1, b1), (f2, a2, b2) = p1, p2
+            (f1, a1, b1), (f2, a2, b2) = self.compiled.periods(x1, x2, u, d, gs, hs)
         else:
+            T = torque_from_action(acting, ctx.torque_scale)
+            u = allocate_currents(ctx, y, spin_row_currents(ctx, theta), T)
             f1, f2 = self.predict(x1, x2, u, g, h, d)
             a1, a2 = self.predict(x1, x2, u, g * (1 + _EPS), h, d)
             b1, b2 = self.predict(x1, x2, u, g, h * (1 + _EPS), d)

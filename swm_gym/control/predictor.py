@@ -40,6 +40,7 @@ from swm_gym.control.context import (
     torque_for_moments,
     unpack_obs,
 )
+from swm_gym.control.model_step_nb import ModelStep
 from swm_gym.control.observer import HighGainObserver, ObserverState
 from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA
 from swm_gym.envs.actuation import torque_from_action
@@ -149,6 +150,8 @@ class Predicted:
         # so does its predictor, so that both backends predict with the same curve
         self.model_ctx = model_ctx = model_context(ctx, self.backend)
         self.observer = HighGainObserver(model_ctx, disturbance=True, **op)
+        # its model periods compiled (control.model_step_nb) with the compiled inner controller
+        self.step = ModelStep(ctx, self.observer.n_sub) if self.backend == "compiled" else None
         self.env_overrides = {"action_mode": "torque", "observation_mode": ctx.observation_mode}
         self.cancel_disturbance = bool(cancel_disturbance)
 
@@ -179,6 +182,9 @@ class Predicted:
 
     def _step(self, x1, x2, x3, a, theta):
         """The nominal model over one period under the command a (B, 2) on the row theta."""
+        if self.step is not None:
+            p1, p2 = self.step.periods(x1, x2, self.step.currents(a, theta, x1), x3)
+            return p1[0], p2[0]
         ctx = self.model_ctx
         u_spin = spin_row_currents(ctx, theta)
         u = allocate_currents(ctx, x1, u_spin, torque_from_action(a, ctx.torque_scale))

@@ -92,6 +92,7 @@ def controller_costs(
     repeat: int = 5,
     backend: str = "compiled",
     warmup: int = 20,
+    env_options: dict | None = None,
 ) -> dict:
     """Act and env-step times of controllers (module doc).
 
@@ -102,6 +103,8 @@ def controller_costs(
         repeat: timed runs of each; the best counts.
         backend: the controllers' backend ("compiled" or "numpy", the reference).
         warmup: closed-loop periods before timing (compilation, thread-policy probes).
+        env_options: env options for every env (e.g. a declared latency, which sets how many
+            model periods a delay predictor runs per act).
 
     Returns:
         ``{"sizes": [...], "backend": ..., "machine": {...}, "controllers": {name: {N:
@@ -115,6 +118,7 @@ def controller_costs(
         "sizes": [int(s) for s in sizes],
         "backend": backend,
         "repeat": int(repeat),
+        "env_options": dict(env_options or {}),
         "machine": {
             "python": platform.python_version(),
             "platform": platform.platform(),
@@ -128,7 +132,8 @@ def controller_costs(
         per: dict[int, dict[str, float]] = {}
         for N in sizes:
             calls = steps if steps is not None else max(5, 4000 // N)
-            env: Any = gym.make_vec(_env_id(name), num_envs=N, **spec.env_overrides)
+            kw = {**(env_options or {}), **spec.env_overrides}
+            env: Any = gym.make_vec(_env_id(name), num_envs=N, **kw)
             obs, _ = env.reset(seed=0)
             pol = make_controller(name, context_from_env(env), backend=backend)
             t_act, t_env = _closed_loop(pol, env, obs, calls, repeat, warmup)
@@ -224,11 +229,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--no-evaluate", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument(
+        "--env-options", default="{}", help="env options as JSON, e.g. '{\"actuation_delay\": 2.0}'"
+    )
     args = ap.parse_args(argv)
+    try:
+        env_options = json.loads(args.env_options)
+    except json.JSONDecodeError as e:
+        ap.error(f"--env-options: not JSON ({e})")
+    if not isinstance(env_options, dict):
+        ap.error(f"--env-options: must be a JSON object of env options, got {args.env_options!r}")
     names = args.names.split(",") if args.names else None
     sizes = [int(s) for s in args.sizes.split(",")]
     costs = [
-        controller_costs(names, sizes, repeat=args.repeat, backend=b)
+        controller_costs(names, sizes, repeat=args.repeat, backend=b, env_options=env_options)
         for b in args.backends.split(",")
     ]
     ev = None if args.no_evaluate else evaluate_ratio()
