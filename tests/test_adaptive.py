@@ -207,7 +207,7 @@ def test_a_lost_filter_starts_again():
 
 
 def test_the_compiled_model_step_is_the_numpy_one():
-    """GainEstimator's model step (control.model_step_nb) against its numpy predict, on random
+    """GainEstimator's model step (control.observer_nb) against its numpy predict, on random
     poses, rates, currents, gains, damping factors and disturbances: the same RK4 of the scaled
     Lagrangian to rounding; a wrong sign of the damping factor or the gain would miss by far
     more (checked: h = 1 instead of h moves the rates by > 1e-3)."""

@@ -98,14 +98,14 @@ def test_the_inner_controller_is_checked():
 
 @pytest.mark.parametrize("allocator", ["exact", "redistribute"])
 def test_the_compiled_model_period_is_the_numpy_one(allocator):
-    """control.model_step_nb against the numpy pieces it replaces in the compiled predictor and
+    """control.observer_nb against the numpy pieces it replaces in the compiled predictor and
     the adaptive estimator: the driver's currents (context.allocate_currents of the action's
     torque on the spin row, at a pose) and the nominal model's period under them
     (HighGainObserver.predict with the held disturbance), on random poses, rates, rows and
     actions beyond the box (the clip) and near the coils' limit."""
     from swm_gym.control.context import allocate_currents, model_context, spin_row_currents
-    from swm_gym.control.model_step_nb import ModelStep
     from swm_gym.control.observer import HighGainObserver
+    from swm_gym.control.observer_nb import ModelStep
     from swm_gym.envs.actuation import torque_from_action
 
     ctx = context_from_env(gym.make("SWM-v1", allocator=allocator))

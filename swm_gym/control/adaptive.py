@@ -56,8 +56,8 @@ from swm_gym.control.context import (
     spin_row_currents,
     unpack_obs,
 )
-from swm_gym.control.model_step_nb import ModelStep
 from swm_gym.control.observer import HighGainObserver, measurement_noise
+from swm_gym.control.observer_nb import ModelStep
 from swm_gym.control.predictor import horizon
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.physics.lagrangian import (
@@ -173,7 +173,7 @@ def _positive(key: str, v: Any) -> float:
 class GainEstimator:
     """The extended Kalman filter of the plant's gain and damping factor (module doc), on the
     measured angles of the context's observation mode; the nominal model from ``ctx`` (with
-    ``backend`` "compiled": the kernels' curve, and the model step in control.model_step_nb)."""
+    ``backend`` "compiled": the kernels' curve, and the model step in control.observer_nb)."""
 
     def __init__(
         self,

@@ -40,8 +40,8 @@ from swm_gym.control.context import (
     torque_for_moments,
     unpack_obs,
 )
-from swm_gym.control.model_step_nb import ModelStep
 from swm_gym.control.observer import HighGainObserver, ObserverState
+from swm_gym.control.observer_nb import ModelStep
 from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.envs.layout import observe
@@ -150,7 +150,7 @@ class Predicted:
         # so does its predictor, so that both backends predict with the same curve
         self.model_ctx = model_ctx = model_context(ctx, self.backend)
         self.observer = HighGainObserver(model_ctx, disturbance=True, **op)
-        # its model periods compiled (control.model_step_nb) with the compiled inner controller
+        # its model periods compiled (control.observer_nb) with the compiled inner controller
         self.step = ModelStep(ctx, self.observer.n_sub) if self.backend == "compiled" else None
         self.env_overrides = {"action_mode": "torque", "observation_mode": ctx.observation_mode}
         self.cancel_disturbance = bool(cancel_disturbance)
