@@ -213,8 +213,8 @@ def test_the_compiled_model_step_is_the_numpy_one():
     more (checked: h = 1 instead of h moves the rates by > 1e-3)."""
     ctx = context_from_env(gym.make("SWM-v1"))
     est = GainEstimator(ctx, backend="compiled")
-    assert est.compiled is not None
-    assert GainEstimator(ctx, backend="numpy").compiled is None
+    assert est.step is not None
+    assert GainEstimator(ctx, backend="numpy").step is None
     rng = np.random.default_rng(3)
     B = 16
     x1 = np.column_stack(
@@ -224,7 +224,7 @@ def test_the_compiled_model_step_is_the_numpy_one():
     u = rng.uniform(-1, 1, (B, ctx.params.geometry.m_s))
     d = rng.normal(0, 300, (B, 3))
     g, h = rng.uniform(0.3, 3, (2, B))
-    p1, p2 = est.compiled.periods(x1, x2, u, d, np.stack([g, np.ones(B)]), np.stack([h, h]))
+    p1, p2 = est.step.periods(x1, x2, u, d, np.stack([g, np.ones(B)]), np.stack([h, h]))
     f1, f2 = est.predict(x1, x2, u, g[:, None], h[:, None], d)
     np.testing.assert_allclose(p1[0], f1, rtol=0, atol=1e-14)
     np.testing.assert_allclose(p2[0], f2, rtol=0, atol=1e-11 * np.abs(f2).max())

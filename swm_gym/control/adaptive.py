@@ -200,7 +200,7 @@ class GainEstimator:
         self.q_g = self.drift**2 * ctx.dt
         self.n_buf = sum(horizon(ctx))
         self.n_start = 1 + horizon(ctx)[1]
-        self.compiled = ModelStep(ctx, self.n_sub) if backend == "compiled" else None
+        self.step = ModelStep(ctx, self.n_sub) if backend == "compiled" else None
 
     def accel(self, q1, q2, u, g, h, d):
         """The model's accelerations (B, 3) at (q1, q2) under the currents u with the gain
@@ -305,11 +305,11 @@ class GainEstimator:
         x1, x2, d = state.x1, state.x2, state.d
         # the currents the driver applies (the allocation at the measured pose); the period at
         # the estimate and with g, then h, up by _EPS (the sensitivities by forward differences)
-        if self.compiled is not None:
-            u = self.compiled.currents(acting, theta, y)
+        if self.step is not None:
+            u = self.step.currents(acting, theta, y)
             gs = np.stack([g[:, 0], g[:, 0] * (1 + _EPS), g[:, 0]])
             hs = np.stack([h[:, 0], h[:, 0], h[:, 0] * (1 + _EPS)])
-            (f1, a1, b1), (f2, a2, b2) = self.compiled.periods(x1, x2, u, d, gs, hs)
+            (f1, a1, b1), (f2, a2, b2) = self.step.periods(x1, x2, u, d, gs, hs)
         else:
             T = torque_from_action(acting, ctx.torque_scale)
             u = allocate_currents(ctx, y, spin_row_currents(ctx, theta), T)
