@@ -125,8 +125,13 @@ def test_compiled_controller_equals_the_numpy_reference(name):
     # the delay predictor is numpy in both builds (only its inner controller is compiled):
     # its Kalman disturbance state, of gain ~1e4 on the innovation, turns the inner
     # controller's 4e-10 action difference at an allocator constraint switch (step 139 here)
-    # into 2e-8 of its own scale (measured); its other states stay within 1e-9
-    tol = 1e-7 if name.startswith("pid-predicted") else TOL
+    # into 2e-8 of its own scale (measured); its other states stay within 1e-9. The jump-aware
+    # estimate (control.jumps) does the same to the observer's x3: its jump test estimates a
+    # jump as sum(rho nu) / sum(rho^2), 1 / rho_1 = 2.4e6 s^-2, so a rounding-level difference
+    # of a predicted angle (1e-15 rad) is 2e-9 rad/s^2 of x3: 8.6e-9 of x3's scale at step 130
+    # here (measured; the actions within 1e-11)
+    amplified = name.startswith("pid-predicted") or "jump" in name
+    tol = 1e-7 if amplified else TOL
     assert ws <= tol, f"{name}: states differ by {ws:.3g} ({where})"
 
 

@@ -45,6 +45,7 @@ from swm_gym.control.context import (
     unpack_obs,
 )
 from swm_gym.control.feedback import period_torque
+from swm_gym.control.jumps import MIN_SNR, JumpBank, JumpState, jump_snr
 from swm_gym.control.observer import KALMAN_MIN_NOISE, measurement_noise
 from swm_gym.control.scheduled import Gains, ScheduledPID, ShapedState, schedule
 from swm_gym.envs.actuation import torque_from_action
@@ -178,13 +179,16 @@ class MPCState(NamedTuple):
 
     inner: ShapedState
     duals: np.ndarray
+    jumps: JumpState | None = None  # the jump-aware estimate's (``jumps``; control.jumps)
 
 
 class MPC:
     """``mpc`` / ``mpc-observer``: the constrained offset-free MPC (module doc) on the
     measured angles of ``observation_mode`` ("full" or "orientation"). ``horizon``, ``rho``,
     ``qv``, ``qz``: the design (:func:`mpc_design`); ``observer_params``: the Kalman observer's
-    options."""
+    options; ``jumps``: the jump-aware estimate in front of it (control.jumps.JumpBank; True
+    or its options), used where the sensor resolves a period of the design torque
+    (jump_snr >= MIN_SNR; :attr:`jumps_active`)."""
 
     def __init__(
         self,
@@ -196,6 +200,7 @@ class MPC:
         qv: float = MPC_QV,
         qz: float = MPC_QZ,
         observer_params: dict | None = None,
+        jumps: bool | dict = False,
         backend: str = "compiled",
         num_threads: int | str | None = None,
     ):
@@ -216,15 +221,24 @@ class MPC:
             "qv": qv,
             "qz": qz,
             "observer_params": observer_params,
+            "jumps": jumps,
             "backend": backend,
             "num_threads": num_threads,
         }
+        if not (isinstance(jumps, bool) or isinstance(jumps, dict)):
+            raise ValueError(f"jumps: True, False or a dict of JumpBank's options, got {jumps!r}")
+        # the bank runs where the sensor resolves one period of the design torque
+        self.bank: JumpBank | None = None
+        if jumps is not False and jump_snr(ctx) >= MIN_SNR:
+            self.bank = JumpBank(ctx, **(jumps if isinstance(jumps, dict) else {}))
         op = {
             "kalman": True,
-            "kalman_time": MPC_KALMAN_TIME,
+            "kalman_time": MPC_KALMAN_TIME if self.bank is None else self.bank.base_time,
             "substep_scale": 2.0,
             **(observer_params or {}),
         }
+        if self.bank is not None and op["kalman_time"] != self.bank.base_time:
+            raise ValueError("observer_params: kalman_time is the jump bank's slowest design time")
         d = self.design
         w = math.sqrt(d.kp)
         bounds = schedule(ctx)
@@ -259,14 +273,23 @@ class MPC:
     def with_context(self, ctx: ControllerContext) -> MPC:
         return MPC(ctx, **self._options)
 
+    @property
+    def jumps_active(self) -> bool:
+        """Whether the jump-aware estimate runs (``jumps`` asked and the sensor allows)."""
+        return self.bank is not None
+
     def init_state(self, num_envs: int) -> MPCState:
         z = np.zeros((num_envs, 2, self.design.horizon))
-        return MPCState(self.inner.init_state(num_envs), z)
+        jumps = None if self.bank is None else self.bank.init_state(num_envs)
+        return MPCState(self.inner.init_state(num_envs), z, jumps)
 
     def restart(self, state: MPCState, idx: np.ndarray) -> MPCState:
         duals = state.duals.copy()
         duals[idx] = 0.0
-        return MPCState(self.inner.restart(state.inner, idx), duals)
+        jumps = state.jumps
+        if self.bank is not None and jumps is not None:
+            jumps = self.bank.restart(jumps, idx)
+        return MPCState(self.inner.restart(state.inner, idx), duals, jumps)
 
     def solve_box(
         self, x0: np.ndarray, lo: float, hi: float, duals: np.ndarray | None = None
@@ -305,6 +328,16 @@ class MPC:
     def act(self, obs: np.ndarray, state: MPCState):
         ctx = self.ctx
         dt, ts = ctx.dt, ctx.torque_scale
+        jumps = state.jumps
+        if self.bank is not None:
+            if jumps is None:
+                raise ValueError("state: made without the jump bank (use init_state)")
+            s_in = state.inner
+            ob0 = s_in.inner.observer
+            assert ob0 is not None
+            q = unpack_obs(obs, ctx.observation_mode).angles
+            ob0, jumps = self.bank.correct(jumps, ob0, q)
+            state = state._replace(inner=s_in._replace(inner=s_in.inner._replace(observer=ob0)))
         a, shaped = self.inner.act(obs, state.inner)
         ob = shaped.inner.observer
         assert ob is not None and ob.x3 is not None
@@ -333,7 +366,12 @@ class MPC:
         hi = ((ts - T_ff) / m + d) * half
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
         out = (plan < lo[:, :, None] - _BOX_TOL) | (plan > hi[:, :, None] + _BOX_TOL)
-        bad = np.flatnonzero(clipped | np.any(out, axis=(1, 2)))
+        # a lost episode has no QP and keeps the LQ law's clipped action: a box of no width or
+        # a non-finite one (a pose at the Euler singularity), or an estimate 1 rad or more from
+        # the reference (beyond the workspace: diverged)
+        solvable = np.all(np.isfinite(lo) & np.isfinite(hi) & (hi > lo), axis=1)
+        solvable &= np.all(np.isfinite(X0) & (np.abs(X0[..., 1:2]) < 1.0), axis=(1, 2))
+        bad = np.flatnonzero((clipped | np.any(out, axis=(1, 2))) & solvable)
         duals = np.zeros_like(plan)
         if bad.size:
             warm = np.concatenate([state.duals[:, :, 1:], state.duals[:, :, -1:]], axis=2)
@@ -344,7 +382,7 @@ class MPC:
                     )
             a, ob = self._constrained(a, ob, plan, bad, o.theta, d)
             shaped = shaped._replace(inner=shaped.inner._replace(observer=ob))
-        return a, MPCState(shaped, duals)
+        return a, MPCState(shaped, duals, jumps)
 
     def _constrained(self, a, ob, plan, bad, theta, d):
         """The actions of the envs ``bad`` from their constrained plans' first moves, and the

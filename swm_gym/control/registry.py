@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 from swm_gym.control.adaptive import Adaptive
 from swm_gym.control.context import ControllerContext
 from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
+from swm_gym.control.jumps import JUMP_QZ, JUMP_RHO
 from swm_gym.control.lqr import LQR
 from swm_gym.control.mpc import MPC
 from swm_gym.control.observer import KALMAN_CONSTANT_TIME
@@ -95,7 +96,7 @@ def _adaptive(ctx: ControllerContext, name: str, base: str, inner: str | None = 
     context declares latency: the predictor is built on the same scaled model)."""
     if inner is None:
         latency = ctx.actuation_delay > 0 or ctx.sensing_delay > 0
-        inner = base.replace("mpc", "mpc-predicted") if latency else base
+        inner = _LATENCY_FORM.get(base, base) if latency else base
     spec = CONTROLLERS.get(inner)
     if spec is None or spec.env_overrides["action_mode"] != "torque":
         raise ValueError(f"inner: {inner!r} is not a torque-mode controller of the registry")
@@ -104,6 +105,23 @@ def _adaptive(ctx: ControllerContext, name: str, base: str, inner: str | None = 
                          f"{spec.env_overrides['observation_mode']!r}, the env has "
                          f"{ctx.observation_mode!r}")  # fmt: skip
     return Adaptive(ctx, make_controller, name, inner, **opt)
+
+
+# the member an adaptive bank uses where the task declares latency (the predictor in front of
+# the MPC)
+_LATENCY_FORM = {"mpc": "mpc-predicted", "mpc-observer": "mpc-predicted-observer"}
+
+
+def _mpc_jump(mode: str):
+    def make(ctx: ControllerContext, name: str, **opt: Any) -> MPC:
+        return MPC(
+            ctx,
+            name,
+            observation_mode=mode,
+            **{"jumps": True, "qz": JUMP_QZ, "rho": JUMP_RHO, **opt},
+        )
+
+    return make
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -243,6 +261,15 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         lambda ctx, name, **opt: _predicted(ctx, name, **{"inner": "mpc", **opt}),
         _ORIENT,
         "mpc-predicted on orientation-only observations",
+    ),
+    "mpc-jump": ControllerSpec(
+        _mpc_jump("full"),
+        _FULL,
+        "mpc with the jump-aware estimate: a bank of Kalman ESO designs, the slowest that the "
+        "innovations allow, and a likelihood-ratio test for torque jumps",
+    ),
+    "mpc-jump-observer": ControllerSpec(
+        _mpc_jump("orientation"), _ORIENT, "mpc-jump on orientation-only observations"
     ),
     "mpc-adaptive": ControllerSpec(
         lambda ctx, name, **opt: _adaptive(ctx, name, "mpc", **opt),
