@@ -32,6 +32,7 @@ nav:
       - "Leaderboard: stress (SWM-v1)": bench_stress_leaderboard.md
       - "Leaderboard: stress, the MPC (SWM-v1)": bench_stress_mpc_leaderboard.md
       - "Leaderboard: stress, the adaptive MPC (SWM-v1)": bench_stress_adaptive_leaderboard.md
+      - "Leaderboard: stress, the jump-aware MPC (SWM-v1)": bench_stress_jump_leaderboard.md
       - "Leaderboard: physical (SWMPhysical-v1)": bench_physical_v1_leaderboard.md
       - "Leaderboard: standard (SWM-v1)": bench_standard_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v1)": bench_quick_v1_leaderboard.md
