@@ -9,7 +9,8 @@ kernel and changes nothing but the observer's prediction for the period, per env
 (alpha, beta; the spin angle is the drive's):
 
 - **A bank of designs.** K steady-state Kalman ESO gains L_k, for design times ``times`` from
-  slow to fast. The kernel runs the slowest, L_0. The others are carried as offsets from the
+  slow to fast (for the transition with the model's friction, ``friction_design``). The kernel
+  runs the observer's own gains L_0 of the slowest time. The designs are carried as offsets from the
   running estimate, linear in the error (the model's prediction is the same for all, so the
   difference of two estimates evolves by the period's transition Phi, with the model's
   friction): delta_k^- = Phi delta_k, nu_k = nu - C delta_k^-, delta_k = delta_k^- + L_k nu_k -
@@ -24,7 +25,10 @@ kernel and changes nothing but the observer's prediction for the period, per env
   D rho_1 .. D rho_m, with rho_j = C e_j^-, e_1^- = Phi e_3, e_{j+1}^- = Phi (I - L C) e_j^-
   (the running design's error dynamics). Over the last ``window`` innovations, the most likely
   m gives l_m = (sum rho nu)^2 / (S sum rho^2); above ``threshold`` (a chi-square(1) level),
-  D = sum rho nu / sum rho^2, the prior gets D e_m^- and the stored innovations lose D rho.
+  D = sum rho nu / sum rho^2, the prior gets ``share`` D e_m^- and the stored innovations lose
+  as much. The test pauses while its firing rate (averaged with ``forget``) is above
+  ``max_rate``: that is a plant unlike the model, whose corrections would feed back through the
+  commands (docs/controllers.md).
 
 Where one period of the design torque (KALMAN_DISTURBANCE_NM) moves the angle by less than
 MIN_SNR times the sensor's noise, a jump cannot be told from noise within a few periods and the
@@ -35,7 +39,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
@@ -69,17 +73,6 @@ JUMP_RHO = 3e-3
 # under the actuator's full 5 N m is 250 rad/s): a correction that leads there, or to anything
 # non-finite, is dropped and the env's bank restarts (a diverging loop, not a torque jump)
 MAX_RATE = 1e3
-_OPTIONS = (
-    "times",
-    "window",
-    "threshold",
-    "forget",
-    "kappa",
-    "clip",
-    "friction_design",
-    "share",
-    "max_rate",
-)
 
 
 def jump_snr(ctx: ControllerContext) -> float:
@@ -251,9 +244,6 @@ class JumpBank:
     def base_time(self) -> float:
         """The design time [s] of the kernel's own gains (the slowest)."""
         return self.times[0]
-
-    def options(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in _OPTIONS}
 
     def init_state(self, num_envs: int) -> JumpState:
         B, K, W = num_envs, len(self.times), self.window
