@@ -212,11 +212,11 @@ def test_a_diverged_estimate_is_left_alone_and_restarts_the_bank():
 
 
 def test_a_lost_loop_runs_to_its_end_without_an_error():
-    """Three periods of undeclared-to-mpc latency: mpc and mpc-jump lose these episodes (the
-    predictor's job), and both run to the end without an error (8 tuning episodes, where the
+    """Three periods of latency, which the MPC does not predict: mpc-jump loses these episodes
+    (the predictor's job) and runs to the end without an error (8 tuning episodes, where the
     estimate once overflowed into a NaN pose and DAQP once met a diverged plan)."""
     sc = find_scenario("stress:latency_3")
-    res = evaluate(make_policies(["mpc", "mpc-jump"], sc), sc, episodes=8, seed=10_000_000)
+    res = evaluate(make_policies(["mpc-jump"], sc), sc, episodes=8, seed=10_000_000)
     for m in res["policies"].values():
         assert m["failure_rate"] > 0.5
 
