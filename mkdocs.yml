@@ -34,6 +34,7 @@ nav:
       - "Leaderboard: stress, the adaptive MPC (SWM-v1)": bench_stress_adaptive_leaderboard.md
       - "Leaderboard: stress, the jump-aware MPC (SWM-v1)": bench_stress_jump_leaderboard.md
       - "Leaderboard: physical (SWMPhysical-v1)": bench_physical_v1_leaderboard.md
+      - "Leaderboard: physical, the adaptive MPC (SWMPhysical-v1)": bench_physical_v1_adaptive_leaderboard.md
       - "Leaderboard: standard (SWM-v1)": bench_standard_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v1)": bench_quick_v1_leaderboard.md
       - "Leaderboard: quick (SWM-v0)": bench_quick_leaderboard.md

@@ -23,7 +23,8 @@ from swm_gym.control.context import (
     spin_row_currents,
     unpack_obs,
 )
-from swm_gym.control.observer import HighGainObserver
+from swm_gym.control.mpc import MPC_KALMAN_TIME, rotor_kalman_time
+from swm_gym.control.observer import KALMAN_DISTURBANCE_TIME, HighGainObserver
 from swm_gym.control.predictor import Predicted
 from swm_gym.control.registry import make_controller
 from swm_gym.envs import true_state
@@ -168,6 +169,32 @@ def test_latency_puts_the_predictor_in_each_member():
     assert not term and np.all(np.isfinite(e))
     assert ctrl.estimator.n_start == 1 and state.estimator.actions.shape == (1, 3, 2)
     assert abs(state.estimator.g[0] - 1.0) < 0.02 and abs(state.estimator.h[0] - 1.0) < 0.05
+
+
+def test_the_members_are_designed_for_the_rotor():
+    """The members' Kalman design time: mpc's 3 s on SWM-v1's rotor, and on the physical rotor
+    (114x heavier) the time that gives the same gains, 3 s / 114^2, in each member's MPC and,
+    under latency, in the predictor's inner MPC (its own observer keeps its design); ``mpc``
+    keeps 3 s on every rotor."""
+    v1 = context_from_env(gym.make("SWM-v1"))
+    assert rotor_kalman_time(v1) == MPC_KALMAN_TIME
+    ctrl = make_controller("mpc-adaptive", v1)
+    assert ctrl.member(ctrl.nominal, ctrl.nominal).observer.kalman_time == MPC_KALMAN_TIME
+    phys = context_from_env(gym.make("SWMPhysical-v1"))
+    kt = rotor_kalman_time(phys)
+    assert kt == pytest.approx(MPC_KALMAN_TIME * (v1.params.rotor.I_t / phys.params.rotor.I_t) ** 2)
+    assert 2e-4 < kt < 3e-4
+    ctrl = make_controller("mpc-adaptive", phys)
+    member = ctrl.member(ctrl.nominal, 0)
+    assert member.observer.kalman_time == pytest.approx(kt)
+    nominal = make_controller("mpc-adaptive", v1).member(ctrl.nominal, 0).observer
+    np.testing.assert_allclose(member.observer.L, nominal.L, rtol=1e-9)  # the same gains
+    assert make_controller("mpc", phys).observer.kalman_time == MPC_KALMAN_TIME
+    late = context_from_env(gym.make("SWMPhysical-v1", actuation_delay=2.0))
+    member = make_controller("mpc-adaptive", late).member(ctrl.nominal, ctrl.nominal)
+    assert isinstance(member, Predicted)
+    assert member.inner.observer.kalman_time == pytest.approx(kt)
+    assert member.observer.kalman_time == KALMAN_DISTURBANCE_TIME
 
 
 def test_bad_options_name_the_problem():

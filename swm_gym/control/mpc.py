@@ -50,6 +50,7 @@ from swm_gym.control.observer import KALMAN_MIN_NOISE, measurement_noise
 from swm_gym.control.scheduled import Gains, ScheduledPID, ShapedState, schedule
 from swm_gym.envs.actuation import torque_from_action
 from swm_gym.physics.lagrangian import mass_matrix
+from swm_gym.physics.params import RotorParams
 
 __all__ = [
     "MPC",
@@ -61,6 +62,7 @@ __all__ = [
     "MPCDesign",
     "MPCState",
     "mpc_design",
+    "rotor_kalman_time",
 ]
 
 # the design (docs/controllers.md, "The MPC"): 20 periods of horizon (a 17 deg step at the
@@ -72,6 +74,19 @@ MPC_QZ = 0.3
 # the Kalman observer's design disturbance drifts over 3 s (observer.KALMAN_DISTURBANCE_NM,
 # kalman_time; pid-kalman's 10 s): chosen with the weights
 MPC_KALMAN_TIME = 3.0
+
+
+def rotor_kalman_time(ctx: ControllerContext) -> float:
+    """The Kalman design time [s] of ``mpc-adaptive``'s members on the context's rotor: the
+    time that gives their observer the gains it has on SWM-v1's rotor (Table 3's I_t) with
+    MPC_KALMAN_TIME. The design disturbance is a torque drifting over the design time; its
+    acceleration's random walk, (KALMAN_DISTURBANCE_NM / I_t) / sqrt(time), is the same on a
+    rotor whose time is MPC_KALMAN_TIME (I_ref / I_t)^2 (the physical rotor, 114 times heavier:
+    2.3e-4 s). ``mpc`` keeps MPC_KALMAN_TIME on every rotor. docs/controllers.md, "The
+    adaptive MPC on a heavier rotor"."""
+    return MPC_KALMAN_TIME * (RotorParams().I_t / ctx.params.rotor.I_t) ** 2
+
+
 # the plan's violation of the box [rad of s] below which the unconstrained optimum is taken
 _BOX_TOL = 1e-12
 

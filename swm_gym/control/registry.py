@@ -17,7 +17,7 @@ from swm_gym.control.context import ControllerContext
 from swm_gym.control.feedback import PD, PID_GAINS, TUNED_GAINS
 from swm_gym.control.jumps import JUMP_QZ, JUMP_RHO
 from swm_gym.control.lqr import LQR
-from swm_gym.control.mpc import MPC
+from swm_gym.control.mpc import MPC, rotor_kalman_time
 from swm_gym.control.observer import KALMAN_CONSTANT_TIME
 from swm_gym.control.open_loop import OpenLoop, OpenLoopFourier
 from swm_gym.control.predictor import Predicted
@@ -91,9 +91,24 @@ def _predicted(ctx: ControllerContext, name: str, inner: str = "pid-scheduled", 
     return Predicted(ctx, make_controller, name, inner, **opt)
 
 
-def _adaptive(ctx: ControllerContext, name: str, base: str, inner: str | None = None, **opt: Any):
+def _adaptive(
+    ctx: ControllerContext,
+    name: str,
+    base: str,
+    inner: str | None = None,
+    inner_options: dict | None = None,
+    **opt: Any,
+):
     """The adaptive bank on ``inner`` (default ``base``, or its ``-predicted`` form where the
-    context declares latency: the predictor is built on the same scaled model)."""
+    context declares latency: the predictor is built on the same scaled model). The MPC
+    members' Kalman design time is the rotor's (mpc.rotor_kalman_time) unless
+    ``inner_options`` are given."""
+    if inner_options is None and inner in (None, *_LATENCY_FORM, *_LATENCY_FORM.values()):
+        design = {"observer_params": {"kalman_time": rotor_kalman_time(ctx)}}
+        latency = ctx.actuation_delay > 0 or ctx.sensing_delay > 0
+        predicted = inner in _LATENCY_FORM.values() or (inner is None and latency)
+        # the predictor's own observer keeps its design; its inner MPC gets the rotor's
+        inner_options = {"inner_options": design} if predicted else design
     if inner is None:
         latency = ctx.actuation_delay > 0 or ctx.sensing_delay > 0
         inner = _LATENCY_FORM.get(base, base) if latency else base
@@ -104,7 +119,7 @@ def _adaptive(ctx: ControllerContext, name: str, base: str, inner: str | None = 
         raise ValueError(f"inner: {inner!r} needs observation_mode="
                          f"{spec.env_overrides['observation_mode']!r}, the env has "
                          f"{ctx.observation_mode!r}")  # fmt: skip
-    return Adaptive(ctx, make_controller, name, inner, **opt)
+    return Adaptive(ctx, make_controller, name, inner, inner_options=inner_options, **opt)
 
 
 # the member an adaptive bank uses where the task declares latency (the predictor in front of
