@@ -644,6 +644,44 @@ def test_sigint_during_benchmark_writes_the_finished_scenarios_marked_partial(tm
     assert (out / "leaderboard.md").read_text().startswith("**PARTIAL**")
 
 
+def test_a_parallel_scenario_is_stored_before_its_done_line(monkeypatch):
+    """The parallel loop stores a scenario before it says "done": an interrupt right after
+    the line (what a user's Ctrl-C on seeing it gives) keeps that scenario."""
+    from types import SimpleNamespace
+
+    from swm_gym.experiments import suite_run as R
+
+    class Interrupting:
+        def __init__(self, *a, **k):
+            pass
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def advance(self, msg):
+            if "'first' done" in msg:
+                raise KeyboardInterrupt
+
+    scenarios = [SimpleNamespace(name="first"), SimpleNamespace(name="second")]
+    units = [(0, ({"policies": {}}, [SimpleNamespace(name="pd")])),
+             (1, ({"policies": {}}, [SimpleNamespace(name="pd")]))]  # fmt: skip
+    monkeypatch.setattr(R, "Progress", Interrupting)
+    monkeypatch.setattr(R, "run_units", lambda *a: iter(units))
+    monkeypatch.setattr(R, "_merge", lambda parts, n: ([], {"from": "first"}))
+    board: dict = {"scenarios": {}}
+
+    def store(board, sc, infos, res):
+        board["scenarios"][sc.name] = res
+
+    R.run_parallel(board, scenarios, ["pd"], 1, 0, False, False, store,
+                   lambda b, name: b["scenarios"].pop(name, None), 2, None)  # fmt: skip
+    assert list(board["scenarios"]) == ["first"]
+    assert "1 of 2 scenarios finished" in board["partial"]
+
+
 @pytest.mark.parametrize("where", ["make_policies", "evaluate", "_store"])
 def test_an_interrupt_anywhere_in_a_scenario_keeps_the_finished_ones(tmp_path, monkeypatch, where):
     """Deterministically, wherever in the second scenario the interrupt lands."""

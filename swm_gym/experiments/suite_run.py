@@ -52,13 +52,14 @@ def run_parallel(
                 got[k][j] = (res, infos)
                 name = infos[0].name if len(infos) == 1 else str(specs[j])
                 complete = len(got[k]) == len(specs)
+                # stored before its "done" line: an interrupt right after the line keeps it
+                while stored < len(scenarios) and len(got[stored]) == len(specs):
+                    store(board, scenarios[stored], *_merge(got[stored], len(specs)))
+                    stored += 1
                 prog.advance(
                     f"scenario {k + 1}/{len(scenarios)} {scenarios[k].name!r} "
                     + ("done" if complete else f"policy {name!r} done")
                 )
-                while stored < len(scenarios) and len(got[stored]) == len(specs):
-                    store(board, scenarios[stored], *_merge(got[stored], len(specs)))
-                    stored += 1
         except KeyboardInterrupt:
             if stored < len(scenarios):
                 drop(board, scenarios[stored].name)
