@@ -103,12 +103,6 @@ def _adaptive(
     context declares latency: the predictor is built on the same scaled model). The MPC
     members' Kalman design time is the rotor's (mpc.rotor_kalman_time) unless
     ``inner_options`` are given."""
-    if inner_options is None and inner in (None, *_LATENCY_FORM, *_LATENCY_FORM.values()):
-        design = {"observer_params": {"kalman_time": rotor_kalman_time(ctx)}}
-        latency = ctx.actuation_delay > 0 or ctx.sensing_delay > 0
-        predicted = inner in _LATENCY_FORM.values() or (inner is None and latency)
-        # the predictor's own observer keeps its design; its inner MPC gets the rotor's
-        inner_options = {"inner_options": design} if predicted else design
     if inner is None:
         latency = ctx.actuation_delay > 0 or ctx.sensing_delay > 0
         inner = _LATENCY_FORM.get(base, base) if latency else base
@@ -119,6 +113,11 @@ def _adaptive(
         raise ValueError(f"inner: {inner!r} needs observation_mode="
                          f"{spec.env_overrides['observation_mode']!r}, the env has "
                          f"{ctx.observation_mode!r}")  # fmt: skip
+    if inner_options is None and inner in (*_LATENCY_FORM, *_LATENCY_FORM.values()):
+        design = {"observer_params": {"kalman_time": rotor_kalman_time(ctx)}}
+        # a predictor member's own observer keeps its design; its inner MPC gets the rotor's
+        predicted = inner in _LATENCY_FORM.values()
+        inner_options = {"inner_options": design} if predicted else design
     return Adaptive(ctx, make_controller, name, inner, inner_options=inner_options, **opt)
 
 
