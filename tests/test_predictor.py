@@ -131,3 +131,50 @@ def test_the_compiled_model_period_is_the_numpy_one(allocator):
     f1, f2 = ob.predict(x1, x2, u_ref, np.zeros((B, 3)), d)
     np.testing.assert_allclose(p1[0], f1, rtol=0, atol=1e-14)
     np.testing.assert_allclose(p2[0], f2, rtol=0, atol=1e-11 * np.abs(f2).max())
+
+
+def _leaves(x):
+    if isinstance(x, tuple):
+        for y in x:
+            yield from _leaves(y)
+    elif x is not None:
+        yield np.asarray(x)
+
+
+@pytest.mark.parametrize(
+    "name, latency",
+    [
+        ("pid-predicted", (2.0, 1)),
+        ("pid-predicted", (0.0, 0)),
+        ("pid-predicted-observer", (3.0, 0)),
+    ],
+)
+def test_the_fused_kernel_is_the_composition_bit_for_bit(name, latency):
+    """control.predictor_nb (one kernel for the whole act) against the composition it fuses
+    (the numpy predictor around the compiled observer periods and the compiled pid-scheduled),
+    in closed loop on a target step with the episodes of two envs restarted midway: the same
+    actions and the same state, bit for bit."""
+    D, s = latency
+    envs = [gym.make("SWM-v1", actuation_delay=D, sensing_delay=s, target_deg=[10.0, -8.0])
+            for _ in range(3)]  # fmt: skip
+    ctx = context_from_env(envs[0])
+    fused, composed = make_controller(name, ctx), make_controller(name, ctx)
+    assert fused._kernel is not None
+    composed._kernel = None
+    obs = np.stack([e.reset(seed=300 + i)[0] for i, e in enumerate(envs)])
+    sf, sc = fused.init_state(3), composed.init_state(3)
+    moved = 0.0
+    for k in range(160):
+        af, sf = fused.act(obs, sf)
+        ac, sc = composed.act(obs, sc)
+        np.testing.assert_array_equal(af, ac)
+        for lf, lc in zip(_leaves(sf), _leaves(sc), strict=True):
+            np.testing.assert_array_equal(lf, lc)
+        moved = max(moved, float(np.abs(ac).max()))
+        obs = np.stack([e.step(ac[i])[0] for i, e in enumerate(envs)])
+        if k == 80:
+            idx = np.array([0, 2])
+            for i in idx:
+                obs[i] = envs[i].reset(seed=400 + i)[0]
+            sf, sc = fused.restart(sf, idx), composed.restart(sc, idx)
+    assert moved > 0.3  # the step was driven, not a resting loop

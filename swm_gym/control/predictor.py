@@ -17,8 +17,11 @@ is held). A fractional actuation delay is rounded to whole periods in the predic
 The inner controller may be any full-state controller of the registry (its observation is
 synthesized: the predicted angles, rates, spin angle and rate, the target and the predicted
 row); the observer reads only the measured angles, so the predictor serves orientation-only
-observations too. ``backend`` is the inner controller's; the predictor itself is numpy (with
-"compiled", on the kernels' tabulated curve, as the compiled controllers' model is).
+observations too. ``backend`` is the inner controller's; the predictor is numpy (with
+"compiled", its model periods compiled on the kernels' tabulated curve, as the compiled
+controllers' model is). In front of a compiled ``pid-scheduled`` without an observer of its own
+(``pid-predicted``, ``pid-predicted-observer``) the whole act is one kernel
+(control.predictor_nb), bit for bit the composition (tests/test_predictor.py).
 """
 
 from __future__ import annotations
@@ -34,17 +37,20 @@ from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
     model_context,
+    obs_batch,
     require_modes,
     spin_row_currents,
     to_action,
     torque_for_moments,
     unpack_obs,
 )
+from swm_gym.control.feedback import PDState
 from swm_gym.control.observer import HighGainObserver, ObserverState
 from swm_gym.control.observer_nb import ModelStep
-from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA
+from swm_gym.control.predictor_nb import PredictedKernel
+from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA, ScheduledPID, ShapedState
 from swm_gym.envs.actuation import torque_from_action
-from swm_gym.envs.layout import observe
+from swm_gym.envs.layout import layout, observe
 from swm_gym.physics.lagrangian import mass_matrix
 
 __all__ = ["Predicted", "PredictedState", "RowTracker", "horizon"]
@@ -154,6 +160,20 @@ class Predicted:
         self.step = ModelStep(ctx, self.observer.n_sub) if self.backend == "compiled" else None
         self.env_overrides = {"action_mode": "torque", "observation_mode": ctx.observation_mode}
         self.cancel_disturbance = bool(cancel_disturbance)
+        # in front of a compiled pid-scheduled (no observer of its own) the whole act is one
+        # kernel (control.predictor_nb), the same arithmetic as the composition below
+        fused = (
+            self.step is not None
+            and isinstance(self.inner, ScheduledPID)
+            and self.inner._kernel is not None
+            and not self.inner._observer
+        )
+        self._kernel = PredictedKernel(self, num_threads) if fused else None
+        lay = layout(ctx.observation_mode)
+        sfx = "" if lay.has("alpha") else "_meas"
+        self._angle_cols = tuple(
+            (lay.index(f"sin_{n}"), lay.index(f"cos_{n}")) for n in (f"gamma{sfx}", "field")
+        )
 
     def with_context(self, ctx: ControllerContext) -> Predicted:
         """The same predictor (and inner controller) for another context."""
@@ -216,6 +236,8 @@ class Predicted:
         return x1, x2, _theta_ahead(rows, n), ob, rows, o
 
     def act(self, obs: np.ndarray, state: PredictedState):
+        if self._kernel is not None:
+            return self._fused_act(obs, state)
         ctx = self.ctx
         x1, x2, theta, ob, rows, o = self.predict(obs, state)
         # the full observation of the predicted state, as the env's exact sensor would give it
@@ -234,3 +256,13 @@ class Predicted:
         else:
             acts = np.concatenate([acts[:, 1:], a[:, None]], axis=1)
         return a, PredictedState(ob, acts, rows, inner)
+
+    def _fused_act(self, obs: np.ndarray, state: PredictedState):
+        # the spin and row angles by numpy's arctan2, as unpack_obs gives them to predict
+        assert self._kernel is not None
+        o = obs_batch(obs, self.ctx.observation_mode, self._kernel.dim)
+        (sg, cg), (sf, cf) = self._angle_cols
+        gamma, theta = np.arctan2(o[:, sg], o[:, cg]), np.arctan2(o[:, sf], o[:, cf])
+        a, ob, acts, rows, inner = self._kernel.act(o, gamma, theta, state)
+        shaped = ShapedState(inner[0], inner[1], inner[2], PDState(inner[3], None))
+        return a, PredictedState(ObserverState(*ob), acts, RowTracker(*rows), shaped)
