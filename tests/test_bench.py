@@ -42,3 +42,17 @@ def test_controller_costs_take_env_options_and_refuse_bad_ones():
     with pytest.raises((TypeError, ValueError), match="no_such_option"):
         controller_costs(["pid"], sizes=[2], steps=2, repeat=1, warmup=1,
                          env_options={"no_such_option": 1})  # fmt: skip
+
+
+def test_the_cost_targets_split_optimizing_mpcs_from_the_rest():
+    """At N = 64 a controller that does not optimize is held to 1x the env step and an
+    optimizing MPC to 5x; the worst of each kind and the names above their target."""
+    from swm_gym.experiments.bench import _cost_targets, _over_target
+
+    def cost(r64):
+        return {16: {"ratio": 9.0}, 64: {"ratio": r64}, 1024: {"ratio": 9.0}}
+
+    costs = {"pid-scheduled": cost(0.6), "pid-predicted": cost(1.3), "mpc": cost(1.4),
+             "mpc-adaptive": cost(5.5), "mpc-jump": cost(1.7)}  # fmt: skip
+    assert _cost_targets(costs) == {False: 1.3, True: 5.5}
+    assert _over_target(costs) == {"pid-predicted": [1.3, 1.0], "mpc-adaptive": [5.5, 5.0]}

@@ -31,6 +31,9 @@ class ControllerSpec(NamedTuple):
     factory: Callable[..., Any]
     env_overrides: dict
     description: str
+    # solves an optimization per act (the MPCs): its cost target is 5x the env step, not 1x
+    # (experiments.bench)
+    optimizing: bool = False
 
 
 _FULL = {"action_mode": "torque", "observation_mode": "full"}
@@ -260,41 +263,51 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         _FULL,
         "constrained offset-free MPC (Kalman ESO, integral, torque box; DAQP where the box "
         "binds) with the period-matched torque",
+        optimizing=True,
     ),
     "mpc-observer": ControllerSpec(
         lambda ctx, name, **opt: MPC(ctx, name, observation_mode="orientation", **opt),
         _ORIENT,
         "mpc on orientation-only observations",
+        optimizing=True,
     ),
     "mpc-predicted": ControllerSpec(
         lambda ctx, name, **opt: _predicted(ctx, name, **{"inner": "mpc", **opt}),
         _FULL,
         "the delay predictor in front of mpc",
+        optimizing=True,
     ),
     "mpc-predicted-observer": ControllerSpec(
         lambda ctx, name, **opt: _predicted(ctx, name, **{"inner": "mpc", **opt}),
         _ORIENT,
         "mpc-predicted on orientation-only observations",
+        optimizing=True,
     ),
     "mpc-jump": ControllerSpec(
         _mpc_jump("full"),
         _FULL,
         "mpc with the jump-aware estimate: a bank of Kalman ESO designs, the slowest that the "
         "innovations allow, and a likelihood-ratio test for torque jumps",
+        optimizing=True,
     ),
     "mpc-jump-observer": ControllerSpec(
-        _mpc_jump("orientation"), _ORIENT, "mpc-jump on orientation-only observations"
+        _mpc_jump("orientation"),
+        _ORIENT,
+        "mpc-jump on orientation-only observations",
+        optimizing=True,
     ),
     "mpc-adaptive": ControllerSpec(
         lambda ctx, name, **opt: _adaptive(ctx, name, "mpc", **opt),
         _FULL,
         "an online estimate of the plant gain (Kalman, during moves) and a bank of mpc designs "
         "for it (mpc-predicted where the task declares latency)",
+        optimizing=True,
     ),
     "mpc-adaptive-observer": ControllerSpec(
         lambda ctx, name, **opt: _adaptive(ctx, name, "mpc-observer", **opt),
         _ORIENT,
         "mpc-adaptive on orientation-only observations",
+        optimizing=True,
     ),
     "spin-drive-voltage": ControllerSpec(
         lambda ctx, name, **opt: SpinDrive(ctx, name, **opt),

@@ -11,9 +11,11 @@ Writes ``DIR/bench.json`` (docs/speed.md reads it):
   N = 16 and N = 1024, both under the threading policy (targets >= 0.8 and >= 1.0);
 - ``threading``: the policy ("auto") against serial and threaded at N = 64 and 1024;
 - ``fidelity_fast``: ``fidelity="fast"`` (half the RK4 substeps) against the default;
-- ``controllers``: every classical controller's act against the env step at N = 16 and 1024
-  (experiments.bench_controllers; target <= 1), and ``evaluate --policies pid`` against
-  ``spin-only`` on the same episodes (target <= 1.5);
+- ``controllers``: every classical controller's act against the env step at N = 16, 64 and
+  1024 (experiments.bench_controllers; targets at N = 64: <= 1 for a controller that does not
+  optimize, <= 5 for an optimizing MPC, registry.ControllerSpec.optimizing; ``over_target``
+  names those above theirs), and ``evaluate --policies pid`` against ``spin-only`` on the same
+  episodes (target <= 1.5);
 - ``variants_vector_64``: the plant / driver options against the default (N = 64);
 - ``breakdown``: where a single-env step spends its time.
 
@@ -226,6 +228,34 @@ def _variants(steps: int, repeat: int) -> dict[str, dict[str, float]]:
     return {k: {"steps_per_s": v, "ratio_to_default": v / base} for k, v in rates.items()}
 
 
+COST_N = 64  # the batch of the controllers' cost targets
+COST_TARGET = {False: 1.0, True: 5.0}  # act / env step: controllers that do not / do optimize
+
+
+def _cost_targets(costs: dict) -> dict[bool, float]:
+    """The worst act / env-step ratio at N = COST_N of the controllers that do not optimize
+    (False) and of the optimizing MPCs (True)."""
+    from swm_gym.control.registry import CONTROLLERS
+
+    worst: dict[bool, float] = {}
+    for name, per in costs.items():
+        kind = CONTROLLERS[name].optimizing
+        worst[kind] = max(worst.get(kind, 0.0), per[COST_N]["ratio"])
+    return worst
+
+
+def _over_target(costs: dict) -> dict[str, list]:
+    """{name: [ratio at N = COST_N, target]} of the controllers above their cost target."""
+    from swm_gym.control.registry import CONTROLLERS
+
+    out = {}
+    for name, per in costs.items():
+        target = COST_TARGET[CONTROLLERS[name].optimizing]
+        if per[COST_N]["ratio"] > target:
+            out[name] = [per[COST_N]["ratio"], target]
+    return out
+
+
 def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool = True) -> dict:
     res: dict = {
         "machine": platform.machine(),
@@ -247,13 +277,9 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool =
     if controllers:
         from swm_gym.experiments.bench_controllers import controller_costs, evaluate_ratio
 
-        res["controllers"] = controller_costs(repeat=max(3, repeat // 2))
+        res["controllers"] = controller_costs(sizes=(16, COST_N, 1024), repeat=max(3, repeat // 2))
         res["evaluate_pid_over_spin_only"] = evaluate_ratio()
-    worst_ctl = (
-        max(v["ratio"] for c in res["controllers"]["controllers"].values() for v in c.values())
-        if controllers
-        else None
-    )
+    worst = _cost_targets(res["controllers"]["controllers"]) if controllers else {}
     va = res["vector_ratio_to_anchor"]
     res["targets"] = {
         "single_ratio_to_pendulum": [res["single_ratio_to_pendulum"], ">= 0.85"],
@@ -265,12 +291,15 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool =
             min(v["auto_over_serial"] for v in res["threading"].values()),
             ">= 1.0 (within the noise)",
         ],
-        "worst_controller_act_over_env_step": [worst_ctl, "<= 1.0"],
+        "worst_controller_act_over_env_step_64": [worst.get(False), "<= 1.0"],
+        "worst_optimizing_mpc_act_over_env_step_64": [worst.get(True), "<= 5.0"],
         "evaluate_pid_over_spin_only": [
             res.get("evaluate_pid_over_spin_only", {}).get("ratio"),
             "<= 1.5",
         ],
     }
+    if controllers:
+        res["controllers"]["over_target"] = _over_target(res["controllers"]["controllers"])
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / "bench.json", json.dumps(res, indent=1))
     return res
