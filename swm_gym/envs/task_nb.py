@@ -273,7 +273,9 @@ def _task_one(b, actions, active, c, st, plant, tg, drive, out, sc):
         emit_delayed_obs(c, st, b, k, fresh, out.obs[b])
 
 
-@njit(cache=True)
+# Inlined into its two entries: called, it cost a single env's step ~10 % (physics.binding,
+# "Compile time")
+@njit(cache=True, inline="always")
 def _task_rows(lo, hi, actions, active, c, st, plant, tg, drive, out, sc):
     # envs lo..hi-1 on the scratch of task_scratch; its float part starts at zero on every
     # call, as a fresh allocation would (the bool and int parts are written before read)

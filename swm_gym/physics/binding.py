@@ -18,8 +18,12 @@ inlined (geometry, the torque matrix, the rigid-body rates, the RK4 derivatives:
 times a period); the parts the step runs once a period (the allocator, the observation and
 sensor model, the reward and termination, the spin schedule, the thermal model) are compiled
 once and called. Without fast-math flags the two give the same bits (the v0 rollouts are
-unchanged; tests/test_compile_cache.py), the step's speed is unchanged within the noise, and a
-cold compile is shorter (scripts/cold_start.py; docs/speed.md, "Cold start").
+unchanged; tests/test_compile_cache.py) and a cold compile is shorter (scripts/cold_start.py;
+docs/speed.md, "Cold start"). One exception: the task step's loop over the envs
+(envs.task_nb._task_rows, which takes the batch's six NamedTuples) is inlined into its two
+entries; called, it cost an unwrapped single-env step of SWM-v0 ~10 % (best of four
+alternations of ``scripts/step_time.py``: 14.9 against 16.2 us). The mechanism is not
+isolated: the per-period parts that take the consts whole showed no such cost when inlined.
 
 The env's step and the compiled controllers are each one compiled function of a range of
 envs that releases the GIL (``nogil=True``). The serial build runs the whole batch in one
