@@ -37,7 +37,6 @@ from swm_gym.control.context import (
     ControllerContext,
     allocate_currents,
     model_context,
-    obs_batch,
     require_modes,
     spin_row_currents,
     to_action,
@@ -50,7 +49,7 @@ from swm_gym.control.observer_nb import ModelStep
 from swm_gym.control.predictor_nb import PredictedKernel
 from swm_gym.control.scheduled import ROBUST_W_DT, ROBUST_ZETA, ScheduledPID, ShapedState
 from swm_gym.envs.actuation import torque_from_action
-from swm_gym.envs.layout import layout, observe
+from swm_gym.envs.layout import observe
 from swm_gym.physics.lagrangian import mass_matrix
 
 __all__ = ["Predicted", "PredictedState", "RowTracker", "horizon"]
@@ -169,11 +168,6 @@ class Predicted:
             and not self.inner._observer
         )
         self._kernel = PredictedKernel(self, num_threads) if fused else None
-        lay = layout(ctx.observation_mode)
-        sfx = "" if lay.has("alpha") else "_meas"
-        self._angle_cols = tuple(
-            (lay.index(f"sin_{n}"), lay.index(f"cos_{n}")) for n in (f"gamma{sfx}", "field")
-        )
 
     def with_context(self, ctx: ControllerContext) -> Predicted:
         """The same predictor (and inner controller) for another context."""
@@ -258,11 +252,7 @@ class Predicted:
         return a, PredictedState(ob, acts, rows, inner)
 
     def _fused_act(self, obs: np.ndarray, state: PredictedState):
-        # the spin and row angles by numpy's arctan2, as unpack_obs gives them to predict
         assert self._kernel is not None
-        o = obs_batch(obs, self.ctx.observation_mode, self._kernel.dim)
-        (sg, cg), (sf, cf) = self._angle_cols
-        gamma, theta = np.arctan2(o[:, sg], o[:, cg]), np.arctan2(o[:, sf], o[:, cf])
-        a, ob, acts, rows, inner = self._kernel.act(o, gamma, theta, state)
+        a, ob, acts, rows, inner = self._kernel.act(obs, state)
         shaped = ShapedState(inner[0], inner[1], inner[2], PDState(inner[3], None))
         return a, PredictedState(ObserverState(*ob), acts, RowTracker(*rows), shaped)

@@ -258,9 +258,14 @@ class PredictedKernel:
         inner = pred.inner
         k = inner._kernel
         self.mode = pred.ctx.observation_mode
-        self.dim = layout(self.mode).dim
         lay, full = layout(self.mode), layout("full")
-        meas = "alpha" if lay.has("alpha") else "alpha_meas"
+        self.dim = lay.dim
+        sfx = "" if lay.has("alpha") else "_meas"
+        meas = f"alpha{sfx}"
+        # the spin angle's and the row's (sin, cos) columns, unpacked by numpy (module doc)
+        self._angle_cols = tuple(
+            (lay.index(f"sin_{n}"), lay.index(f"cos_{n}")) for n in (f"gamma{sfx}", "field")
+        )
         ob = pred.observer
         L = np.zeros(3)
         L[: len(ob.L)] = ob.L
@@ -279,13 +284,15 @@ class PredictedKernel:
         self._dim_full = full.dim
         self._fn = RangeKernel(_pred_range, num_threads)
 
-    def act(self, obs: np.ndarray, gamma: np.ndarray, theta: np.ndarray, state: Any):
+    def act(self, obs: np.ndarray, state: Any):
         """(actions (B, 2), observer (x1, x2, y_prev, pred_x1, pred_x2, fresh, x3, pred_x3),
         commands in flight (B, n, 2), rows (theta, age, sps, step, changed), inner (ref,
-        ref_rate, started, integral)) for observations (B, dim), their spin angles and row
-        angles (numpy's arctan2) and the PredictedState ``state``."""
+        ref_rate, started, integral)) for observations (B, dim) and the PredictedState
+        ``state``."""
         o = obs_batch(obs, self.mode, self.dim)
         B = o.shape[0]
+        (sg, cg), (sf, cf) = self._angle_cols
+        gamma, theta = np.arctan2(o[:, sg], o[:, cg]), np.arctan2(o[:, sf], o[:, cf])
         ob, rows, sh = state.observer, state.rows, state.inner
         integral = sh.inner.integral
         if integral.shape[0] != B:
@@ -303,7 +310,7 @@ class PredictedKernel:
                         np.empty(B, np.int64), np.empty(B), np.empty(B, np.bool_))  # fmt: skip
         synth = np.empty((B, self._dim_full))
         actions = np.empty((B, 2))
-        self._fn.get(B)(o, _c(gamma, dtype=np.float64), _c(theta, dtype=np.float64),
+        self._fn.get(B)(o, gamma, theta,
                         *self._const, *mi, *mo, *pi, *po, synth, two[3], actions)  # fmt: skip
         observer = (mo.x1, mo.x2, mo.y_prev, mo.pred_x1, mo.pred_x2, mo.fresh, mo.x3, mo.pred_x3)
         inner = (mo.ref, mo.ref_rate, mo.started, mo.integral)
