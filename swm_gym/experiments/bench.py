@@ -291,8 +291,8 @@ def run_bench(out: Path, steps: int = 5000, repeat: int = 7, controllers: bool =
             min(v["auto_over_serial"] for v in res["threading"].values()),
             ">= 1.0 (within the noise)",
         ],
-        "worst_controller_act_over_env_step_64": [worst.get(False), "<= 1.0"],
-        "worst_optimizing_mpc_act_over_env_step_64": [worst.get(True), "<= 5.0"],
+        "worst_controller_act_over_env_step_64": [worst.get(False), f"<= {COST_TARGET[False]}"],
+        "worst_optimizing_mpc_act_over_env_step_64": [worst.get(True), f"<= {COST_TARGET[True]}"],
         "evaluate_pid_over_spin_only": [
             res.get("evaluate_pid_over_spin_only", {}).get("ratio"),
             "<= 1.5",
