@@ -209,7 +209,7 @@ class PDMemory(NamedTuple):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _pd_one(b, obs, m, g, mi, mo, actions, sc):
+def pd_one(b, obs, m, g, mi, mo, actions, sc):
     """PD.act (and ScheduledPID.act with g.shaped) for env b."""
     o = obs[b]
     c = m.cols
@@ -306,7 +306,7 @@ def _pd_one(b, obs, m, g, mi, mo, actions, sc):
 def _pd_chunk(lo, hi, obs, m, g, mi, mo, actions):
     sc = controller_scratch(m.stator_cols.shape[1], m.rotor_axes.shape[0])
     for b in range(lo, hi):
-        _pd_one(b, obs, m, g, mi, mo, actions, sc)
+        pd_one(b, obs, m, g, mi, mo, actions, sc)
 
 
 _PD1 = 3 + len(Model._fields)  # args: lo, hi, obs, Model, PDConsts, PDMemory in, out, actions

@@ -7,7 +7,7 @@ arithmetic: the Kalman correction (observer_nb.observer_update), the row tracker
 (predictor._track), the model periods over the commands in flight (the driver's currents at the
 predicted pose, observer_nb.observer_predict), the full observation of the predicted state
 (envs.layout.observe, clipped to the layout's bounds), the inner controller's act on it
-(feedback_nb._pd_one with the shaper), the cancellation of the estimated disturbance and, with
+(feedback_nb.pd_one with the shaper), the cancellation of the estimated disturbance and, with
 no latency, the observer's prediction under the command sent. The measured spin angle and the
 row's electrical angle are unpacked by numpy (``np.arctan2``, as predictor.Predicted does: its
 last bit differs from libm's on about 1 % of arguments).
@@ -39,7 +39,7 @@ from swm_gym.control.context_nb import (
     spin_row,
     torque_matrix_at,
 )
-from swm_gym.control.feedback_nb import PDConsts, PDMemory, _pd_one
+from swm_gym.control.feedback_nb import PDConsts, PDMemory, pd_one
 from swm_gym.control.observer_nb import observer_predict, observer_update
 from swm_gym.envs.layout import layout
 from swm_gym.physics.binding import FASTMATH, RangeKernel, flat_bounds
@@ -188,7 +188,7 @@ def _pred_one(b, obs, gam, th, m, pc, gi, go, mi, mo, pi, po, synth, inner_a, ac
             v = math.cos(tp)
         h = pc.high[k]
         s[k] = min(max(v, -h), h)
-    _pd_one(b, synth, m, gi, mi, mo, inner_a, sc)
+    pd_one(b, synth, m, gi, mi, mo, inner_a, sc)
     if gi.ripple or gi.predictive:  # its allocations ended on the row it read
         last = spin_row(m, math.atan2(s_col(s, pc.src, 11), s_col(s, pc.src, 12)))
     a0, a1 = inner_a[b, 0], inner_a[b, 1]
