@@ -322,7 +322,8 @@ def clip1(x):
 
 @njit(cache=True, inline="always")
 def row_currents(m, theta, u_spin):
-    # context.spin_row_currents into u_spin (m_s,)
+    # context.spin_row_currents into u_spin (m_s,); returns the row
     row = spin_row(m, theta)
     for j in range(u_spin.shape[0]):
         u_spin[j] = m.rows[row, j]
+    return row

@@ -114,20 +114,29 @@ def observer_update(b, m, g, mi, mo, alpha, beta, gamma, y):
     mo.fresh[b] = False
 
 
+@njit(cache=True, inline="always")
+def currents_one(m, a0, a1, theta, pose, out, sc, T, last_row):
+    """out (m_s,): the spin row of theta plus the allocation at pose (XYZ angles) of the
+    torque request of the action (a0, a1), clipped to the coils' limit; warm from the last
+    allocation where it was on the same row ``last_row`` (its bounds are this one's; -1:
+    cold). Returns this allocation's row."""
+    u_spin, du = sc.cur[CUR_USPIN], sc.cur[CUR_DU]
+    row = row_currents(m, theta, u_spin)
+    torque_matrix_at(m, pose[0], pose[1], pose[2], sc.R, sc.r, sc.K0)
+    T[0] = m.torque_scale * clip1(a0)
+    T[1] = m.torque_scale * clip1(a1)
+    T[2] = 0.0
+    allocate_m(m, sc.K0, T, u_spin, du, sc, row == last_row)
+    for j in range(u_spin.shape[0]):
+        out[j] = min(max(u_spin[j] + du[j], -m.u_sat), m.u_sat)
+    return row
+
+
 @njit(cache=True)
 def _currents(m, a, theta, pose, out, sc, T):
-    # out[b] (m_s,): the spin row of theta[b] plus the allocation at pose[b] (XYZ angles) of
-    # the torque request of the action a[b] (2,), clipped to the coils' limit
-    u_spin, du = sc.cur[CUR_USPIN], sc.cur[CUR_DU]
+    # out[b] (m_s,): currents_one for env b, cold
     for b in range(a.shape[0]):
-        row_currents(m, theta[b], u_spin)
-        torque_matrix_at(m, pose[b, 0], pose[b, 1], pose[b, 2], sc.R, sc.r, sc.K0)
-        T[0] = m.torque_scale * clip1(a[b, 0])
-        T[1] = m.torque_scale * clip1(a[b, 1])
-        T[2] = 0.0
-        allocate_m(m, sc.K0, T, u_spin, du, sc, False)
-        for j in range(u_spin.shape[0]):
-            out[b, j] = min(max(u_spin[j] + du[j], -m.u_sat), m.u_sat)
+        currents_one(m, a[b, 0], a[b, 1], theta[b], pose[b], out[b], sc, T, -1)
 
 
 @njit(cache=True)

@@ -28,19 +28,14 @@ from numba import njit
 
 from swm_gym.control.context import obs_batch
 from swm_gym.control.context_nb import (
-    CUR_DU,
-    CUR_USPIN,
     V_YM,
     Model,
-    allocate_m,
-    clip1,
     col,
     controller_scratch,
     spin_row,
-    torque_matrix_at,
 )
 from swm_gym.control.feedback_nb import PDConsts, PDMemory, pd_one
-from swm_gym.control.observer_nb import observer_predict, observer_update
+from swm_gym.control.observer_nb import currents_one, observer_predict, observer_update
 from swm_gym.envs.layout import layout
 from swm_gym.physics.binding import FASTMATH, RangeKernel, flat_bounds
 
@@ -91,24 +86,6 @@ def _ahead(pi, pm, b, j):
 
 
 @njit(cache=True, inline="always")
-def _currents(m, a0, a1, theta, pose, out, sc, T, last_row):
-    # observer_nb._currents for one command; warm from the last allocation on the same row
-    # (its bounds are this one's); returns this allocation's row
-    u_spin, du = sc.cur[CUR_USPIN], sc.cur[CUR_DU]
-    row = spin_row(m, theta)
-    for j in range(u_spin.shape[0]):
-        u_spin[j] = m.rows[row, j]
-    torque_matrix_at(m, pose[0], pose[1], pose[2], sc.R, sc.r, sc.K0)
-    T[0] = m.torque_scale * clip1(a0)
-    T[1] = m.torque_scale * clip1(a1)
-    T[2] = 0.0
-    allocate_m(m, sc.K0, T, u_spin, du, sc, row == last_row)
-    for j in range(u_spin.shape[0]):
-        out[j] = min(max(u_spin[j] + du[j], -m.u_sat), m.u_sat)
-    return row
-
-
-@njit(cache=True, inline="always")
 def _copy3(src, dst):
     for i in range(3):
         dst[i] = src[i]
@@ -140,14 +117,14 @@ def _pred_one(b, obs, gam, th, m, pc, gi, go, mi, mo, pi, po, synth, inner_a, ac
     if n > 0:
         # the observer's prediction for its next measurement: the command acting in the
         # measured period on its row; then the rest in flight (Predicted.predict)
-        last = _currents(m, pi.acts[b, 0, 0], pi.acts[b, 0, 1], theta, x1, u, sc, T, last)
+        last = currents_one(m, pi.acts[b, 0, 0], pi.acts[b, 0, 1], theta, x1, u, sc, T, last)
         observer_predict(m, pc.n_sub, x1, x2, u, x3, mo.pred_x1[b], mo.pred_x2[b], sc)
         _copy3(x3, mo.pred_x3[b])
         _copy3(mo.pred_x1[b], p1)
         _copy3(mo.pred_x2[b], p2)
         for j in range(1, n):
             tj = _ahead(pi, po, b, j)
-            last = _currents(m, pi.acts[b, j, 0], pi.acts[b, j, 1], tj, p1, u, sc, T, last)
+            last = currents_one(m, pi.acts[b, j, 0], pi.acts[b, j, 1], tj, p1, u, sc, T, last)
             observer_predict(m, pc.n_sub, p1, p2, u, x3, q1, q2, sc)
             _copy3(q1, p1)
             _copy3(q2, p2)
@@ -205,7 +182,7 @@ def _pred_one(b, obs, gam, th, m, pc, gi, go, mi, mo, pi, po, synth, inner_a, ac
     actions[b, 0] = a0
     actions[b, 1] = a1
     if n == 0:  # no latency: the command sent now acts in this period
-        _currents(m, a0, a1, theta, x1, u, sc, T, last)
+        currents_one(m, a0, a1, theta, x1, u, sc, T, last)
         observer_predict(m, pc.n_sub, x1, x2, u, x3, mo.pred_x1[b], mo.pred_x2[b], sc)
         _copy3(x3, mo.pred_x3[b])
     else:
